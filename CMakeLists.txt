@@ -1,0 +1,45 @@
+cmake_minimum_required(VERSION 3.25)
+project(regait VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "" FORCE)
+endif()
+
+# SANITIZE: "" (none), "address" (ASan+UBSan) or "thread" (TSan).
+set(REGAIT_SANITIZE "" CACHE STRING "Sanitizer build: address or thread")
+option(REGAIT_BENCH "Build the Google Benchmark programs in bench/" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic -Werror)
+if(REGAIT_SANITIZE STREQUAL "address")
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+elseif(REGAIT_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(NOT REGAIT_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "REGAIT_SANITIZE must be empty, address or thread, not '${REGAIT_SANITIZE}'")
+endif()
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(GTest REQUIRED)
+
+# The simulator's identity: archived fitness is only comparable within one.
+set(REGAIT_SIM_VERSION "regait-${PROJECT_VERSION}/ode-${ODE_VERSION}")
+
+add_subdirectory(models)
+add_subdirectory(evolution)
+
+enable_testing()
+add_subdirectory(tests)
+if(REGAIT_BENCH)
+  find_package(benchmark REQUIRED)
+endif()

@@ -1,0 +1,91 @@
+// Controllers: what turns the robot's state into 12 servo targets each control tick.
+//
+// Both kinds follow the paper's servo locomotion module (section 2): the controller
+// chooses the next posture once per transition, and the targets in between are
+// interpolated in equal increments from the current posture to the next one.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "evolution/program.hpp"
+
+namespace regait::evolution {
+
+inline constexpr int kJointCount = 12;
+using JointUnits = std::array<double, kJointCount>;          // servo units, continuous
+using ServoTargets = std::array<std::uint8_t, kJointCount>;  // servo units 0..255
+
+// clamp(round(x), 0, 255): what a continuous posture sends to a servo.
+std::uint8_t to_servo_units(double units) noexcept;
+
+class Controller {
+ public:
+  virtual ~Controller() = default;
+  // Starts from `start` (the model's start pose); called before the first step.
+  virtual void reset(const JointUnits& start) noexcept = 0;
+  // One control tick. `measured` is the measured joint positions in units (used only
+  // by controllers with feedback inputs); writes the targets for this tick.
+  // Allocation-free and noexcept: it runs on the control tick.
+  virtual void step(const JointUnits& measured, ServoTargets& targets) noexcept = 0;
+};
+
+// Which registers r0..r11 hold before each program run.
+enum class ControllerInputs { commanded, measured };
+
+// The VRM controller (DESIGN.md section 3): every `transition_ticks` ticks, the program
+// maps the internal state (the last commanded posture, or the measured one) to the next
+// posture; the internal state is continuous and clamped to 0..255, never rounded.
+class VrmController final : public Controller {
+ public:
+  VrmController(std::shared_ptr<const Program> program, int transition_ticks,
+                ControllerInputs inputs = ControllerInputs::commanded);
+  void reset(const JointUnits& start) noexcept override;
+  void step(const JointUnits& measured, ServoTargets& targets) noexcept override;
+
+  const JointUnits& state() const noexcept { return next_; }
+
+ private:
+  std::shared_ptr<const Program> program_;
+  int transition_ticks_;
+  ControllerInputs inputs_;
+  JointUnits from_{};   // posture at the start of the current transition
+  JointUnits next_{};   // posture at its end: the internal state
+  int tick_in_transition_ = 0;
+  Registers regs_{};
+};
+
+// A gait table (the paper's section 2 controller): m postures J_1..J_m, looped.
+// Each transition to the next posture takes `ticks` control ticks.
+struct GaitTable {
+  struct Posture {
+    JointUnits units{};
+    int ticks = 16;  // control ticks spent moving to this posture
+  };
+  std::vector<Posture> postures;
+};
+
+// Text format (docs/gait-format.md): '#' comments; one posture per line:
+//   ticks: u0 u1 ... u11
+// `ticks` is the number of control ticks of the transition into this posture.
+GaitTable parse_gait(std::string_view text);
+GaitTable load_gait_file(const std::string& path);
+
+class GaitController final : public Controller {
+ public:
+  explicit GaitController(GaitTable table);
+  void reset(const JointUnits& start) noexcept override;
+  void step(const JointUnits& measured, ServoTargets& targets) noexcept override;
+
+ private:
+  GaitTable table_;
+  JointUnits from_{};
+  std::size_t index_ = 0;
+  int tick_in_transition_ = 0;
+};
+
+}  // namespace regait::evolution
