@@ -1,0 +1,1 @@
+regait_add_test(models/sha256 LIBS regait_models)
