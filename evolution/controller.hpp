@@ -8,6 +8,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -42,6 +43,8 @@ enum class ControllerInputs { commanded, measured };
 // posture; the internal state is continuous and clamped to 0..255, never rounded.
 class VrmController final : public Controller {
  public:
+  // Throws std::invalid_argument for a null program or transition_ticks < 1.
+  // With measured inputs, a non-finite measurement is replaced by the internal state.
   VrmController(std::shared_ptr<const Program> program, int transition_ticks,
                 ControllerInputs inputs = ControllerInputs::commanded);
   void reset(const JointUnits& start) noexcept override;
@@ -69,6 +72,12 @@ struct GaitTable {
   std::vector<Posture> postures;
 };
 
+// Thrown for a gait text that cannot be parsed; what() names the line (and the file).
+class GaitError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 // Text format (docs/gait-format.md): '#' comments; one posture per line:
 //   ticks: u0 u1 ... u11
 // `ticks` is the number of control ticks of the transition into this posture.
@@ -77,6 +86,7 @@ GaitTable load_gait_file(const std::string& path);
 
 class GaitController final : public Controller {
  public:
+  // Throws std::invalid_argument for an empty table, ticks < 1 or units outside 0..255.
   explicit GaitController(GaitTable table);
   void reset(const JointUnits& start) noexcept override;
   void step(const JointUnits& measured, ServoTargets& targets) noexcept override;

@@ -1,0 +1,1 @@
+regait_add_test(evolution/genome LIBS regait_evolution)
