@@ -17,7 +17,8 @@
 namespace regait::models {
 
 // Thrown for a model file that cannot be used. what() starts with the field path,
-// e.g. "joints[3].axis: expected 3 numbers".
+// e.g. "joints[3].axis: expected 3 numbers", prefixed by the input's name when one is
+// given ("models/x.json: joints[3].axis: expected 3 numbers"; see parse_model).
 class ModelError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -29,8 +30,12 @@ struct Shape {
   ShapeKind kind = ShapeKind::box;
   Eigen::Vector3d size = Eigen::Vector3d::Zero();  // m; box: full extents x,y,z;
                                                    // capsule: radius, length (z axis), 0;
+                                                   //   length between the cap centres, as
+                                                   //   in ODE's dCreateCapsule;
                                                    // sphere: radius, 0, 0
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();  // m, from the body's centre
+
+  bool operator==(const Shape&) const = default;
 };
 
 struct Body {
@@ -40,6 +45,8 @@ struct Body {
   Shape shape;                       // mass distribution and collision geometry
   std::vector<Shape> extra_geoms;    // collision only (e.g. the head on the torso)
   bool is_foot = false;              // foot contacts count as steps and slip
+
+  bool operator==(const Body&) const = default;
 };
 
 struct Servo {
@@ -50,6 +57,8 @@ struct Servo {
   double stall_torque = 0.0;     // N·m, torque limit of the position controller
   double gain = 0.0;             // 1/s, position loop: speed = gain * angle error
   double rotor_inertia = 0.0;    // kg·m², reflected rotor inertia added to the child link
+
+  bool operator==(const Servo&) const = default;
 };
 
 struct Joint {
@@ -70,6 +79,8 @@ struct Joint {
   double units_of(double angle) const noexcept {
     return servo.neutral_units + angle / (servo.direction * servo.rad_per_unit);
   }
+
+  bool operator==(const Joint&) const = default;
 };
 
 enum class StepperKind { dantzig, quickstep };  // dWorldStep or dWorldQuickStep
@@ -86,7 +97,12 @@ struct World {
   double contact_erp = 0.2;
   double contact_cfm = 1e-5;
   int max_contacts = 4;      // per geom pair
+
+  bool operator==(const World&) const = default;
 };
+
+// A model has exactly this many joints: one per VRM I/O register r0..r11.
+inline constexpr int kJointCount = 12;
 
 // The robot. Joint order is the order of the VRM's registers r0..r11.
 struct RobotModel {
@@ -101,15 +117,24 @@ struct RobotModel {
   int body_index(const std::string& body_name) const;   // -1 if none
   int joint_index(const std::string& joint_name) const; // -1 if none
   double total_mass() const;                            // kg
+  // m, lowest / highest z of any geom (shape or extra geom) at the start pose.
+  double lowest_point_z() const;
+  double highest_point_z() const;
+
+  // Field by field; exact, as needed for the to_json / parse_model round trip.
+  bool operator==(const RobotModel&) const = default;
 };
 
 // Parses and validates; throws ModelError naming the field. `source` names the input
-// in messages (a file name).
+// in messages (a file name): every message starts with "<source>: ", or with the field
+// path alone when `source` is empty.
 std::shared_ptr<const RobotModel> parse_model(const std::string& json_text,
                                               const std::string& source = "model");
+// Reads and parses a file; every message starts with "<path>: ".
 std::shared_ptr<const RobotModel> load_model_file(const std::string& path);
 
-// The model as JSON in the file format (round-trips through parse_model).
+// The model as JSON in the file format (round-trips through parse_model). Servos are
+// written inline per joint, fully resolved; keys in sorted order; indent < 0 is compact.
 std::string to_json(const RobotModel& model, int indent = 2);
 
 // Lowercase hex SHA-256 of the canonical JSON: identifies a body condition.

@@ -1,1 +1,2 @@
 regait_add_test(models/sha256 LIBS regait_models)
+regait_add_test(models/robot_model LIBS regait_models)
