@@ -4,6 +4,7 @@
 #include "models/robot_model.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdint>
@@ -11,7 +12,6 @@
 #include <limits>
 #include <map>
 #include <numbers>
-#include <optional>
 #include <set>
 #include <span>
 #include <string_view>
