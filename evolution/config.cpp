@@ -11,6 +11,7 @@ namespace regait::evolution {
 namespace {
 
 constexpr std::string_view kSection = "evolution";
+constexpr int kMaxPopulationSize = 1000000;  // members: far beyond any useful run
 
 std::string key_path(std::string_view key) {
   return std::string(kSection) + "." + std::string(key);
@@ -127,6 +128,7 @@ void validate(const EvolutionConfig& c) {
   if (c.population_size < 8) {
     fail("population_size", "an integer >= 8", std::to_string(c.population_size));
   }
+  check_int("population_size", c.population_size, 8, kMaxPopulationSize);
   check_int("tournament_size", c.tournament_size, 4, 4);
   check_double("crossover_rate", c.crossover_rate, 0.0, 1.0, false);
   check_double("homologous_ratio", c.homologous_ratio, 0.0, 1.0, false);

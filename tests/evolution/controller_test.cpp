@@ -1,0 +1,281 @@
+#include "evolution/controller.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "allocation_counter.hpp"
+#include "paper_example.hpp"
+
+namespace regait::evolution {
+namespace {
+
+constexpr JointUnits kUnused{};  // `measured` for controllers that ignore it
+
+JointUnits filled(double units) {
+  JointUnits posture;
+  posture.fill(units);
+  return posture;
+}
+
+ServoTargets servo_filled(std::uint8_t units) {
+  ServoTargets targets;
+  targets.fill(units);
+  return targets;
+}
+
+std::shared_ptr<const Program> program_of(std::string_view text) {
+  return std::make_shared<const Program>(parse_genome(text));
+}
+
+// Targets of joint `joint` over `ticks` steps.
+std::vector<int> joint_track(Controller& controller, int joint, int ticks,
+                             const JointUnits& measured = kUnused) {
+  std::vector<int> track;
+  ServoTargets targets{};
+  for (int i = 0; i < ticks; ++i) {
+    controller.step(measured, targets);
+    track.push_back(targets[joint]);
+  }
+  return track;
+}
+
+TEST(ServoUnits, RoundsAndClamps) {
+  EXPECT_EQ(to_servo_units(-3.0), 0);
+  EXPECT_EQ(to_servo_units(0.0), 0);
+  EXPECT_EQ(to_servo_units(0.49), 0);
+  EXPECT_EQ(to_servo_units(0.5), 1);
+  EXPECT_EQ(to_servo_units(127.49), 127);
+  EXPECT_EQ(to_servo_units(127.5), 128);  // halves round away from zero
+  EXPECT_EQ(to_servo_units(254.5), 255);
+  EXPECT_EQ(to_servo_units(255.0), 255);
+  EXPECT_EQ(to_servo_units(255.6), 255);
+  EXPECT_EQ(to_servo_units(1e300), 255);
+  EXPECT_EQ(to_servo_units(std::numeric_limits<double>::infinity()), 255);
+  EXPECT_EQ(to_servo_units(-std::numeric_limits<double>::infinity()), 0);
+  EXPECT_EQ(to_servo_units(std::nan("")), 0);
+}
+
+TEST(VrmController, RunsOncePerTransitionAndInterpolatesInEqualIncrements) {
+  // Reg12 = Reg0 + Reg1: joint 0 moves by joint 1's units every transition
+  VrmController controller(program_of("0, 1, 1, 12,"), 4);
+  JointUnits start = filled(100.0);
+  start[1] = 8.0;
+  controller.reset(start);
+  ServoTargets targets{};
+  std::vector<double> states;
+  std::vector<int> track;
+  for (int tick = 0; tick < 8; ++tick) {
+    controller.step(kUnused, targets);
+    states.push_back(controller.state()[0]);
+    track.push_back(targets[0]);
+    EXPECT_EQ(targets[1], 8);
+    EXPECT_EQ(targets[5], 100);
+  }
+  EXPECT_EQ(track, (std::vector<int>{102, 104, 106, 108, 110, 112, 114, 116}));
+  EXPECT_EQ(states, (std::vector<double>{108, 108, 108, 108, 116, 116, 116, 116}));
+}
+
+TEST(VrmController, OneTickTransitionIsTheLiteralPaperReading) {
+  VrmController controller(program_of("0, 1, 1, 12,"), 1);
+  JointUnits start = filled(0.0);
+  start[1] = 5.0;
+  controller.reset(start);
+  EXPECT_EQ(joint_track(controller, 0, 4), (std::vector<int>{5, 10, 15, 20}));
+}
+
+TEST(VrmController, KeepsTheStateContinuousAndRoundsOnlyTheTargets) {
+  // Reg12 = Reg0 + Reg1 with r1 = 0.3: the state creeps by 0.3 units per transition
+  VrmController controller(program_of("0, 1, 1, 12,"), 1);
+  JointUnits start = filled(10.0);
+  start[1] = 0.3;
+  controller.reset(start);
+  EXPECT_EQ(joint_track(controller, 0, 5), (std::vector<int>{10, 11, 11, 11, 12}));
+  EXPECT_NEAR(controller.state()[0], 11.5, 1e-12);
+}
+
+TEST(VrmController, FractionalIncrementsAreRoundedPerTick) {
+  // Reg12 = Reg1: joint 0 jumps from 0 to 10 in one transition of 4 ticks
+  VrmController controller(program_of("1, 0, 1, 12,\n"
+                                       "12, 0, 2, 12,"),  // (r1 + r0) - r0 = r1
+                           4);
+  JointUnits start = filled(0.0);
+  start[1] = 10.0;
+  controller.reset(start);
+  EXPECT_EQ(joint_track(controller, 0, 4), (std::vector<int>{3, 5, 8, 10}));  // 2.5 7.5 up
+}
+
+TEST(VrmController, StateIsClampedTo0And255) {
+  // Reg12 = Reg0 * Reg1 (doubling) and Reg13 = Reg1 - Reg0 (falls below 0)
+  VrmController controller(program_of("0, 1, 3, 12,\n1, 0, 2, 13,"), 1);
+  JointUnits start = filled(0.0);
+  start[0] = 100.0;
+  start[1] = 2.0;
+  controller.reset(start);
+  ServoTargets targets{};
+  controller.step(kUnused, targets);
+  EXPECT_EQ(controller.state()[0], 200.0);
+  EXPECT_EQ(controller.state()[1], 0.0);  // 2 - 100 clamped
+  controller.step(kUnused, targets);
+  EXPECT_EQ(controller.state()[0], 0.0);  // 200 * 0
+  controller.reset(start);
+  start[1] = 3.0;
+  controller.reset(start);
+  controller.step(kUnused, targets);
+  EXPECT_EQ(controller.state()[0], 255.0);  // 300 clamped
+  EXPECT_EQ(targets[0], 255);
+}
+
+TEST(VrmController, EmptyProgramHoldsTheStartPoseForever) {
+  for (int transition_ticks : {1, 4, 16}) {
+    VrmController controller(std::make_shared<const Program>(), transition_ticks);
+    JointUnits start{};
+    for (int j = 0; j < kJointCount; ++j) start[j] = 10.0 * j + 0.4;
+    controller.reset(start);
+    ServoTargets targets{};
+    for (int tick = 0; tick < 1000; ++tick) {
+      controller.step(kUnused, targets);
+      for (int j = 0; j < kJointCount; ++j) ASSERT_EQ(targets[j], 10 * j);
+    }
+    EXPECT_EQ(controller.state(), start);
+  }
+}
+
+TEST(VrmController, MeasuredInputsFeedTheProgram) {
+  // empty program: the next state is the measured posture
+  VrmController controller(std::make_shared<const Program>(), 2, ControllerInputs::measured);
+  controller.reset(filled(100.0));
+  JointUnits measured = filled(40.0);
+  measured[3] = std::nan("");  // a dead sensor: the internal state stands in for it
+  EXPECT_EQ(joint_track(controller, 0, 2, measured), (std::vector<int>{70, 40}));
+  EXPECT_EQ(controller.state()[0], 40.0);
+  EXPECT_EQ(controller.state()[3], 100.0);
+}
+
+TEST(VrmController, ResetStartsANewTransition) {
+  VrmController controller(program_of("0, 1, 1, 12,"), 4);
+  JointUnits start = filled(0.0);
+  start[1] = 4.0;
+  controller.reset(start);
+  joint_track(controller, 0, 3);
+  controller.reset(start);
+  EXPECT_EQ(joint_track(controller, 0, 4), (std::vector<int>{1, 2, 3, 4}));
+}
+
+TEST(VrmController, PaperExampleGivesTargetsWithoutAllocating) {
+  VrmController controller(program_of(testing::kPaperGenomeText), 3);
+  controller.reset(filled(128.0));
+  ServoTargets targets{};
+  const long before = testing::allocation_count.load();
+  for (int tick = 0; tick < 300; ++tick) controller.step(kUnused, targets);
+  EXPECT_EQ(testing::allocation_count.load(), before);
+  for (double units : controller.state()) {
+    EXPECT_GE(units, 0.0);
+    EXPECT_LE(units, 255.0);
+  }
+}
+
+TEST(VrmController, RejectsBadArguments) {
+  EXPECT_THROW(VrmController(nullptr, 4), std::invalid_argument);
+  EXPECT_THROW(VrmController(std::make_shared<const Program>(), 0), std::invalid_argument);
+}
+
+// ---------------------------------------------------------------- gait tables
+
+constexpr const char* kTwoPostureGait =
+    "# a two-posture test gait\n"
+    "\n"
+    "2: 10 10 10 10 10 10 10 10 10 10 10 10\n"
+    "4: 30 0 0 0 0 0 0 0 0 0 0 255   # trailing comment\n";
+
+std::string gait_error(std::string_view text) {
+  try {
+    parse_gait(text);
+  } catch (const GaitError& error) {
+    return error.what();
+  }
+  return "";
+}
+
+TEST(GaitTable, Parses) {
+  const GaitTable table = parse_gait(kTwoPostureGait);
+  ASSERT_EQ(table.postures.size(), 2u);
+  EXPECT_EQ(table.postures[0].ticks, 2);
+  EXPECT_EQ(table.postures[0].units, filled(10.0));
+  EXPECT_EQ(table.postures[1].ticks, 4);
+  EXPECT_EQ(table.postures[1].units[0], 30.0);
+  EXPECT_EQ(table.postures[1].units[11], 255.0);
+  EXPECT_EQ(parse_gait("1:127.5 0 0 0 0 0 0 0 0 0 0 0").postures[0].units[0], 127.5);
+}
+
+TEST(GaitTable, ErrorsNameTheLine) {
+  const std::string first = "# header\n2: 1 2 3 4 5 6 7 8 9 10 11 12\n";  // lines 1..2
+  EXPECT_EQ(gait_error(first + "1 2 3 4 5 6 7 8 9 10 11 12\n"),
+            "line 3: expected 'ticks: u0 ... u11', no ':' found");
+  EXPECT_EQ(gait_error(first + "4: 1 2 3 4 5 6 7 8 9 10 11\n"),
+            "line 3: expected 12 joint units, got 11");
+  EXPECT_EQ(gait_error(first + "4: 1 2 3 4 5 6 7 8 9 10 11 12 13\n"),
+            "line 3: expected 12 joint units, got 13");
+  EXPECT_EQ(gait_error(first + "0: 1 2 3 4 5 6 7 8 9 10 11 12\n"),
+            "line 3: ticks must be an integer >= 1, got '0'");
+  EXPECT_EQ(gait_error(first + "2.5: 1 2 3 4 5 6 7 8 9 10 11 12\n"),
+            "line 3: ticks must be an integer >= 1, got '2.5'");
+  EXPECT_EQ(gait_error(first + "4: 1 2 3 4 5 300 7 8 9 10 11 12\n"),
+            "line 3: joint 5: '300' is not a number in 0..255");
+  EXPECT_EQ(gait_error(first + "4: 1 2 3 4 5 -1 7 8 9 10 11 12\n"),
+            "line 3: joint 5: '-1' is not a number in 0..255");
+  EXPECT_EQ(gait_error(first + "4: 1 2 3 4 5 six 7 8 9 10 11 12\n"),
+            "line 3: joint 5: 'six' is not a number in 0..255");
+  EXPECT_EQ(gait_error("# nothing\n"), "gait table has no postures");
+}
+
+TEST(GaitTable, FileErrorsNameTheFile) {
+  const std::string path = (std::filesystem::temp_directory_path() /
+                            ("regait-gait-test-" + std::to_string(::getpid()) + ".gait"))
+                               .string();
+  std::ofstream(path) << "4: 1 2 3\n";
+  try {
+    load_gait_file(path);
+    FAIL() << "no error";
+  } catch (const GaitError& error) {
+    EXPECT_EQ(std::string(error.what()), path + ": line 1: expected 12 joint units, got 3");
+  }
+  std::filesystem::remove(path);
+  EXPECT_THROW(load_gait_file(path), GaitError);
+}
+
+TEST(GaitController, InterpolatesThroughThePosturesAndLoopsForever) {
+  GaitController controller(parse_gait(kTwoPostureGait));
+  controller.reset(filled(0.0));
+  // start -> posture 1 (2 ticks) -> posture 2 (4 ticks) -> posture 1 (2 ticks) -> ...
+  EXPECT_EQ(joint_track(controller, 0, 14),
+            (std::vector<int>{5, 10, 15, 20, 25, 30, 20, 10, 15, 20, 25, 30, 20, 10}));
+  controller.reset(filled(0.0));
+  EXPECT_EQ(joint_track(controller, 11, 6), (std::vector<int>{5, 10, 71, 133, 194, 255}));
+}
+
+TEST(GaitController, RejectsInvalidTables) {
+  EXPECT_THROW(GaitController(GaitTable{}), std::invalid_argument);
+  GaitTable table;
+  table.postures.push_back({filled(10.0), 0});
+  EXPECT_THROW(GaitController{table}, std::invalid_argument);
+  table.postures[0] = {filled(256.0), 4};
+  EXPECT_THROW(GaitController{table}, std::invalid_argument);
+}
+
+TEST(GaitController, StepDoesNotAllocate) {
+  GaitController controller(parse_gait(kTwoPostureGait));
+  controller.reset(filled(0.0));
+  ServoTargets targets{};
+  const long before = testing::allocation_count.load();
+  for (int tick = 0; tick < 100; ++tick) controller.step(kUnused, targets);
+  EXPECT_EQ(testing::allocation_count.load(), before);
+  EXPECT_NE(targets, servo_filled(0));
+}
+
+}  // namespace
+}  // namespace regait::evolution
