@@ -37,9 +37,15 @@ set(REGAIT_SIM_VERSION "regait-${PROJECT_VERSION}/ode-${ODE_VERSION}")
 
 add_subdirectory(models)
 add_subdirectory(evolution)
+add_subdirectory(sim)
+add_subdirectory(daemon)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/storage/CMakeLists.txt)  # TEMP until storage lands
+  add_subdirectory(storage)
+endif()
 
 enable_testing()
 add_subdirectory(tests)
 if(REGAIT_BENCH)
   find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
 endif()

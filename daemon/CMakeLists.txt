@@ -1,0 +1,18 @@
+add_library(regait_cli
+  cli_args.cpp
+  log.cpp
+  run_config.cpp
+  model_path.cpp
+  trajectory.cpp
+  cmd_show.cpp
+  cmd_replay.cpp
+  cmd_evolve.cpp
+)
+target_include_directories(regait_cli PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(regait_cli PUBLIC regait_sim regait_evolution regait_models)
+target_compile_definitions(regait_cli PRIVATE
+  REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait")
+
+add_executable(regait main.cpp)
+target_link_libraries(regait PRIVATE regait_cli)

@@ -1,0 +1,181 @@
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "daemon/cli_args.hpp"
+#include "daemon/commands.hpp"
+#include "daemon/log.hpp"
+#include "daemon/run_config.hpp"
+#include "evolution/steady_state.hpp"
+#include "sim/evaluation.hpp"
+
+namespace regait::cli {
+
+namespace {
+
+std::atomic<bool> g_stop_requested{false};
+
+extern "C" void request_stop(int) {
+  g_stop_requested.store(true);
+  // A second Ctrl-C ends the process the usual way.
+  std::signal(SIGINT, SIG_DFL);
+}
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+std::string fixed(double value, int digits) {
+  std::ostringstream out;
+  out << std::fixed << std::setprecision(digits) << value;
+  return out.str();
+}
+
+void write_json_file(const std::filesystem::path& path, const nlohmann::json& value) {
+  const std::filesystem::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << value.dump(2) << "\n";
+    if (!out) throw std::runtime_error(path.string() + ": cannot write");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+nlohmann::json outcome_json(const evolution::Outcome& o) {
+  return {{"fitness", o.fitness},   {"distance_m", o.distance_m},         {"lateral_m", o.lateral_m},
+          {"heading_deg", o.heading_deg}, {"survived_ticks", o.survived_ticks}, {"fell", o.fell},
+          {"steps", o.steps},       {"slip_m", o.slip_m},                 {"diverged", o.diverged}};
+}
+
+}  // namespace
+
+int cmd_evolve(int argc, char** argv) {
+  ArgParser args("evolve",
+                 "Evolves a walking controller by steady-state tournament (the paper's Table 2)\n"
+                 "on the simulated robot. Prints a progress line every second; Ctrl-C stops\n"
+                 "cleanly and keeps everything. Writes DIR/stats.csv, DIR/best.genome,\n"
+                 "DIR/config.json and DIR/summary.json.");
+  args.positional("", "", 0, 0)
+      .option("config", "NAME|FILE", "configuration preset (default, paper) or JSON file")
+      .option("seed", "N", "random seed (default 1); the same seed gives the same run")
+      .option("tournaments", "N", "stop after N tournaments")
+      .option("minutes", "M", "stop after M minutes")
+      .option("threads", "N", "evaluation threads (default: all cores); results do not depend on it")
+      .option("population", "N", "population size (overrides the configuration)")
+      .option("model", "FILE", "robot model (default: models/elvina.json)")
+      .option("out", "DIR", "output directory (default: runs/seed-N)")
+      .flag("quiet", "no progress lines");
+  if (!args.parse(argc, argv)) return 0;
+  if (args.has("tournaments") && args.has("minutes"))
+    throw UsageError("give --tournaments or --minutes, not both");
+
+  RunConfig config = load_run_config(args.get_or("config", "default"));
+  if (args.has("population"))
+    config.evolution.population_size = static_cast<int>(args.get_int("population", 0, 8, 1'000'000));
+  evolution::validate(config.evolution);
+  const auto seed = static_cast<std::uint64_t>(args.get_int("seed", 1, 0, INT64_MAX));
+  const int hardware = std::max(1u, std::thread::hardware_concurrency());
+  const int threads = static_cast<int>(args.get_int("threads", hardware, 1, 256));
+  const auto max_tournaments = static_cast<std::uint64_t>(args.get_int("tournaments", 0, 1, INT64_MAX));
+  const double max_minutes = args.get_double("minutes", 0, 0, 1e7);
+  const std::filesystem::path out_dir = args.get_or("out", "runs/seed-" + std::to_string(seed));
+  const std::string model_path = args.get_or("model", default_model_path());
+  const auto model = load_model_or_default(model_path);
+
+  std::filesystem::create_directories(out_dir);
+  write_json_file(out_dir / "config.json", to_json(config));
+  std::ofstream stats(out_dir / "stats.csv");
+  if (!stats) throw std::runtime_error((out_dir / "stats.csv").string() + ": cannot write");
+  stats << "tournament,best_fitness,tournament_best_fitness,mean_length,best_distance_m\n";
+  stats << std::setprecision(17);
+
+  const sim::SimEvaluator evaluator(model, config.evaluation);
+  evolution::SteadyStateTournament run(config.evolution, evaluator, seed, threads);
+  const std::filesystem::path best_path = out_dir / "best.genome";
+  run.on_new_best([&](const evolution::Champion& c) {
+    evolution::save_genome_file(c.genome, best_path.string());
+    nlohmann::json line = {{"event", "best"}, {"tournament", c.tournament},
+                           {"genome", evolution::content_hash(c.genome)},
+                           {"length", c.genome.size()}, {"outcome", outcome_json(c.outcome)}};
+    std::cout << line.dump() << std::endl;
+  });
+
+  log::info("evolve.start", {{"seed", std::to_string(seed)}, {"threads", std::to_string(threads)},
+                             {"population", std::to_string(config.evolution.population_size)},
+                             {"model", model_path}, {"out", out_dir.string()}});
+  g_stop_requested = false;
+  std::signal(SIGINT, request_stop);
+  std::signal(SIGTERM, request_stop);
+
+  const auto start = Clock::now();
+  auto last_progress = start;
+  std::string stop_reason = "interrupted";
+  auto progress = [&] {
+    const double elapsed = seconds_since(start);
+    const auto& best = run.best();
+    std::cerr << "tournament " << run.tournaments() << "  evals/s "
+              << fixed(run.evaluations() / std::max(elapsed, 1e-9), 1) << "  best_fitness "
+              << (best ? fixed(best->outcome.fitness, 4) : "-") << "  best_distance "
+              << (best ? fixed(best->outcome.distance_m, 3) : "-") << " m  mean_length "
+              << fixed(run.population().mean_length(), 1) << "  elapsed " << fixed(elapsed, 0)
+              << " s" << std::endl;
+  };
+  while (true) {
+    if (g_stop_requested) break;
+    if (max_tournaments && run.tournaments() >= max_tournaments) {
+      stop_reason = "tournaments";
+      break;
+    }
+    if (max_minutes > 0 && seconds_since(start) >= max_minutes * 60) {
+      stop_reason = "minutes";
+      break;
+    }
+    for (const evolution::StatsRow& row : run.step()) {
+      if (max_tournaments && row.tournament > max_tournaments) break;
+      stats << row.tournament << ',' << row.best_fitness << ',' << row.tournament_best_fitness << ','
+            << row.mean_length << ',' << row.best_distance_m << '\n';
+    }
+    stats.flush();
+    if (!args.has("quiet") && seconds_since(last_progress) >= 1.0) {
+      progress();
+      last_progress = Clock::now();
+    }
+  }
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  if (!args.has("quiet")) progress();
+
+  const double elapsed = seconds_since(start);
+  nlohmann::json summary = {{"stopped_by", stop_reason},
+                            {"seed", seed},
+                            {"threads", threads},
+                            {"model", model_path},
+                            {"model_hash", models::content_hash(*model)},
+                            {"tournaments", std::min<std::uint64_t>(run.tournaments(), max_tournaments ? max_tournaments : run.tournaments())},
+                            {"evaluations", run.evaluations()},
+                            {"cache_hits", run.cache_hits()},
+                            {"elapsed_s", elapsed}};
+  if (const auto& best = run.best()) {
+    summary["best"] = {{"genome", evolution::content_hash(best->genome)},
+                       {"tournament", best->tournament},
+                       {"length", best->genome.size()},
+                       {"outcome", outcome_json(best->outcome)}};
+  }
+  write_json_file(out_dir / "summary.json", summary);
+  std::cout << nlohmann::json{{"event", "finished"}, {"summary", summary}}.dump() << std::endl;
+  log::info("evolve.done", {{"stopped_by", stop_reason}, {"tournaments", std::to_string(run.tournaments())},
+                            {"evaluations", std::to_string(run.evaluations())},
+                            {"elapsed_s", fixed(elapsed, 1)}, {"out", out_dir.string()}});
+  return 0;
+}
+
+}  // namespace regait::cli

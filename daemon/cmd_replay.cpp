@@ -1,0 +1,90 @@
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <optional>
+
+#include "daemon/cli_args.hpp"
+#include "daemon/commands.hpp"
+#include "daemon/run_config.hpp"
+#include "daemon/trajectory.hpp"
+#include "evolution/controller.hpp"
+
+namespace regait::cli {
+
+namespace {
+
+void print_outcome(const evolution::Outcome& o, int ticks, bool as_json) {
+  if (as_json) {
+    const nlohmann::json j = {{"fitness", o.fitness},         {"distance_m", o.distance_m},
+                              {"lateral_m", o.lateral_m},     {"heading_deg", o.heading_deg},
+                              {"survived_ticks", o.survived_ticks}, {"fell", o.fell},
+                              {"steps", o.steps},             {"slip_m", o.slip_m},
+                              {"diverged", o.diverged}};
+    std::cout << j.dump() << "\n";
+    return;
+  }
+  std::cout << std::fixed << std::setprecision(4) << "fitness      " << o.fitness << "\n"
+            << "distance     " << o.distance_m << " m forward (-y)\n"
+            << "lateral      " << o.lateral_m << " m\n"
+            << std::setprecision(1) << "heading      " << o.heading_deg << " deg\n"
+            << "survived     " << o.survived_ticks << " / " << ticks << " ticks\n"
+            << "fell         " << (o.fell ? "yes" : "no") << "\n"
+            << "steps        " << o.steps << "\n"
+            << std::setprecision(4) << "slip         " << o.slip_m << " m\n";
+  if (o.diverged) std::cout << "diverged     yes (numerical blow-up)\n";
+}
+
+// A genome evolved by `regait evolve --out DIR` is replayed with DIR/config.json.
+RunConfig config_for(const ArgParser& args, const std::string& genome_path) {
+  if (const auto name = args.get("config")) return load_run_config(*name);
+  if (!genome_path.empty()) {
+    const auto beside = std::filesystem::path(genome_path).parent_path() / "config.json";
+    if (std::filesystem::exists(beside)) return load_run_config(beside.string());
+  }
+  return run_preset("default");
+}
+
+}  // namespace
+
+int cmd_replay(int argc, char** argv) {
+  ArgParser args("replay",
+                 "Simulates a genome (or a gait table with --gait) from the start pose and prints\n"
+                 "its outcomes. A genome is replayed with the config.json beside it, if any.");
+  args.positional("[FILE]", "a genome file (omit with --gait)", 0, 1)
+      .option("gait", "FILE", "replay a gait table instead of a genome (docs/gait-format.md)")
+      .option("ticks", "N", "control ticks to simulate (default: the configuration's, 2500 = 20 s)")
+      .option("model", "FILE", "robot model (default: models/elvina.json)")
+      .option("config", "NAME|FILE", "configuration preset or file (default, paper)")
+      .option("trajectory", "OUT.csv", "write positions, contacts and joints per tick")
+      .flag("json", "print the outcome as one JSON object");
+  if (!args.parse(argc, argv)) return 0;
+  const bool gait = args.has("gait");
+  if (gait == !args.positionals().empty())
+    throw UsageError(gait ? "give either FILE or --gait FILE, not both" : "missing FILE (or --gait FILE)");
+  const std::string genome_path = gait ? "" : args.positionals()[0];
+
+  const RunConfig config = config_for(args, genome_path);
+  const auto model = load_model_or_default(args.get_or("model", ""));
+  const int ticks = static_cast<int>(args.get_int("ticks", config.evaluation.ticks, 1, 100'000'000));
+
+  std::unique_ptr<evolution::Controller> controller;
+  if (gait) {
+    controller = std::make_unique<evolution::GaitController>(evolution::load_gait_file(*args.get("gait")));
+  } else {
+    const evolution::Genome genome = evolution::load_genome_file(genome_path);
+    controller = std::make_unique<evolution::VrmController>(
+        std::make_shared<const evolution::Program>(genome), config.evaluation.transition_ticks,
+        config.evaluation.inputs);
+  }
+
+  std::optional<TrajectoryWriter> trajectory;
+  if (const auto path = args.get("trajectory")) trajectory.emplace(*path, *model);
+  const sim::EvaluationResult result =
+      sim::run_evaluation(model, *controller, config.evaluation, trajectory ? &*trajectory : nullptr, ticks);
+  if (trajectory) trajectory->close();
+  print_outcome(result.outcome, ticks, args.has("json"));
+  return 0;
+}
+
+}  // namespace regait::cli

@@ -1,0 +1,21 @@
+// regait's subcommands. Each takes the arguments after its name and returns the exit
+// status: 0 done, 1 failed at run time, 2 bad command line or bad input file.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "models/robot_model.hpp"
+
+namespace regait::cli {
+
+int cmd_show(int argc, char** argv);
+int cmd_replay(int argc, char** argv);
+int cmd_evolve(int argc, char** argv);
+
+// The model used when no --model is given: $REGAIT_MODEL, else the source tree's or
+// the installed models/elvina.json.
+std::string default_model_path();
+std::shared_ptr<const models::RobotModel> load_model_or_default(const std::string& path);
+
+}  // namespace regait::cli

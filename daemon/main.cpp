@@ -1,0 +1,60 @@
+// regait: the command-line entry point. Dispatches to a subcommand; every subcommand
+// has --help; errors go to stderr (bad usage or input: exit 2).
+#include <cstring>
+#include <exception>
+#include <iostream>
+#include <string>
+
+#include "daemon/cli_args.hpp"
+#include "daemon/commands.hpp"
+#include "daemon/log.hpp"
+
+namespace {
+
+constexpr const char* kUsage = R"(usage: regait COMMAND [options]
+
+regait evolves walking controllers for a small humanoid robot by linear genetic
+programming on an ODE simulation of it.
+
+commands:
+  evolve   evolve a controller (steady-state tournament on the simulated robot)
+  replay   simulate a genome or a gait table and print its outcomes
+  show     print a genome file as the paper's C-style listing
+
+Run 'regait COMMAND --help' for a command's options.
+)";
+
+struct Command {
+  const char* name;
+  int (*run)(int, char**);
+};
+
+constexpr Command kCommands[] = {
+    {"evolve", regait::cli::cmd_evolve},
+    {"replay", regait::cli::cmd_replay},
+    {"show", regait::cli::cmd_show},
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "help") == 0) {
+    std::cout << kUsage;
+    return argc < 2 ? 2 : 0;
+  }
+  for (const Command& command : kCommands) {
+    if (std::strcmp(argv[1], command.name) != 0) continue;
+    try {
+      return command.run(argc - 2, argv + 2);
+    } catch (const regait::cli::UsageError& e) {
+      std::cerr << "regait " << command.name << ": " << e.what() << "\n"
+                << "Try 'regait " << command.name << " --help'.\n";
+      return 2;
+    } catch (const std::exception& e) {
+      std::cerr << "regait " << command.name << ": " << e.what() << "\n";
+      return 2;
+    }
+  }
+  std::cerr << "regait: unknown command '" << argv[1] << "'\n\n" << kUsage;
+  return 2;
+}

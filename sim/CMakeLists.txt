@@ -1,0 +1,8 @@
+add_library(regait_sim
+  sim_state.cpp
+  fitness.cpp
+  evaluation.cpp
+  evaluation_config.cpp
+)
+target_include_directories(regait_sim PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(regait_sim PUBLIC regait_models regait_evolution nlohmann_json::nlohmann_json PRIVATE PkgConfig::ODE)

@@ -1,0 +1,187 @@
+#include "sim/evaluation.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+namespace regait::sim {
+
+namespace {
+
+double wrap_angle(double a) {
+  while (a > std::numbers::pi) a -= 2 * std::numbers::pi;
+  while (a <= -std::numbers::pi) a += 2 * std::numbers::pi;
+  return a;
+}
+
+// Per-foot bookkeeping for steps and slip. A stance lasts from one real touch-down to
+// the next real lift-off; losses of contact too short or too low to be a step (vibration)
+// do not end it. Slip is the horizontal displacement of the foot over each stance, so
+// jitter does not add up while sliding, skating and vibrating forward all do.
+struct FootTrack {
+  bool in_contact = true;
+  int air_ticks = 0;
+  double max_clearance_m = 0;
+  Eigen::Vector2d stance_start = Eigen::Vector2d::Zero();  // m, where the stance began
+  Eigen::Vector2d lift_off = Eigen::Vector2d::Zero();      // m, where contact was last lost
+};
+
+// Follows one evaluation tick by tick and produces its Measurements.
+class GaitMeter {
+ public:
+  GaitMeter(const SimState& s, const EvaluationConfig& config) : config_(config) {
+    const models::RobotModel& m = s.model();
+    head_start_ = s.head_position().z();
+    torso_start_ = s.body_position(m.torso_body);
+    last_yaw_ = s.torso_yaw();
+    for (int f = 0; f < s.foot_count(); ++f) {
+      FootTrack t;
+      const Eigen::Vector3d p = s.body_position(s.foot_body(f));
+      t.stance_start = p.head<2>();
+      feet_.push_back(t);
+      foot_start_.push_back(p);
+      sole_start_.push_back(s.body_lowest_z(s.foot_body(f)));
+    }
+  }
+
+  void observe(const SimState& s) {
+    heading_ += wrap_angle(s.torso_yaw() - last_yaw_);
+    last_yaw_ = s.torso_yaw();
+    for (int f = 0; f < s.foot_count(); ++f) {
+      FootTrack& t = feet_[f];
+      const Eigen::Vector2d p = s.body_position(s.foot_body(f)).head<2>();
+      const bool contact = s.foot_in_contact(f);
+      if (!contact) {
+        if (t.in_contact) t.lift_off = p;
+        ++t.air_ticks;
+        t.max_clearance_m = std::max(t.max_clearance_m, s.body_lowest_z(s.foot_body(f)) - sole_start_[f]);
+      } else if (!t.in_contact) {
+        if (t.air_ticks >= config_.step_min_air_ticks &&
+            t.max_clearance_m >= config_.step_min_clearance_m) {
+          ++steps_;
+          slip_ += (t.lift_off - t.stance_start).norm();
+          t.stance_start = p;
+        }
+        t.air_ticks = 0;
+        t.max_clearance_m = 0;
+      }
+      t.in_contact = contact;
+    }
+  }
+
+  bool fallen(const SimState& s) const {
+    return s.head_position().z() < config_.fall_height_fraction * head_start_ ||
+           s.torso_tilt() > config_.fall_tilt_rad;
+  }
+
+  Measurements measure(const SimState& s, bool fell) const {
+    const models::RobotModel& m = s.model();
+    Measurements out;
+    out.head_start_m = head_start_;
+    out.head_stop_m = s.head_position().z();
+    const Eigen::Vector3d torso = s.body_position(m.torso_body);
+    out.torso_forward_m = -(torso.y() - torso_start_.y());
+    out.lateral_m = std::abs(torso.x() - torso_start_.x());
+    out.heading_rad = heading_;
+    out.slip_m = slip_;
+    // The stance still going on at the end counts up to now (or to its lift-off).
+    for (int f = 0; f < s.foot_count(); ++f) {
+      const FootTrack& t = feet_[f];
+      const Eigen::Vector2d end = t.in_contact ? s.body_position(s.foot_body(f)).head<2>() : t.lift_off;
+      out.slip_m += (end - t.stance_start).norm();
+    }
+    out.steps = steps_;
+    out.fell = fell;
+    // Feet in model order: the first foot is the left one in elvina; eq. 2 sums both.
+    for (int f = 0; f < s.foot_count(); ++f) {
+      const double dy = s.body_position(s.foot_body(f)).y() - foot_start_[f].y();
+      (f == 0 ? out.foot_dy_left_m : out.foot_dy_right_m) += dy;
+    }
+    return out;
+  }
+
+ private:
+  const EvaluationConfig& config_;
+  double head_start_ = 0;
+  Eigen::Vector3d torso_start_;
+  double last_yaw_ = 0;
+  double heading_ = 0;
+  double slip_ = 0;
+  int steps_ = 0;
+  std::vector<FootTrack> feet_;
+  std::vector<Eigen::Vector3d> foot_start_;
+  std::vector<double> sole_start_;
+};
+
+evolution::JointUnits start_pose(const models::RobotModel& model) {
+  evolution::JointUnits start{};
+  for (int k = 0; k < kJointCount; ++k) start[k] = model.joints[k].start_units;
+  return start;
+}
+
+}  // namespace
+
+EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>& model,
+                                evolution::Controller& controller, const EvaluationConfig& config,
+                                TickObserver* observer, int ticks_override) {
+  SimState state(model);
+  controller.reset(start_pose(*model));
+  GaitMeter meter(state, config);
+  ServoTargets targets{};
+  const int ticks = ticks_override >= 0 ? ticks_override : config.ticks;
+
+  bool fell = false;
+  int survived = 0;
+  while (survived < ticks) {
+    controller.step(state.measured_units(), targets);
+    state.step(targets);
+    if (state.diverged()) break;
+    ++survived;
+    meter.observe(state);
+    if (observer) observer->on_tick(state, targets);
+    if (meter.fallen(state)) {
+      fell = true;
+      break;
+    }
+  }
+
+  EvaluationResult result;
+  if (state.diverged()) {
+    result.outcome.diverged = true;
+    result.outcome.fell = true;
+    result.outcome.survived_ticks = survived;
+    result.outcome.fitness = kFailedFitness;
+    return result;
+  }
+  result.measurements = meter.measure(state, fell);
+  // A gait that falls right after the window is not a gait: hold the last targets a
+  // little longer and run the fall test only.
+  for (int t = 0; !fell && t < config.settle_ticks; ++t) {
+    state.step(targets);
+    fell = state.diverged() || meter.fallen(state);
+  }
+  result.measurements.fell = fell;
+
+  const Measurements& m = result.measurements;
+  evolution::Outcome& o = result.outcome;
+  o.fitness = fitness(m, config.fitness);
+  o.distance_m = m.torso_forward_m;
+  o.lateral_m = m.lateral_m;
+  o.heading_deg = m.heading_rad * 180.0 / std::numbers::pi;
+  o.survived_ticks = survived;
+  o.fell = fell;
+  o.steps = m.steps;
+  o.slip_m = m.slip_m;
+  return result;
+}
+
+SimEvaluator::SimEvaluator(std::shared_ptr<const models::RobotModel> model, EvaluationConfig config)
+    : model_(std::move(model)), config_(std::move(config)) {}
+
+evolution::Outcome SimEvaluator::evaluate(const evolution::Genome& genome) const {
+  evolution::VrmController controller(std::make_shared<const evolution::Program>(genome),
+                                      config_.transition_ticks, config_.inputs);
+  return run_evaluation(model_, controller, config_).outcome;
+}
+
+}  // namespace regait::sim

@@ -1,0 +1,61 @@
+// One evaluation: a controller drives a fresh SimState from the start pose; the fall
+// test ends it early; the outcome and fitness are measured (DESIGN.md section 3).
+#pragma once
+
+#include <memory>
+
+#include "evolution/controller.hpp"
+#include "evolution/evaluator.hpp"
+#include "models/robot_model.hpp"
+#include "sim/fitness.hpp"
+#include "sim/sim_state.hpp"
+
+namespace regait::sim {
+
+struct EvaluationConfig {
+  int ticks = 2500;             // control ticks of the evaluation window (20 s at 125 Hz)
+  int settle_ticks = 125;       // ticks after the window with the last targets held, fall test only
+  int transition_ticks = 16;    // VRM controller: ticks per posture transition
+  evolution::ControllerInputs inputs = evolution::ControllerInputs::commanded;
+  double fall_height_fraction = 0.5;  // fall: head below this fraction of its start height
+  double fall_tilt_rad = 1.0471975511965976;  // fall: torso tilt over 60 degrees
+  // A foot counts as lifted after this many ticks without contact and this clearance;
+  // shorter or lower losses of contact are vibration, not steps.
+  int step_min_air_ticks = 4;
+  double step_min_clearance_m = 0.003;
+  FitnessConfig fitness;
+};
+
+// Watches an evaluation tick by tick (trajectory recording); not on the evolution path.
+class TickObserver {
+ public:
+  virtual ~TickObserver() = default;
+  virtual void on_tick(const SimState& state, const ServoTargets& targets) = 0;
+};
+
+struct EvaluationResult {
+  evolution::Outcome outcome;
+  Measurements measurements;
+};
+
+// Runs `controller` on a fresh SimState of `model`. Deterministic; thread-safe for
+// distinct controllers.
+EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>& model,
+                                evolution::Controller& controller, const EvaluationConfig& config,
+                                TickObserver* observer = nullptr, int ticks_override = -1);
+
+// The Evaluator evolution calls: compiles the genome into a VRM controller.
+class SimEvaluator final : public evolution::Evaluator {
+ public:
+  SimEvaluator(std::shared_ptr<const models::RobotModel> model, EvaluationConfig config);
+  evolution::Outcome evaluate(const evolution::Genome& genome) const override;
+
+  const EvaluationConfig& config() const noexcept { return config_; }
+  const models::RobotModel& model() const noexcept { return *model_; }
+
+ private:
+  std::shared_ptr<const models::RobotModel> model_;
+  EvaluationConfig config_;
+};
+
+}  // namespace regait::sim

@@ -1,0 +1,50 @@
+// Fitness functions: from what was measured in one evaluation to one number.
+// Pure functions, so they can be tested on known values without a simulation.
+#pragma once
+
+#include <string>
+
+
+namespace regait::sim {
+
+// What an evaluation measured, from which every fitness is computed.
+struct Measurements {
+  double head_start_m = 0;    // head height at the start, m
+  double head_stop_m = 0;     // head height when the evaluation ended, m
+  double foot_dy_left_m = 0;  // y displacement of the left foot (forward is -y), m
+  double foot_dy_right_m = 0; // y displacement of the right foot, m
+  double torso_forward_m = 0; // -y displacement of the torso, m
+  double lateral_m = 0;       // |x| displacement of the torso, m
+  double heading_rad = 0;     // accumulated heading change of the torso, rad (unwrapped)
+  double slip_m = 0;          // horizontal travel of feet while in contact, m
+  int steps = 0;              // lift-offs followed by touch-downs
+  bool fell = false;
+};
+
+enum class FitnessKind {
+  walk,   // regait's default: straight, stepping, non-slipping forward distance
+  paper,  // eq. 2 of the paper as printed: W (1 - h_start / h_stop) - (d_left + d_right)
+};
+
+struct FitnessConfig {
+  FitnessKind kind = FitnessKind::walk;
+  double paper_w = 10.0;          // W of eq. 2
+  // walk fitness (docs/decisions.md, "The default fitness"):
+  double step_length_m = 0.06;    // forward credit per step at most, m
+  double slip_weight = 1.0;       // per m of foot slip
+  double lateral_weight = 1.0;    // per m of sideways drift
+  double heading_weight = 0.2;    // m per rad of heading change
+  double fall_penalty = 1.0;      // m-equivalent lost by falling
+};
+
+double paper_fitness(const Measurements& m, double w);
+double walk_fitness(const Measurements& m, const FitnessConfig& config);
+double fitness(const Measurements& m, const FitnessConfig& config);
+
+// What a failed (diverged) evaluation scores: below anything a real one can.
+inline constexpr double kFailedFitness = -1e3;
+
+std::string to_string(FitnessKind kind);
+FitnessKind fitness_kind_from_string(const std::string& name);  // throws std::invalid_argument
+
+}  // namespace regait::sim

@@ -1,0 +1,345 @@
+#include "sim/sim_state.hpp"
+
+#include <ode/ode.h>
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+#include <queue>
+
+namespace regait::sim {
+
+namespace {
+
+// Bounds beyond which a robot of this size can only be a numerical blow-up.
+constexpr double kMaxLinearSpeed = 50.0;    // m/s
+constexpr double kMaxAngularSpeed = 500.0;  // rad/s
+constexpr double kMaxDistance = 100.0;      // m from the origin
+
+Eigen::Vector3d to_eigen(const dReal* v) { return {v[0], v[1], v[2]}; }
+
+// The rotation matrix ODE stores (3x4, row-major, padded) as Eigen.
+Eigen::Matrix3d rotation_of(const dReal* r) {
+  Eigen::Matrix3d m;
+  m << r[0], r[1], r[2], r[4], r[5], r[6], r[8], r[9], r[10];
+  return m;
+}
+
+void to_ode(const Eigen::Matrix3d& m, dMatrix3 r) {
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) r[i * 4 + j] = m(i, j);
+    r[i * 4 + 3] = 0;
+  }
+}
+
+// Lowest z of a geom with the given world pose.
+double lowest_z(const models::Shape& shape, const Eigen::Vector3d& centre,
+                const Eigen::Matrix3d& rot) {
+  switch (shape.kind) {
+    case models::ShapeKind::sphere:
+      return centre.z() - shape.size.x();
+    case models::ShapeKind::capsule: {
+      const Eigen::Vector3d half_axis = rot.col(2) * (shape.size.y() / 2);
+      return std::min(centre.z() - half_axis.z(), centre.z() + half_axis.z()) - shape.size.x();
+    }
+    case models::ShapeKind::box: {
+      const Eigen::Vector3d half = shape.size / 2;
+      // The lowest corner: each axis contributes |rot_zk| * half_k downwards.
+      return centre.z() - (std::abs(rot(2, 0)) * half.x() + std::abs(rot(2, 1)) * half.y() +
+                           std::abs(rot(2, 2)) * half.z());
+    }
+  }
+  return centre.z();
+}
+
+dGeomID create_geom(const models::Shape& shape) {
+  switch (shape.kind) {
+    case models::ShapeKind::box:
+      return dCreateBox(nullptr, shape.size.x(), shape.size.y(), shape.size.z());
+    case models::ShapeKind::capsule:
+      return dCreateCapsule(nullptr, shape.size.x(), shape.size.y());
+    case models::ShapeKind::sphere:
+      return dCreateSphere(nullptr, shape.size.x());
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+void ensure_ode_ready_for_this_thread() {
+  static std::once_flag process_once;
+  std::call_once(process_once, [] { dInitODE2(0); });
+  thread_local bool thread_ready = false;
+  if (!thread_ready) {
+    dAllocateODEDataForThread(dAllocateMaskAll);
+    thread_ready = true;
+  }
+}
+
+SimState::SimState(std::shared_ptr<const models::RobotModel> model) : model_(std::move(model)) {
+  ensure_ode_ready_for_this_thread();
+  const models::World& w = model_->world;
+  world_ = dWorldCreate();
+  dWorldSetGravity(world_, 0, 0, w.gravity);
+  dWorldSetERP(world_, w.erp);
+  dWorldSetCFM(world_, w.cfm);
+  dWorldSetQuickStepNumIterations(world_, w.quickstep_iterations);
+  dWorldSetAutoDisableFlag(world_, 0);
+  ground_ = dCreatePlane(nullptr, 0, 0, 1, 0);
+  contacts_ = dJointGroupCreate(0);
+  build_bodies();
+  build_joints();
+  place_start_pose();
+}
+
+SimState::~SimState() {
+  for (auto& body_geoms : geoms_)
+    for (dGeomID g : body_geoms) dGeomDestroy(g);
+  dGeomDestroy(ground_);
+  dJointGroupDestroy(contacts_);
+  dWorldDestroy(world_);  // destroys bodies and joints
+}
+
+void SimState::build_bodies() {
+  const auto& bodies = model_->bodies;
+  // Servo rotor inertia reflected through the gearbox, felt by the child link about
+  // the joint axis. It also conditions the light links for the solver (PHYSICS-FACTS).
+  std::vector<Eigen::Matrix3d> rotor(bodies.size(), Eigen::Matrix3d::Zero());
+  for (const auto& joint : model_->joints)
+    rotor[joint.child] += joint.servo.rotor_inertia * joint.axis * joint.axis.transpose();
+
+  foot_of_body_.assign(bodies.size(), -1);
+  geoms_.resize(bodies.size());
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    const models::Body& b = bodies[i];
+    dBodyID body = dBodyCreate(world_);
+    dMass mass;
+    switch (b.shape.kind) {
+      case models::ShapeKind::box:
+        dMassSetBoxTotal(&mass, b.mass, b.shape.size.x(), b.shape.size.y(), b.shape.size.z());
+        break;
+      case models::ShapeKind::capsule:
+        dMassSetCapsuleTotal(&mass, b.mass, 3, b.shape.size.x(), b.shape.size.y());
+        break;
+      case models::ShapeKind::sphere:
+        dMassSetSphereTotal(&mass, b.mass, b.shape.size.x());
+        break;
+    }
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) mass.I[r * 4 + c] += rotor[i](r, c);
+    dBodySetMass(body, &mass);
+    dBodySetPosition(body, b.position.x(), b.position.y(), b.position.z());
+    bodies_.push_back(body);
+
+    auto attach = [&](const models::Shape& shape) {
+      dGeomID g = create_geom(shape);
+      dGeomSetBody(g, body);
+      if (!shape.offset.isZero()) dGeomSetOffsetPosition(g, shape.offset.x(), shape.offset.y(), shape.offset.z());
+      geoms_[i].push_back(g);
+    };
+    attach(b.shape);
+    for (const auto& extra : b.extra_geoms) attach(extra);
+    if (b.is_foot) {
+      foot_of_body_[i] = static_cast<int>(feet_.size());
+      feet_.push_back(static_cast<int>(i));
+    }
+  }
+  foot_contact_.assign(feet_.size(), 0);
+}
+
+void SimState::build_joints() {
+  for (const auto& j : model_->joints) {
+    dJointID joint = dJointCreateHinge(world_, nullptr);
+    dJointAttach(joint, bodies_[j.parent], bodies_[j.child]);
+    dJointSetHingeAnchor(joint, j.anchor.x(), j.anchor.y(), j.anchor.z());
+    // ODE measures a hinge's angle as the parent's rotation relative to the child; the
+    // model's angles are the child's rotation about the axis, so ODE gets the axis reversed.
+    dJointSetHingeAxis(joint, -j.axis.x(), -j.axis.y(), -j.axis.z());
+    dJointSetHingeParam(joint, dParamLoStop, j.lo);
+    dJointSetHingeParam(joint, dParamHiStop, j.hi);
+    dJointSetHingeParam(joint, dParamFMax, j.servo.stall_torque);
+    dJointSetHingeParam(joint, dParamVel, 0);
+    joints_.push_back(joint);
+  }
+}
+
+// The model is given at zero joint angles. Rotate each child subtree about its joint
+// (parents first) to the start pose's angles, then rest the lowest point on the ground.
+// The hinges were created at zero pose, so ODE reads these angles from now on.
+void SimState::place_start_pose() {
+  const auto& bodies = model_->bodies;
+  const auto& joints = model_->joints;
+  const std::size_t n = bodies.size();
+  std::vector<Eigen::Vector3d> pos(n);
+  std::vector<Eigen::Matrix3d> rot(n, Eigen::Matrix3d::Identity());
+  for (std::size_t i = 0; i < n; ++i) pos[i] = bodies[i].position;
+  std::vector<Eigen::Vector3d> anchor(joints.size()), axis(joints.size());
+  std::vector<std::vector<int>> child_joints(n);
+  for (std::size_t k = 0; k < joints.size(); ++k) {
+    anchor[k] = joints[k].anchor;
+    axis[k] = joints[k].axis;
+    child_joints[joints[k].parent].push_back(static_cast<int>(k));
+  }
+  // Bodies of the subtree under `body`, itself included.
+  auto subtree = [&](int body) {
+    std::vector<int> out{body};
+    for (std::size_t q = 0; q < out.size(); ++q)
+      for (int k : child_joints[out[q]]) out.push_back(joints[k].child);
+    return out;
+  };
+  // Parents before children: breadth-first from the root (the body no joint moves).
+  std::vector<char> is_child(n, 0);
+  for (const auto& j : joints) is_child[j.child] = 1;
+  std::queue<int> order;
+  for (std::size_t i = 0; i < n; ++i)
+    if (!is_child[i]) order.push(static_cast<int>(i));
+  while (!order.empty()) {
+    const int body = order.front();
+    order.pop();
+    for (int k : child_joints[body]) {
+      const double angle = joints[k].angle_of(joints[k].start_units);
+      const Eigen::Matrix3d r = Eigen::AngleAxisd(angle, axis[k]).toRotationMatrix();
+      const Eigen::Vector3d a = anchor[k];
+      for (int b : subtree(joints[k].child)) {
+        pos[b] = a + r * (pos[b] - a);
+        rot[b] = r * rot[b];
+        for (int kk : child_joints[b]) {
+          anchor[kk] = a + r * (anchor[kk] - a);
+          axis[kk] = r * axis[kk];
+        }
+      }
+      order.push(joints[k].child);
+    }
+  }
+  double min_z = 1e9;
+  for (std::size_t i = 0; i < n; ++i) {
+    auto visit = [&](const models::Shape& s) {
+      min_z = std::min(min_z, lowest_z(s, pos[i] + rot[i] * s.offset, rot[i]));
+    };
+    visit(bodies[i].shape);
+    for (const auto& g : bodies[i].extra_geoms) visit(g);
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = pos[i] - Eigen::Vector3d(0, 0, min_z);
+    dBodySetPosition(bodies_[i], p.x(), p.y(), p.z());
+    dMatrix3 r;
+    to_ode(rot[i], r);
+    dBodySetRotation(bodies_[i], r);
+  }
+}
+
+void SimState::collide() noexcept {
+  const models::World& w = model_->world;
+  dJointGroupEmpty(contacts_);
+  std::fill(foot_contact_.begin(), foot_contact_.end(), 0);
+  constexpr int kMaxContactBuffer = 16;
+  dContact contact[kMaxContactBuffer];
+  const int max_contacts = std::min(w.max_contacts, kMaxContactBuffer);
+  for (std::size_t b = 0; b < geoms_.size(); ++b) {
+    for (dGeomID g : geoms_[b]) {
+      const int count = dCollide(g, ground_, max_contacts, &contact[0].geom, sizeof(dContact));
+      for (int c = 0; c < count; ++c) {
+        dSurfaceParameters& s = contact[c].surface;
+        s.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
+        s.mu = w.friction;
+        s.soft_erp = w.contact_erp;
+        s.soft_cfm = w.contact_cfm;
+        dJointID j = dJointCreateContact(world_, contacts_, &contact[c]);
+        dJointAttach(j, bodies_[b], nullptr);
+      }
+      if (count > 0 && foot_of_body_[b] >= 0) foot_contact_[foot_of_body_[b]] = 1;
+    }
+  }
+}
+
+void SimState::drive_servos(const ServoTargets& targets) noexcept {
+  const auto& joints = model_->joints;
+  for (std::size_t k = 0; k < joints.size(); ++k) {
+    const models::Joint& j = joints[k];
+    const double target = std::clamp(j.angle_of(targets[k]), j.lo, j.hi);
+    const double error = target - dJointGetHingeAngle(joints_[k]);
+    const double speed = std::clamp(j.servo.gain * error, -j.servo.max_speed, j.servo.max_speed);
+    dJointSetHingeParam(joints_[k], dParamVel, speed);
+  }
+}
+
+void SimState::step(const ServoTargets& targets) noexcept {
+  if (diverged_) return;
+  const models::World& w = model_->world;
+  const double dt = 1.0 / (w.control_hz * w.substeps);
+  for (int s = 0; s < w.substeps; ++s) {
+    drive_servos(targets);
+    collide();
+    if (w.stepper == models::StepperKind::dantzig)
+      dWorldStep(world_, dt);
+    else
+      dWorldQuickStep(world_, dt);
+    if (!finite_and_bounded()) {
+      diverged_ = true;
+      return;
+    }
+  }
+  ++tick_;
+}
+
+bool SimState::finite_and_bounded() const noexcept {
+  for (dBodyID b : bodies_) {
+    const Eigen::Vector3d p = to_eigen(dBodyGetPosition(b));
+    const Eigen::Vector3d v = to_eigen(dBodyGetLinearVel(b));
+    const Eigen::Vector3d w = to_eigen(dBodyGetAngularVel(b));
+    if (!p.allFinite() || !v.allFinite() || !w.allFinite()) return false;
+    if (p.norm() > kMaxDistance || v.norm() > kMaxLinearSpeed || w.norm() > kMaxAngularSpeed)
+      return false;
+  }
+  return true;
+}
+
+double SimState::joint_angle(int joint) const noexcept { return dJointGetHingeAngle(joints_[joint]); }
+double SimState::joint_velocity(int joint) const noexcept {
+  return dJointGetHingeAngleRate(joints_[joint]);
+}
+
+JointUnits SimState::measured_units() const noexcept {
+  JointUnits units{};
+  for (int k = 0; k < kJointCount; ++k) units[k] = model_->joints[k].units_of(joint_angle(k));
+  return units;
+}
+
+Eigen::Vector3d SimState::body_position(int body) const noexcept {
+  return to_eigen(dBodyGetPosition(bodies_[body]));
+}
+Eigen::Matrix3d SimState::body_rotation(int body) const noexcept {
+  return rotation_of(dBodyGetRotation(bodies_[body]));
+}
+Eigen::Vector3d SimState::body_linear_velocity(int body) const noexcept {
+  return to_eigen(dBodyGetLinearVel(bodies_[body]));
+}
+Eigen::Vector3d SimState::body_angular_velocity(int body) const noexcept {
+  return to_eigen(dBodyGetAngularVel(bodies_[body]));
+}
+
+Eigen::Vector3d SimState::head_position() const noexcept {
+  return body_position(model_->head_body) + body_rotation(model_->head_body) * model_->head_offset;
+}
+
+double SimState::body_lowest_z(int body) const noexcept {
+  const Eigen::Vector3d p = body_position(body);
+  const Eigen::Matrix3d r = body_rotation(body);
+  const models::Body& b = model_->bodies[body];
+  double z = lowest_z(b.shape, p + r * b.shape.offset, r);
+  for (const auto& g : b.extra_geoms) z = std::min(z, lowest_z(g, p + r * g.offset, r));
+  return z;
+}
+
+double SimState::torso_tilt() const noexcept {
+  const double up_z = body_rotation(model_->torso_body)(2, 2);
+  return std::acos(std::clamp(up_z, -1.0, 1.0));
+}
+
+double SimState::torso_yaw() const noexcept {
+  // The torso's forward axis is its -y column; yaw 0 faces -y.
+  const Eigen::Vector3d forward = -body_rotation(model_->torso_body).col(1);
+  return std::atan2(forward.x(), -forward.y());
+}
+
+}  // namespace regait::sim
