@@ -1,8 +1,8 @@
 #include "evolution/config.hpp"
 
 #include <functional>
-#include <sstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <vector>
 
 #include "evolution/genome.hpp"
@@ -120,8 +120,7 @@ EvolutionConfig evolution_preset(std::string_view name) {
     paper.batch_tournaments = 1;
     return paper;
   }
-  throw ConfigError("unknown evolution preset '" + std::string(name) +
-                    "' (known: default, paper)");
+  throw ConfigError("unknown evolution preset '" + std::string(name) + "' (known: default, paper)");
 }
 
 void validate(const EvolutionConfig& c) {
@@ -158,6 +157,7 @@ EvolutionConfig evolution_config_from_json(const nlohmann::json& section) {
 }
 
 nlohmann::json to_json(const EvolutionConfig& c) {
+  // clang-format off
   return nlohmann::json{
       {"population_size", c.population_size},
       {"tournament_size", c.tournament_size},
@@ -170,6 +170,7 @@ nlohmann::json to_json(const EvolutionConfig& c) {
       {"batch_tournaments", c.batch_tournaments},
       {"cache_capacity", c.cache_capacity},
   };
+  // clang-format on
 }
 
 }  // namespace regait::evolution

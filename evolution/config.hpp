@@ -21,11 +21,11 @@ class ConfigError : public std::runtime_error {
 };
 
 struct EvolutionConfig {
-  int population_size = 800;      // members, 8..1000000
-  int tournament_size = 4;        // must be 4: best two breed, worst two are replaced
-  double crossover_rate = 1.0;    // probability that the two winners cross over, 0..1
-  double homologous_ratio = 0.8;  // share of crossovers that are homologous (4 : 1), 0..1
-  double mutation_rate = 0.8;     // probability that a child is mutated, 0..1
+  int population_size = 800;          // members, 8..1000000
+  int tournament_size = 4;            // must be 4: best two breed, worst two are replaced
+  double crossover_rate = 1.0;        // probability that the two winners cross over, 0..1
+  double homologous_ratio = 0.8;      // share of crossovers that are homologous (4 : 1), 0..1
+  double mutation_rate = 0.8;         // probability that a child is mutated, 0..1
   double initial_length_mean = 20.0;  // instructions, Normal(mean, sd), > 0
   double initial_length_sd = 5.0;     // instructions, >= 0
   int max_length = 256;               // instructions, 1..256

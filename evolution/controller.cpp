@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
-#include <cstring>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -53,8 +53,7 @@ bool parse_number(std::string_view word, Number& value) {
 int parse_ticks(std::string_view word, const std::string& where) {
   int ticks = 0;
   if (!parse_number(word, ticks) || ticks < 1) {
-    throw GaitError(where + "ticks must be an integer >= 1, got '" +
-                                std::string(word) + "'");
+    throw GaitError(where + "ticks must be an integer >= 1, got '" + std::string(word) + "'");
   }
   return ticks;
 }
@@ -69,14 +68,14 @@ GaitTable::Posture parse_posture_line(std::string_view line, std::size_t line_nu
   posture.ticks = parse_ticks(trim(line.substr(0, colon)), where);
   const std::vector<std::string_view> words = split_whitespace(line.substr(colon + 1));
   if (words.size() != static_cast<std::size_t>(kJointCount)) {
-    throw GaitError(where + "expected " + std::to_string(kJointCount) +
-                                " joint units, got " + std::to_string(words.size()));
+    throw GaitError(where + "expected " + std::to_string(kJointCount) + " joint units, got " +
+                    std::to_string(words.size()));
   }
   for (int j = 0; j < kJointCount; ++j) {
     double units = 0.0;
     if (!parse_number(words[j], units) || !(units >= 0.0 && units <= kMaxUnits)) {
-      throw GaitError(where + "joint " + std::to_string(j) + ": '" +
-                                  std::string(words[j]) + "' is not a number in 0..255");
+      throw GaitError(where + "joint " + std::to_string(j) + ": '" + std::string(words[j]) +
+                      "' is not a number in 0..255");
     }
     posture.units[j] = units;
   }
@@ -127,8 +126,7 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
   if (tick_in_transition_ == 0) {
     // load r0..r11 with the inputs and r12..r23 with a copy of them (paper section 3.4)
     for (int j = 0; j < kJointCount; ++j) {
-      const bool use_measured =
-          inputs_ == ControllerInputs::measured && std::isfinite(measured[j]);
+      const bool use_measured = inputs_ == ControllerInputs::measured && std::isfinite(measured[j]);
       const double input = use_measured ? measured[j] : next_[j];
       regs_[j] = input;
       regs_[kFirstWorkRegister + j] = input;

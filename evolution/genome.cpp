@@ -146,8 +146,7 @@ void validate_instruction(const Instruction& instruction, std::size_t index) {
 Genome::Genome(std::vector<Instruction> code) : code_(std::move(code)) {
   if (code_.size() > static_cast<std::size_t>(kMaxGenomeLength)) {
     throw GenomeError("genome has " + std::to_string(code_.size()) +
-                      " instructions, more than the maximum " +
-                      std::to_string(kMaxGenomeLength));
+                      " instructions, more than the maximum " + std::to_string(kMaxGenomeLength));
   }
   for (std::size_t i = 0; i < code_.size(); ++i) validate_instruction(code_[i], i);
 }

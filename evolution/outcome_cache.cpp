@@ -6,7 +6,8 @@ std::uint64_t fingerprint(const Genome& genome) noexcept {
   // FNV-1a over the genes, then a splitmix64 finaliser to spread the bits
   std::uint64_t hash = 0xcbf29ce484222325ULL;
   for (const Instruction& instruction : genome.code()) {
-    for (std::uint8_t gene : {instruction.src1, instruction.src2, instruction.op, instruction.dst}) {
+    for (std::uint8_t gene :
+         {instruction.src1, instruction.src2, instruction.op, instruction.dst}) {
       hash = (hash ^ gene) * 0x100000001b3ULL;
     }
   }

@@ -15,8 +15,8 @@ namespace regait::evolution {
 
 struct Member {
   Genome genome;
-  std::optional<Outcome> outcome;  // empty until the member is first drawn for a tournament
-  std::uint64_t fingerprint = 0;   // fingerprint(genome), for the outcome cache
+  std::optional<Outcome> outcome;        // empty until the member is first drawn for a tournament
+  std::uint64_t fingerprint = 0;         // fingerprint(genome), for the outcome cache
   std::uint64_t born_in_tournament = 0;  // 0 for the initial population
 };
 

@@ -18,15 +18,15 @@ const EvolutionConfig& validated(const EvolutionConfig& config) {
 
 void check_seeds(const std::vector<Genome>& seeds, const EvolutionConfig& config) {
   if (seeds.size() > static_cast<std::size_t>(config.population_size)) {
-    throw std::invalid_argument(std::to_string(seeds.size()) + " seed genomes for a population of " +
+    throw std::invalid_argument(std::to_string(seeds.size()) +
+                                " seed genomes for a population of " +
                                 std::to_string(config.population_size));
   }
   for (std::size_t i = 0; i < seeds.size(); ++i) {
     if (seeds[i].size() > static_cast<std::size_t>(config.max_length)) {
-      throw std::invalid_argument("seed genome " + std::to_string(i + 1) + " has " +
-                                  std::to_string(seeds[i].size()) +
-                                  " instructions, more than max_length " +
-                                  std::to_string(config.max_length));
+      throw std::invalid_argument(
+          "seed genome " + std::to_string(i + 1) + " has " + std::to_string(seeds[i].size()) +
+          " instructions, more than max_length " + std::to_string(config.max_length));
     }
   }
 }
@@ -87,10 +87,9 @@ std::vector<std::size_t> SteadyStateTournament::draw_distinct_slots(std::size_t 
   return slots;
 }
 
-std::vector<bool> SteadyStateTournament::evaluate_batch(const std::vector<std::size_t>& slots) {
-  std::vector<bool> fresh(slots.size(), false);
-  std::vector<std::size_t> pending;  // positions in `slots` to evaluate, distinct genomes
-  std::vector<std::pair<std::size_t, std::size_t>> copies;  // (position, pending index)
+SteadyStateTournament::EvaluationPlan SteadyStateTournament::plan_evaluations(
+    const std::vector<std::size_t>& slots) {
+  EvaluationPlan plan;
   for (std::size_t position = 0; position < slots.size(); ++position) {
     const Member& member = population_[slots[position]];
     if (member.outcome) continue;
@@ -99,31 +98,42 @@ std::vector<bool> SteadyStateTournament::evaluate_batch(const std::vector<std::s
       ++cache_hits_;
       continue;
     }
-    const auto same = std::find_if(pending.begin(), pending.end(), [&](std::size_t other) {
-      const Member& twin = population_[slots[other]];
-      return twin.fingerprint == member.fingerprint && twin.genome == member.genome;
-    });
-    if (same != pending.end()) {
-      copies.emplace_back(position, static_cast<std::size_t>(same - pending.begin()));
+    // the same genome twice in one batch: evaluate it once
+    const auto same =
+        std::find_if(plan.pending.begin(), plan.pending.end(), [&](std::size_t other) {
+          const Member& twin = population_[slots[other]];
+          return twin.fingerprint == member.fingerprint && twin.genome == member.genome;
+        });
+    if (same != plan.pending.end()) {
+      plan.copies.emplace_back(position, static_cast<std::size_t>(same - plan.pending.begin()));
       ++cache_hits_;
       continue;
     }
-    pending.push_back(position);
+    plan.pending.push_back(position);
   }
+  return plan;
+}
+
+std::vector<bool> SteadyStateTournament::evaluate_batch(const std::vector<std::size_t>& slots) {
+  const EvaluationPlan plan = plan_evaluations(slots);
 
   // parallel part: reads genomes, writes only outcomes[i]
-  std::vector<Outcome> outcomes(pending.size());
-  pool_.run(pending.size(), [&](std::size_t i) {
-    outcomes[i] = evaluator_.evaluate(population_[slots[pending[i]]].genome);
+  std::vector<Outcome> outcomes(plan.pending.size());
+  pool_.run(plan.pending.size(), [&](std::size_t i) {
+    outcomes[i] = evaluator_.evaluate(population_[slots[plan.pending[i]]].genome);
   });
 
-  for (std::size_t i = 0; i < pending.size(); ++i) {
-    const std::size_t slot = slots[pending[i]];
+  // back on this thread, in position order: the cache sees the same sequence every run
+  std::vector<bool> fresh(slots.size(), false);
+  for (std::size_t i = 0; i < plan.pending.size(); ++i) {
+    const std::size_t slot = slots[plan.pending[i]];
     population_.set_outcome(slot, outcomes[i]);
     cache_.insert(population_[slot].genome, population_[slot].fingerprint, outcomes[i]);
-    fresh[pending[i]] = true;
+    fresh[plan.pending[i]] = true;
   }
-  for (const auto& [position, index] : copies) population_.set_outcome(slots[position], outcomes[index]);
+  for (const auto& [position, index] : plan.copies) {
+    population_.set_outcome(slots[position], outcomes[index]);
+  }
   return fresh;
 }
 

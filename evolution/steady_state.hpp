@@ -33,6 +33,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "evolution/config.hpp"
@@ -81,7 +82,15 @@ class SteadyStateTournament {
  private:
   using Tournament = std::array<std::size_t, 4>;  // population slots, in draw order
 
+  // Which members of a batch need the Evaluator; the rest get their outcome from the
+  // cache here. Positions index the batch's slot list.
+  struct EvaluationPlan {
+    std::vector<std::size_t> pending;  // positions to evaluate, distinct genomes
+    std::vector<std::pair<std::size_t, std::size_t>> copies;  // (position, pending index)
+  };
+
   std::vector<std::size_t> draw_distinct_slots(std::size_t count);
+  EvaluationPlan plan_evaluations(const std::vector<std::size_t>& slots);
   // Gives every slot an outcome; fresh[i] tells whether slots[i] was really evaluated.
   std::vector<bool> evaluate_batch(const std::vector<std::size_t>& slots);
   StatsRow run_tournament(const Tournament& tournament, std::size_t fresh_evaluations,

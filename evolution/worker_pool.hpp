@@ -36,11 +36,11 @@ class WorkerPool {
 
   std::vector<std::thread> helpers_;
   std::mutex mutex_;
-  std::condition_variable wake_;   // helpers wait here for a batch
-  std::condition_variable done_;   // run() waits here for the helpers
-  std::uint64_t batch_ = 0;        // guarded by mutex_: number of batches started
-  std::size_t busy_helpers_ = 0;   // guarded by mutex_
-  bool stopping_ = false;          // guarded by mutex_
+  std::condition_variable wake_;  // helpers wait here for a batch
+  std::condition_variable done_;  // run() waits here for the helpers
+  std::uint64_t batch_ = 0;       // guarded by mutex_: number of batches started
+  std::size_t busy_helpers_ = 0;  // guarded by mutex_
+  bool stopping_ = false;         // guarded by mutex_
   // the current batch: written under mutex_ before batch_ changes
   const std::function<void(std::size_t)>* item_ = nullptr;
   std::size_t count_ = 0;

@@ -101,7 +101,7 @@ TEST(VrmController, KeepsTheStateContinuousAndRoundsOnlyTheTargets) {
 TEST(VrmController, FractionalIncrementsAreRoundedPerTick) {
   // Reg12 = Reg1: joint 0 jumps from 0 to 10 in one transition of 4 ticks
   VrmController controller(program_of("1, 0, 1, 12,\n"
-                                       "12, 0, 2, 12,"),  // (r1 + r0) - r0 = r1
+                                      "12, 0, 2, 12,"),  // (r1 + r0) - r0 = r1
                            4);
   JointUnits start = filled(0.0);
   start[1] = 10.0;

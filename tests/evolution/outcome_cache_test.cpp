@@ -6,8 +6,8 @@ namespace regait::evolution {
 namespace {
 
 Genome genome_number(int n) {
-  return Genome({Instruction{static_cast<std::uint8_t>(n % 24), static_cast<std::uint8_t>(n / 24),
-                             1, 12}});
+  return Genome(
+      {Instruction{static_cast<std::uint8_t>(n % 24), static_cast<std::uint8_t>(n / 24), 1, 12}});
 }
 
 Outcome with_fitness(double fitness) {
@@ -37,7 +37,8 @@ TEST(OutcomeCache, ComparesGenomesNotOnlyFingerprints) {
 
 TEST(OutcomeCache, EvictsTheOldestBeyondItsCapacity) {
   OutcomeCache cache(3);
-  for (int n = 0; n < 5; ++n) cache.insert(genome_number(n), fingerprint(genome_number(n)), with_fitness(n));
+  for (int n = 0; n < 5; ++n)
+    cache.insert(genome_number(n), fingerprint(genome_number(n)), with_fitness(n));
   EXPECT_EQ(cache.size(), 3u);
   EXPECT_FALSE(cache.find(genome_number(0), fingerprint(genome_number(0))));
   EXPECT_FALSE(cache.find(genome_number(1), fingerprint(genome_number(1))));

@@ -55,12 +55,12 @@ TEST(Program, SineIgnoresSecondSource) {
 }
 
 TEST(Program, NonFiniteResultsBecomeZero) {
-  EXPECT_EQ(run_one(3, 1e200, 1e200), 0.0);            // inf
-  EXPECT_EQ(run_one(3, -1e200, 1e200), 0.0);           // -inf
-  EXPECT_EQ(run_one(1, 1.7e308, 1.7e308), 0.0);        // overflow to inf
-  EXPECT_EQ(run_one(4, 1.7e308, 0.5), 0.0);            // overflow to inf
-  EXPECT_EQ(run_one(2, kInfinity, kInfinity), 0.0);    // NaN
-  EXPECT_EQ(run_one(5, kInfinity, 0.0), 0.0);          // sin(inf) is NaN
+  EXPECT_EQ(run_one(3, 1e200, 1e200), 0.0);          // inf
+  EXPECT_EQ(run_one(3, -1e200, 1e200), 0.0);         // -inf
+  EXPECT_EQ(run_one(1, 1.7e308, 1.7e308), 0.0);      // overflow to inf
+  EXPECT_EQ(run_one(4, 1.7e308, 0.5), 0.0);          // overflow to inf
+  EXPECT_EQ(run_one(2, kInfinity, kInfinity), 0.0);  // NaN
+  EXPECT_EQ(run_one(5, kInfinity, 0.0), 0.0);        // sin(inf) is NaN
   EXPECT_EQ(run_one(1, std::nan(""), 1.0), 0.0);
 }
 

@@ -18,10 +18,12 @@ class PostureMatchEvaluator : public Evaluator {
  public:
   Outcome evaluate(const Genome& genome) const override {
     Registers regs{};
-    for (int j = 0; j < kIoRegisterCount; ++j) regs[j] = regs[kFirstWorkRegister + j] = 10.0 * j + 5.0;
+    for (int j = 0; j < kIoRegisterCount; ++j)
+      regs[j] = regs[kFirstWorkRegister + j] = 10.0 * j + 5.0;
     Program(genome).run(regs);
     double error = 0.0;
-    for (int j = 0; j < kIoRegisterCount; ++j) error += std::fabs(regs[kFirstWorkRegister + j] - 20.0 * j);
+    for (int j = 0; j < kIoRegisterCount; ++j)
+      error += std::fabs(regs[kFirstWorkRegister + j] - 20.0 * j);
     Outcome outcome;
     outcome.fitness = -error / 100.0;
     outcome.distance_m = regs[kFirstWorkRegister] / 100.0;
@@ -79,7 +81,8 @@ RunRecord run_steps(const EvolutionConfig& config, std::uint64_t seed, int threa
   for (int i = 0; i < steps; ++i) {
     for (const StatsRow& row : run.step()) record.rows.push_back(row);
   }
-  for (const Member& member : run.population().members()) record.final_genomes.push_back(member.genome);
+  for (const Member& member : run.population().members())
+    record.final_genomes.push_back(member.genome);
   record.best = run.best();
   return record;
 }
@@ -100,7 +103,8 @@ TEST(SteadyStateTournament, ChildrenReplaceExactlyTheTwoWorst) {
     ASSERT_EQ(drawn.size(), 4u);
     // rank the four by the evaluator's fitness (ties: draw order)
     std::vector<std::pair<double, std::size_t>> ranked;
-    for (std::size_t i = 0; i < 4; ++i) ranked.emplace_back(-evaluator.evaluate(drawn[i]).fitness, i);
+    for (std::size_t i = 0; i < 4; ++i)
+      ranked.emplace_back(-evaluator.evaluate(drawn[i]).fitness, i);
     std::stable_sort(ranked.begin(), ranked.end(),
                      [](const auto& x, const auto& y) { return x.first < y.first; });
     std::set<std::size_t> replaced;
@@ -201,7 +205,8 @@ TEST(SteadyStateTournament, StatsRowsAreConsistent) {
       rows.push_back(row);
     }
     double total = 0.0;
-    for (const Member& member : run.population().members()) total += static_cast<double>(member.genome.size());
+    for (const Member& member : run.population().members())
+      total += static_cast<double>(member.genome.size());
     EXPECT_DOUBLE_EQ(rows.back().mean_length, total / 32.0);
   }
   for (std::size_t i = 0; i < rows.size(); ++i) {
@@ -255,9 +260,9 @@ TEST(SteadyStateTournament, SeedsFillTheFirstSlots) {
   }
   for (int i = 0; i < 30; ++i) run.step();  // an empty genome in the population is fine
 
-  EXPECT_THROW(SteadyStateTournament(small_config(8, 2), evaluator, 2, 1,
-                                     std::vector<Genome>(9, Genome{})),
-               std::invalid_argument);
+  EXPECT_THROW(
+      SteadyStateTournament(small_config(8, 2), evaluator, 2, 1, std::vector<Genome>(9, Genome{})),
+      std::invalid_argument);
   EvolutionConfig short_genomes = small_config(8, 2);
   short_genomes.max_length = 1;
   short_genomes.initial_length_mean = 1.0;

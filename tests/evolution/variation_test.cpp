@@ -21,7 +21,8 @@ Instruction instruction_number(int id) {
 // instruction of a child tells which parent and position it came from.
 Genome tagged_genome(int first, std::size_t length) {
   Code code;
-  for (std::size_t i = 0; i < length; ++i) code.push_back(instruction_number(first + static_cast<int>(i)));
+  for (std::size_t i = 0; i < length; ++i)
+    code.push_back(instruction_number(first + static_cast<int>(i)));
   return Genome(std::move(code));
 }
 
