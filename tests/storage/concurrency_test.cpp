@@ -1,0 +1,84 @@
+// Concurrency: writer processes record evolution runs through BatchWriters while this
+// process queries the best genomes through its own Archive. No SQLITE_BUSY may escape
+// (a writer exits 2 on any error, the reader would throw) and every snapshot the reader
+// sees must be consistent and never go back in time.
+#include <gtest/gtest.h>
+
+#include <csignal>
+
+#include "child_process.hpp"
+#include "storage/archive.hpp"
+#include "storage_test_util.hpp"
+
+namespace regait::storage {
+namespace {
+
+constexpr long long kTournaments = 3000;
+
+TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
+  testing::TempDir dir;
+  const std::string path = dir.file("shared.db");
+  { Archive create(path); }  // so the writers race on writes, not on creating the schema
+  auto first = testing::spawn({REGAIT_ARCHIVE_WRITER, "evolve", path, std::to_string(kTournaments), "64"});
+  auto second = testing::spawn({REGAIT_ARCHIVE_WRITER, "evolve", path, std::to_string(kTournaments), "200"});
+  ASSERT_EQ(first.read_line(10000).rfind("run ", 0), 0u);
+  ASSERT_EQ(second.read_line(10000).rfind("run ", 0), 0u);
+
+  Archive reader(path);
+  EXPECT_EQ(reader.crashed_runs_marked(), 0);  // live writers' runs are left alone
+  const std::int64_t condition = reader.find_body_condition("model", "")->id;
+  ArchiveCounts last;
+  double last_best = -1.0;
+  int snapshots = 0;
+  int statuses[2] = {-1, -1};
+  // Reaps a finished writer into `status` (-1 while it runs).
+  auto running = [](testing::Child& child, int& status) {
+    if (status != -1) return false;
+    int reaped = 0;
+    if (::waitpid(child.pid, &reaped, WNOHANG) == 0) return true;
+    status = reaped;
+    return false;
+  };
+  while (true) {
+    const ArchiveCounts now = reader.counts();
+    // A genome and its evaluation are queued by one call, so land in one batch.
+    EXPECT_EQ(now.genomes, now.evaluations);
+    // Per run, the stats row of the last tournament may be in the next batch.
+    EXPECT_GE(now.run_stats, now.evaluations - 2);
+    EXPECT_LE(now.run_stats, now.evaluations);
+    EXPECT_GE(now.evaluations, last.evaluations);
+    EXPECT_GE(now.run_stats, last.run_stats);
+    const auto best = reader.best({condition, RankBy::fitness, 5, std::nullopt});
+    if (!best.empty()) {
+      EXPECT_GE(best.front().evaluation.numbers.fitness, last_best);
+      last_best = best.front().evaluation.numbers.fitness;
+      for (std::size_t i = 1; i < best.size(); ++i) {
+        EXPECT_GE(best[i - 1].evaluation.numbers.fitness, best[i].evaluation.numbers.fitness);
+      }
+    }
+    last = now;
+    ++snapshots;
+    const bool first_running = running(first, statuses[0]);
+    const bool second_running = running(second, statuses[1]);
+    if (!first_running && !second_running) break;
+  }
+  ::close(first.out);
+  ::close(second.out);
+  for (const int status : statuses) {
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "a writer failed: status " << status;
+  }
+  const auto runs = reader.runs();
+  ASSERT_EQ(runs.size(), 2u);
+  for (const auto& run : runs) {
+    EXPECT_EQ(run.status, RunStatus::finished) << "run " << run.id << ": a writer failed";
+    EXPECT_EQ(reader.run_stats(run.id).size(), static_cast<std::size_t>(kTournaments));
+  }
+  const ArchiveCounts end = reader.counts();
+  EXPECT_EQ(end.evaluations, 2 * kTournaments);
+  EXPECT_EQ(end.run_stats, 2 * kTournaments);
+  EXPECT_GT(snapshots, 10);
+  EXPECT_EQ(reader.check(), "ok");
+}
+
+}  // namespace
+}  // namespace regait::storage
