@@ -50,11 +50,6 @@ void write_json_file(const std::filesystem::path& path, const nlohmann::json& va
   std::filesystem::rename(tmp, path);
 }
 
-nlohmann::json outcome_json(const evolution::Outcome& o) {
-  return {{"fitness", o.fitness},   {"distance_m", o.distance_m},         {"lateral_m", o.lateral_m},
-          {"heading_deg", o.heading_deg}, {"survived_ticks", o.survived_ticks}, {"fell", o.fell},
-          {"steps", o.steps},       {"slip_m", o.slip_m},                 {"diverged", o.diverged}};
-}
 
 }  // namespace
 
@@ -105,7 +100,7 @@ int cmd_evolve(int argc, char** argv) {
     evolution::save_genome_file(c.genome, best_path.string());
     nlohmann::json line = {{"event", "best"}, {"tournament", c.tournament},
                            {"genome", evolution::content_hash(c.genome)},
-                           {"length", c.genome.size()}, {"outcome", outcome_json(c.outcome)}};
+                           {"length", c.genome.size()}, {"outcome", evolution::to_json(c.outcome)}};
     std::cout << line.dump() << std::endl;
   });
 
@@ -168,7 +163,7 @@ int cmd_evolve(int argc, char** argv) {
     summary["best"] = {{"genome", evolution::content_hash(best->genome)},
                        {"tournament", best->tournament},
                        {"length", best->genome.size()},
-                       {"outcome", outcome_json(best->outcome)}};
+                       {"outcome", evolution::to_json(best->outcome)}};
   }
   write_json_file(out_dir / "summary.json", summary);
   std::cout << nlohmann::json{{"event", "finished"}, {"summary", summary}}.dump() << std::endl;

@@ -16,12 +16,7 @@ namespace {
 
 void print_outcome(const evolution::Outcome& o, int ticks, bool as_json) {
   if (as_json) {
-    const nlohmann::json j = {{"fitness", o.fitness},         {"distance_m", o.distance_m},
-                              {"lateral_m", o.lateral_m},     {"heading_deg", o.heading_deg},
-                              {"survived_ticks", o.survived_ticks}, {"fell", o.fell},
-                              {"steps", o.steps},             {"slip_m", o.slip_m},
-                              {"diverged", o.diverged}};
-    std::cout << j.dump() << "\n";
+    std::cout << evolution::to_json(o).dump() << "\n";
     return;
   }
   std::cout << std::fixed << std::setprecision(4) << "fitness      " << o.fitness << "\n"
@@ -31,7 +26,8 @@ void print_outcome(const evolution::Outcome& o, int ticks, bool as_json) {
             << "survived     " << o.survived_ticks << " / " << ticks << " ticks\n"
             << "fell         " << (o.fell ? "yes" : "no") << "\n"
             << "steps        " << o.steps << "\n"
-            << std::setprecision(4) << "slip         " << o.slip_m << " m\n";
+            << std::setprecision(4) << "slip         " << o.slip_m << " m\n"
+            << std::setprecision(2) << "energy       " << o.energy_j << " J\n";
   if (o.diverged) std::cout << "diverged     yes (numerical blow-up)\n";
 }
 

@@ -1,5 +1,6 @@
 add_library(regait_evolution
   genome.cpp
+  outcome.cpp
   program.cpp
   controller.cpp
   rng.cpp

@@ -2,6 +2,8 @@
 // evolution/ never includes ODE.
 #pragma once
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "evolution/genome.hpp"
 
 namespace regait::evolution {
@@ -16,12 +18,16 @@ struct Outcome {
   int survived_ticks = 0;     // control ticks before the fall (or all of them)
   bool fell = false;
   int steps = 0;              // foot lift-offs followed by touch-downs, both feet
-  double slip_m = 0.0;        // total horizontal travel of feet while in contact, m
+  double slip_m = 0.0;        // horizontal displacement of the feet over their stances, m
   double energy_j = 0.0;      // mechanical work of the servos, J
   bool diverged = false;      // numerical blow-up: scored as a failed evaluation
 
   friend bool operator==(const Outcome&, const Outcome&) = default;
 };
+
+// {"fitness":…, "distance_m":…, "lateral_m":…, "heading_deg":…, "survived_ticks":…,
+//  "fell":…, "steps":…, "slip_m":…, "energy_j":…, "diverged":…}: what the CLI prints.
+nlohmann::json to_json(const Outcome& outcome);
 
 class Evaluator {
  public:

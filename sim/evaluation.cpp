@@ -45,6 +45,8 @@ class GaitMeter {
   }
 
   void observe(const SimState& s) {
+    const double dt = 1.0 / s.model().world.control_hz;
+    for (int j = 0; j < kJointCount; ++j) energy_ += std::abs(s.joint_torque(j) * s.joint_velocity(j)) * dt;
     heading_ += wrap_angle(s.torso_yaw() - last_yaw_);
     last_yaw_ = s.torso_yaw();
     for (int f = 0; f < s.foot_count(); ++f) {
@@ -84,6 +86,7 @@ class GaitMeter {
     out.lateral_m = std::abs(torso.x() - torso_start_.x());
     out.heading_rad = heading_;
     out.slip_m = slip_;
+    out.energy_j = energy_;
     // The stance still going on at the end counts up to now (or to its lift-off).
     for (int f = 0; f < s.foot_count(); ++f) {
       const FootTrack& t = feet_[f];
@@ -107,6 +110,7 @@ class GaitMeter {
   double last_yaw_ = 0;
   double heading_ = 0;
   double slip_ = 0;
+  double energy_ = 0;
   int steps_ = 0;
   std::vector<FootTrack> feet_;
   std::vector<Eigen::Vector3d> foot_start_;
@@ -154,6 +158,7 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
     return result;
   }
   result.measurements = meter.measure(state, fell);
+  result.measurements.survived_fraction = static_cast<double>(survived) / std::max(ticks, 1);
   // A gait that falls right after the window is not a gait: hold the last targets a
   // little longer and run the fall test only.
   for (int t = 0; !fell && t < config.settle_ticks; ++t) {
@@ -172,6 +177,7 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
   o.fell = fell;
   o.steps = m.steps;
   o.slip_m = m.slip_m;
+  o.energy_j = m.energy_j;
   return result;
 }
 

@@ -65,6 +65,10 @@ FitnessConfig fitness_from_json(const json& section, FitnessConfig f) {
       f.heading_weight = read_number(v, path, 0, 1e3);
     } else if (key == "fall_penalty") {
       f.fall_penalty = read_number(v, path, 0, 1e3);
+    } else if (key == "step_bonus_m") {
+      f.step_bonus_m = read_number(v, path, 0, 1);
+    } else if (key == "step_bonus_max") {
+      f.step_bonus_max = read_int(v, path, 0, 1'000'000);
     } else {
       fail(path, "unknown key");
     }
@@ -134,7 +138,9 @@ json to_json(const EvaluationConfig& c) {
         {"slip_weight", c.fitness.slip_weight},
         {"lateral_weight", c.fitness.lateral_weight},
         {"heading_weight", c.fitness.heading_weight},
-        {"fall_penalty", c.fitness.fall_penalty}}},
+        {"fall_penalty", c.fitness.fall_penalty},
+        {"step_bonus_m", c.fitness.step_bonus_m},
+        {"step_bonus_max", c.fitness.step_bonus_max}}},
   };
 }
 

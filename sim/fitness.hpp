@@ -16,9 +16,11 @@ struct Measurements {
   double torso_forward_m = 0; // -y displacement of the torso, m
   double lateral_m = 0;       // |x| displacement of the torso, m
   double heading_rad = 0;     // accumulated heading change of the torso, rad (unwrapped)
-  double slip_m = 0;          // horizontal travel of feet while in contact, m
+  double slip_m = 0;          // horizontal displacement of feet over their stances, m
+  double energy_j = 0;        // mechanical work of the servos, sum of |torque x speed| dt, J
   int steps = 0;              // lift-offs followed by touch-downs
   bool fell = false;
+  double survived_fraction = 1;  // share of the window survived before a fall, 0..1
 };
 
 enum class FitnessKind {
@@ -34,7 +36,10 @@ struct FitnessConfig {
   double slip_weight = 1.0;       // per m of foot slip
   double lateral_weight = 1.0;    // per m of sideways drift
   double heading_weight = 0.2;    // m per rad of heading change
-  double fall_penalty = 1.0;      // m-equivalent lost by falling
+  double fall_penalty = 1.0;      // m-equivalent lost by falling at once; half of it by
+                                  // falling at the very end
+  double step_bonus_m = 0.002;    // per step, for at most step_bonus_max steps: a gradient
+  int step_bonus_max = 50;        // from standing still towards stepping
 };
 
 double paper_fitness(const Measurements& m, double w);

@@ -66,6 +66,31 @@ dGeomID create_geom(const models::Shape& shape) {
 
 }  // namespace
 
+namespace {
+
+// ODE's default step threading is one process-wide object that is not safe to use from
+// several threads at once; each thread gets its own self-threaded implementation.
+class ThreadStepper {
+ public:
+  ThreadStepper() : impl_(dThreadingAllocateSelfThreadedImplementation()) {}
+  ~ThreadStepper() { dThreadingFreeImplementation(impl_); }
+  ThreadStepper(const ThreadStepper&) = delete;
+  ThreadStepper& operator=(const ThreadStepper&) = delete;
+  void attach(dWorldID world) const {
+    dWorldSetStepThreadingImplementation(world, dThreadingImplementationGetFunctions(impl_), impl_);
+  }
+
+ private:
+  dThreadingImplementationID impl_;
+};
+
+const ThreadStepper& this_thread_stepper() {
+  thread_local ThreadStepper stepper;
+  return stepper;
+}
+
+}  // namespace
+
 void ensure_ode_ready_for_this_thread() {
   static std::once_flag process_once;
   std::call_once(process_once, [] { dInitODE2(0); });
@@ -80,6 +105,7 @@ SimState::SimState(std::shared_ptr<const models::RobotModel> model) : model_(std
   ensure_ode_ready_for_this_thread();
   const models::World& w = model_->world;
   world_ = dWorldCreate();
+  this_thread_stepper().attach(world_);
   dWorldSetGravity(world_, 0, 0, w.gravity);
   dWorldSetERP(world_, w.erp);
   dWorldSetCFM(world_, w.cfm);
@@ -148,8 +174,10 @@ void SimState::build_bodies() {
 }
 
 void SimState::build_joints() {
+  feedback_ = std::make_unique<dJointFeedback[]>(model_->joints.size());
   for (const auto& j : model_->joints) {
     dJointID joint = dJointCreateHinge(world_, nullptr);
+    dJointSetFeedback(joint, &feedback_[joints_.size()]);
     dJointAttach(joint, bodies_[j.parent], bodies_[j.child]);
     dJointSetHingeAnchor(joint, j.anchor.x(), j.anchor.y(), j.anchor.z());
     // ODE measures a hinge's angle as the parent's rotation relative to the child; the
@@ -297,6 +325,20 @@ bool SimState::finite_and_bounded() const noexcept {
 double SimState::joint_angle(int joint) const noexcept { return dJointGetHingeAngle(joints_[joint]); }
 double SimState::joint_velocity(int joint) const noexcept {
   return dJointGetHingeAngleRate(joints_[joint]);
+}
+
+double SimState::joint_torque(int joint) const noexcept {
+  // The hinge's own rows transmit no torque about its axis, so the axial part of the
+  // wrench on the child, taken about the anchor, is the servo's (motor and stops).
+  const dJointFeedback& f = feedback_[joint];
+  dVector3 anchor;
+  dJointGetHingeAnchor(joints_[joint], anchor);
+  dVector3 axis;
+  dJointGetHingeAxis(joints_[joint], axis);
+  const Eigen::Vector3d lever = to_eigen(anchor) - body_position(model_->joints[joint].child);
+  const Eigen::Vector3d about_anchor = to_eigen(f.t2) - lever.cross(to_eigen(f.f2));
+  // ODE's axis is the model's reversed (build_joints).
+  return -about_anchor.dot(to_eigen(axis));
 }
 
 JointUnits SimState::measured_units() const noexcept {

@@ -18,6 +18,7 @@ struct dxBody;
 struct dxGeom;
 struct dxJoint;
 struct dxJointGroup;
+struct dJointFeedback;
 
 namespace regait::sim {
 
@@ -47,6 +48,8 @@ class SimState {
 
   double joint_angle(int joint) const noexcept;     // rad
   double joint_velocity(int joint) const noexcept;  // rad/s
+  // Torque the servo (motor and stop) applied about the joint axis in the last step, N·m.
+  double joint_torque(int joint) const noexcept;
   JointUnits measured_units() const noexcept;       // servo units, continuous
   Eigen::Vector3d body_position(int body) const noexcept;       // m, world
   Eigen::Matrix3d body_rotation(int body) const noexcept;       // body -> world
@@ -80,6 +83,7 @@ class SimState {
   std::vector<dxBody*> bodies_;
   std::vector<std::vector<dxGeom*>> geoms_;  // per body
   std::vector<dxJoint*> joints_;
+  std::unique_ptr<dJointFeedback[]> feedback_;  // per joint, filled by every step
   std::vector<int> feet_;
   std::vector<char> foot_contact_;
   std::vector<int> foot_of_body_;  // body -> foot index or -1

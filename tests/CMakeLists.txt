@@ -12,6 +12,8 @@ endfunction()
 
 add_subdirectory(models)
 add_subdirectory(evolution)
+add_subdirectory(sim)
+add_subdirectory(cli)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/storage/CMakeLists.txt)  # TEMP until storage lands
   add_subdirectory(storage)
 endif()

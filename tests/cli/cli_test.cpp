@@ -1,0 +1,163 @@
+// The regait binary end to end: real child processes, real files.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int status = -1;
+  std::string out;
+  std::string err;
+};
+
+// Runs the regait binary with `args` (a shell-quoted string), capturing both streams.
+Result regait(const std::string& args) {
+  const fs::path err_file = fs::temp_directory_path() / ("regait-cli-test-" + std::to_string(::getpid()) + ".err");
+  const std::string command = std::string(REGAIT_BINARY) + " " + args + " 2>" + err_file.string();
+  Result r;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  std::array<char, 4096> buffer{};
+  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe)) r.out.append(buffer.data(), n);
+  const int raw = ::pclose(pipe);
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  std::ifstream err(err_file);
+  std::stringstream text;
+  text << err.rdbuf();
+  r.err = text.str();
+  fs::remove(err_file);
+  return r;
+}
+
+std::string read(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("regait-cli-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// A configuration small enough for tests: short evaluations, a small population.
+fs::path small_config(const fs::path& dir) {
+  const fs::path path = dir / "small.json";
+  std::ofstream(path) << R"({"evolution": {"population_size": 16}, "evaluation": {"ticks": 250}})";
+  return path;
+}
+
+constexpr const char* kPaperExample =
+    "8, 22, 3, 12,\n19, 11, 2, 16,\n15, 12, 3, 12,\n8, 3, 4, 19,\n12, 12, 4, 21,\n1, 6, 5, 12,\n"
+    "20, 3, 1, 19,\n9, 12, 2, 21,\n23, 5, 3, 19,\n16, 9, 3, 14,\n13, 21, 5, 19,\n6, 13, 5, 14,\n"
+    "16, 22, 3, 16,\n16, 3, 4, 18,\n8, 19, 2, 13,\n20, 5, 3, 20,\n13, 6, 1, 14,\n";
+
+TEST(Cli, ShowPrintsThePapersListing) {
+  const fs::path dir = scratch("show");
+  std::ofstream(dir / "paper.genome") << kPaperExample;
+  const Result r = regait("show " + (dir / "paper.genome").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  // The paper's listing, line for line; its third line prints '/' for the genome's op 3
+  // (MUL), an erratum in the paper (docs/decisions.md): the genome decides.
+  EXPECT_EQ(r.out,
+            "Reg12 = Reg8 * Reg22;\nReg16 = Reg19 - Reg11;\nReg12 = Reg15 * Reg12;\nReg19 = Reg8 / Reg3;\n"
+            "Reg21 = Reg12 / Reg12;\nReg12 = sin(Reg1);\nReg19 = Reg20 + Reg3;\nReg21 = Reg9 - Reg12;\n"
+            "Reg19 = Reg23 * Reg5;\nReg14 = Reg16 * Reg9;\nReg19 = sin(Reg13);\nReg14 = sin(Reg6);\n"
+            "Reg16 = Reg16 * Reg22;\nReg18 = Reg16 / Reg3;\nReg13 = Reg8 - Reg19;\nReg20 = Reg20 * Reg5;\n"
+            "Reg14 = Reg13 + Reg6;\n");
+}
+
+TEST(Cli, EverySubcommandHasHelp) {
+  for (const char* command : {"evolve", "replay", "show"}) {
+    const Result r = regait(std::string(command) + " --help");
+    EXPECT_EQ(r.status, 0) << command;
+    EXPECT_NE(r.out.find("usage: regait " + std::string(command)), std::string::npos) << r.out;
+  }
+  EXPECT_EQ(regait("--help").status, 0);
+}
+
+TEST(Cli, BadFlagsAndBadFilesExitTwoWithAMessage) {
+  Result r = regait("evolve --no-such-flag");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("unknown option --no-such-flag"), std::string::npos) << r.err;
+  r = regait("replay /no/such.genome");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("/no/such.genome"), std::string::npos) << r.err;
+  const fs::path dir = scratch("bad");
+  std::ofstream(dir / "bad.genome") << "8, 22, 3, 12,\n8, 22, 9, 12,\n";
+  r = regait("show " + (dir / "bad.genome").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("line 2"), std::string::npos) << r.err;
+  r = regait("evolve --tournaments 3 --minutes 1");
+  EXPECT_EQ(r.status, 2);
+  r = regait("evolve --threads zero");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--threads"), std::string::npos) << r.err;
+  std::ofstream(dir / "typo.json") << R"({"evaluation": {"tiks": 5}})";
+  r = regait("evolve --config " + (dir / "typo.json").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("evaluation.tiks"), std::string::npos) << r.err;
+  r = regait("frobnicate");
+  EXPECT_EQ(r.status, 2);
+}
+
+TEST(Cli, ReplayPrintsTheOutcomeAsJson) {
+  const fs::path dir = scratch("replay");
+  std::ofstream(dir / "empty.genome") << "";
+  const Result r = regait("replay " + (dir / "empty.genome").string() + " --ticks 300 --json --trajectory " +
+                          (dir / "t.csv").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* key : {"fitness", "distance_m", "lateral_m", "heading_deg", "survived_ticks", "fell",
+                          "steps", "slip_m"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["survived_ticks"], 300);
+  EXPECT_EQ(j["fell"], false);
+  const std::string csv = read(dir / "t.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 301);  // header + one row per tick
+  EXPECT_EQ(csv.rfind("tick,time_s,torso_x", 0), 0u);
+}
+
+TEST(Cli, EvolveWritesItsFilesAndTheBestGenomeReplays) {
+  const fs::path dir = scratch("evolve");
+  const Result r = regait("evolve --config " + small_config(dir).string() + " --seed 3 --tournaments 20 --out " +
+                          (dir / "run").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("tournament "), std::string::npos) << "a progress line";
+  const std::string stats = read(dir / "run/stats.csv");
+  EXPECT_EQ(stats.rfind("tournament,best_fitness,tournament_best_fitness,mean_length,best_distance_m\n", 0), 0u);
+  EXPECT_EQ(std::count(stats.begin(), stats.end(), '\n'), 21);
+  const auto config = nlohmann::json::parse(read(dir / "run/config.json"));
+  EXPECT_EQ(config["evolution"]["population_size"], 16);
+  const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
+  EXPECT_EQ(summary["tournaments"], 20);
+  // The best genome replays (with the run's config.json) to the fitness evolution saw.
+  const Result replay = regait("replay " + (dir / "run/best.genome").string() + " --json");
+  ASSERT_EQ(replay.status, 0) << replay.err;
+  EXPECT_EQ(nlohmann::json::parse(replay.out)["fitness"], summary["best"]["outcome"]["fitness"]);
+}
+
+TEST(Cli, EvolveIsBitIdenticalForOneAndTwoThreads) {
+  const fs::path dir = scratch("threads");
+  const std::string common = "evolve --quiet --config " + small_config(dir).string() + " --seed 7 --tournaments 24";
+  ASSERT_EQ(regait(common + " --threads 1 --out " + (dir / "one").string()).status, 0);
+  ASSERT_EQ(regait(common + " --threads 2 --out " + (dir / "two").string()).status, 0);
+  EXPECT_EQ(read(dir / "one/stats.csv"), read(dir / "two/stats.csv"));
+  EXPECT_EQ(read(dir / "one/best.genome"), read(dir / "two/best.genome"));
+  ASSERT_EQ(regait(common + " --seed 8 --threads 2 --out " + (dir / "other").string()).status, 0);
+  EXPECT_NE(read(dir / "one/stats.csv"), read(dir / "other/stats.csv"));
+}
+
+}  // namespace
