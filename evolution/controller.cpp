@@ -120,6 +120,7 @@ void VrmController::reset(const JointUnits& start) noexcept {
   from_ = start;
   next_ = start;
   tick_in_transition_ = 0;
+  ran_ = false;
 }
 
 void VrmController::step(const JointUnits& measured, ServoTargets& targets) noexcept {
@@ -132,6 +133,7 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
       regs_[kFirstWorkRegister + j] = input;
     }
     program_->run(regs_);
+    ran_ = true;
     // the outputs r12..r23 become the next internal state, kept continuous
     from_ = next_;
     for (int j = 0; j < kJointCount; ++j) {
@@ -142,6 +144,10 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
   ++tick_in_transition_;
   interpolate(from_, next_, tick_in_transition_, transition_ticks_, targets);
   if (tick_in_transition_ == transition_ticks_) tick_in_transition_ = 0;
+}
+
+bool VrmController::holds_posture() const noexcept {
+  return inputs_ == ControllerInputs::commanded && ran_ && from_ == next_;
 }
 
 // ---------------------------------------------------------------- gait tables

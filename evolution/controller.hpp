@@ -33,6 +33,10 @@ class Controller {
   // by controllers with feedback inputs); writes the targets for this tick.
   // Allocation-free and noexcept: it runs on the control tick.
   virtual void step(const JointUnits& measured, ServoTargets& targets) noexcept = 0;
+  // True once the controller will send the same targets on every later tick whatever it
+  // measures (a fixed point): then a robot at rest stays at rest, and an evaluation may
+  // stop early (sim::EvaluationConfig::stop_at_rest).
+  virtual bool holds_posture() const noexcept { return false; }
 };
 
 // Which registers r0..r11 hold before each program run.
@@ -49,6 +53,8 @@ class VrmController final : public Controller {
                 ControllerInputs inputs = ControllerInputs::commanded);
   void reset(const JointUnits& start) noexcept override;
   void step(const JointUnits& measured, ServoTargets& targets) noexcept override;
+  // Commanded inputs and the program mapped the state onto itself.
+  bool holds_posture() const noexcept override;
 
   const JointUnits& state() const noexcept { return next_; }
 
@@ -59,6 +65,7 @@ class VrmController final : public Controller {
   JointUnits from_{};   // posture at the start of the current transition
   JointUnits next_{};   // posture at its end: the internal state
   int tick_in_transition_ = 0;
+  bool ran_ = false;  // the program has run at least once since reset
   Registers regs_{};
 };
 

@@ -117,6 +117,15 @@ class GaitMeter {
   std::vector<double> sole_start_;
 };
 
+bool at_rest(const SimState& s, const EvaluationConfig& c) {
+  for (int b = 0; b < static_cast<int>(s.model().bodies.size()); ++b) {
+    if (s.body_linear_velocity(b).squaredNorm() > c.rest_speed_m_s * c.rest_speed_m_s) return false;
+    if (s.body_angular_velocity(b).squaredNorm() > c.rest_angular_speed_rad_s * c.rest_angular_speed_rad_s)
+      return false;
+  }
+  return true;
+}
+
 evolution::JointUnits start_pose(const models::RobotModel& model) {
   evolution::JointUnits start{};
   for (int k = 0; k < kJointCount; ++k) start[k] = model.joints[k].start_units;
@@ -135,8 +144,10 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
   const int ticks = ticks_override >= 0 ? ticks_override : config.ticks;
 
   bool fell = false;
+  bool resting = false;
   int survived = 0;
-  while (survived < ticks) {
+  int rest_run = 0;  // consecutive ticks at rest while the controller holds its posture
+  while (survived < ticks && !resting) {
     controller.step(state.measured_units(), targets);
     state.step(targets);
     if (state.diverged()) break;
@@ -147,8 +158,11 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
       fell = true;
       break;
     }
+    if (config.stop_at_rest) {
+      rest_run = controller.holds_posture() && at_rest(state, config) ? rest_run + 1 : 0;
+      resting = rest_run >= config.rest_ticks;
+    }
   }
-
   EvaluationResult result;
   if (state.diverged()) {
     result.outcome.diverged = true;
@@ -157,11 +171,20 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
     result.outcome.fitness = kFailedFitness;
     return result;
   }
+  if (resting) survived = ticks;
   result.measurements = meter.measure(state, fell);
   result.measurements.survived_fraction = static_cast<double>(survived) / std::max(ticks, 1);
+  if (resting) {
+    // A recording still gets every tick; the outcome is that of the resting robot.
+    for (int t = state.tick(); observer && t < ticks && !state.diverged(); ++t) {
+      controller.step(state.measured_units(), targets);
+      state.step(targets);
+      observer->on_tick(state, targets);
+    }
+  }
   // A gait that falls right after the window is not a gait: hold the last targets a
   // little longer and run the fall test only.
-  for (int t = 0; !fell && t < config.settle_ticks; ++t) {
+  for (int t = 0; !fell && !resting && t < config.settle_ticks; ++t) {
     state.step(targets);
     fell = state.diverged() || meter.fallen(state);
   }

@@ -23,6 +23,14 @@ struct EvaluationConfig {
   // shorter or lower losses of contact are vibration, not steps.
   int step_min_air_ticks = 4;
   double step_min_clearance_m = 0.003;
+  // Stop early, as if the window had been survived standing, once the controller holds
+  // one posture and every body has been at rest for rest_ticks: nothing can change any
+  // more (the drift test holds constant postures still for 60 s). Saves most of the time
+  // of the many individuals that stand still.
+  bool stop_at_rest = true;
+  int rest_ticks = 63;                    // 0.5 s at 125 Hz
+  double rest_speed_m_s = 5e-4;           // every body's linear speed below this
+  double rest_angular_speed_rad_s = 5e-3; // and angular speed below this
   FitnessConfig fitness;
 };
 

@@ -112,6 +112,15 @@ EvaluationConfig evaluation_config_from_json(const json& section, const Evaluati
       c.step_min_air_ticks = read_int(v, key, 1, 10'000);
     } else if (key == "step_min_clearance_m") {
       c.step_min_clearance_m = read_number(v, key, 0, 1);
+    } else if (key == "stop_at_rest") {
+      if (!v.is_boolean()) fail(key, "expected true or false, got " + shown(v));
+      c.stop_at_rest = v.get<bool>();
+    } else if (key == "rest_ticks") {
+      c.rest_ticks = read_int(v, key, 1, 1'000'000);
+    } else if (key == "rest_speed_m_s") {
+      c.rest_speed_m_s = read_number(v, key, 0, 1);
+    } else if (key == "rest_angular_speed_rad_s") {
+      c.rest_angular_speed_rad_s = read_number(v, key, 0, 10);
     } else if (key == "fitness") {
       c.fitness = fitness_from_json(v, c.fitness);
     } else {
@@ -131,6 +140,10 @@ json to_json(const EvaluationConfig& c) {
       {"fall_tilt_deg", c.fall_tilt_rad / kDegree},
       {"step_min_air_ticks", c.step_min_air_ticks},
       {"step_min_clearance_m", c.step_min_clearance_m},
+      {"stop_at_rest", c.stop_at_rest},
+      {"rest_ticks", c.rest_ticks},
+      {"rest_speed_m_s", c.rest_speed_m_s},
+      {"rest_angular_speed_rad_s", c.rest_angular_speed_rad_s},
       {"fitness",
        {{"kind", to_string(c.fitness.kind)},
         {"paper_w", c.fitness.paper_w},
