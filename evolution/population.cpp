@@ -11,7 +11,7 @@ Population::Population(std::vector<Genome> genomes) {
   for (Genome& genome : genomes) {
     total_length_ += genome.size();
     const std::uint64_t key = fingerprint(genome);
-    members_.push_back(Member{std::move(genome), std::nullopt, key, 0});
+    members_.push_back(Member{std::move(genome), std::nullopt, key, 0, std::nullopt});
   }
 }
 
@@ -36,13 +36,15 @@ std::vector<Member> Population::top(std::size_t count) const {
   return best;
 }
 
-void Population::replace(std::size_t slot, Genome genome, std::uint64_t born_in_tournament) {
+void Population::replace(std::size_t slot, Genome genome, std::uint64_t born_in_tournament,
+                         std::optional<Parents> parents) {
   Member& member = members_.at(slot);
   total_length_ = total_length_ - member.genome.size() + genome.size();
   member.fingerprint = fingerprint(genome);
   member.genome = std::move(genome);
   member.outcome.reset();
   member.born_in_tournament = born_in_tournament;
+  member.parents = std::move(parents);
 }
 
 void Population::set_outcome(std::size_t slot, const Outcome& outcome) {

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <limits>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "evolution/evaluator.hpp"
@@ -13,11 +14,22 @@
 
 namespace regait::evolution {
 
+// The two tournament winners a genome was bred from, by content_hash(), for the
+// archive's lineage. A child identical to one of its parents is that parent's genome
+// and keeps that parent's Parents instead (no genome is its own parent).
+struct Parents {
+  std::string first;   // content hash of the better winner
+  std::string second;  // content hash of the other winner
+
+  friend bool operator==(const Parents&, const Parents&) = default;
+};
+
 struct Member {
   Genome genome;
   std::optional<Outcome> outcome;        // empty until the member is first drawn for a tournament
   std::uint64_t fingerprint = 0;         // fingerprint(genome), for the outcome cache
   std::uint64_t born_in_tournament = 0;  // 0 for the initial population
+  std::optional<Parents> parents;        // none for the initial population (random or seeds)
 };
 
 // The fitness selection compares: NaN counts as -infinity, so ordering stays strict.
@@ -42,7 +54,8 @@ class Population {
   std::vector<Member> top(std::size_t count) const;
 
   // A new genome in `slot`, with no outcome yet.
-  void replace(std::size_t slot, Genome genome, std::uint64_t born_in_tournament);
+  void replace(std::size_t slot, Genome genome, std::uint64_t born_in_tournament,
+               std::optional<Parents> parents = std::nullopt);
   void set_outcome(std::size_t slot, const Outcome& outcome);
 
  private:

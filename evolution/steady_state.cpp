@@ -151,10 +151,21 @@ StatsRow SteadyStateTournament::run_tournament(const Tournament& tournament,
   });
   const double tournament_best = population_[ranked[0]].outcome->fitness;
 
-  Children children =
-      breed(population_[ranked[0]].genome, population_[ranked[1]].genome, rng_, config_);
-  population_.replace(ranked[2], std::move(children.first), tournaments_);
-  population_.replace(ranked[3], std::move(children.second), tournaments_);
+  const Member& winner = population_[ranked[0]];
+  const Member& runner_up = population_[ranked[1]];
+  Children children = breed(winner.genome, runner_up.genome, rng_, config_);
+  const Parents both{content_hash(winner.genome), content_hash(runner_up.genome)};
+  // a child equal to a parent is that parent's genome: it keeps that parent's lineage
+  const auto parents_of = [&](const Genome& child) -> std::optional<Parents> {
+    if (child == winner.genome) return winner.parents;
+    if (child == runner_up.genome) return runner_up.parents;
+    return both;
+  };
+  std::optional<Parents> first_parents = parents_of(children.first);
+  std::optional<Parents> second_parents = parents_of(children.second);
+  population_.replace(ranked[2], std::move(children.first), tournaments_, std::move(first_parents));
+  population_.replace(ranked[3], std::move(children.second), tournaments_,
+                      std::move(second_parents));
 
   StatsRow row;
   row.tournament = tournaments_;
@@ -169,7 +180,7 @@ StatsRow SteadyStateTournament::run_tournament(const Tournament& tournament,
 void SteadyStateTournament::update_best(std::size_t slot, std::vector<Champion>& new_bests) {
   const Member& member = population_[slot];
   if (best_ && !(selection_fitness(*member.outcome) > selection_fitness(best_->outcome))) return;
-  best_ = Champion{member.genome, *member.outcome, tournaments_};
+  best_ = Champion{member.genome, *member.outcome, tournaments_, member.parents};
   new_bests.push_back(*best_);
 }
 

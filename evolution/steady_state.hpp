@@ -14,7 +14,8 @@
 // One tournament: 4 distinct members, evaluated unless they already have an outcome,
 // ordered by fitness descending (ties keep the draw order); the best two breed two
 // children (breed() in variation.hpp); child 1 replaces the third, child 2 the fourth.
-// Children get their outcome when they are first drawn.
+// Children get their outcome when they are first drawn. Each child records its parents'
+// content hashes (Member::parents), which costs two SHA-256 of short texts per tournament.
 //
 // A step runs K = batch_size() tournaments whose 4K members are all distinct (drawn in
 // order), evaluates every member of the batch that has no outcome in parallel on
@@ -51,6 +52,7 @@ struct Champion {
   Genome genome;
   Outcome outcome;
   std::uint64_t tournament = 0;
+  std::optional<Parents> parents;  // as its Member's: none for the initial population
 };
 
 using NewBestObserver = std::function<void(const Champion&)>;

@@ -36,6 +36,18 @@ TEST(Population, ReplaceClearsTheOutcome) {
   EXPECT_EQ(population[1].genome.size(), 3u);
 }
 
+TEST(Population, ReplaceRecordsTheParents) {
+  Population population({of_length(1), of_length(2)});
+  EXPECT_FALSE(population[0].parents);  // the initial population has none
+  const Parents parents{std::string(64, 'a'), std::string(64, 'b')};
+  population.replace(0, of_length(3), 1, parents);
+  ASSERT_TRUE(population[0].parents);
+  EXPECT_EQ(*population[0].parents, parents);
+  EXPECT_EQ(population.top(0).size(), 0u);
+  population.replace(0, of_length(4), 2);  // a replacement without parents clears them
+  EXPECT_FALSE(population[0].parents);
+}
+
 TEST(Population, TopOrdersByFitnessThenSlotAndSkipsUnevaluated) {
   Population population({of_length(1), of_length(2), of_length(3), of_length(4), of_length(5)});
   population.set_outcome(0, with_fitness(1.0));

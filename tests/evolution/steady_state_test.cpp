@@ -307,5 +307,41 @@ TEST(SteadyStateTournament, TopListsTheBestEvaluatedMembers) {
   EXPECT_EQ(run.population().top(1000).size(), evaluated);
 }
 
+TEST(SteadyStateTournament, ChildrenRecordTheirParentsHashes) {
+  const RecordingEvaluator evaluator;
+  SteadyStateTournament run(small_config(24, 2), evaluator, 5, 1);
+  for (const Member& member : run.population().members()) EXPECT_FALSE(member.parents);
+  std::vector<Champion> reported;
+  run.on_new_best([&](const Champion& champion) { reported.push_back(champion); });
+  for (int i = 0; i < 40; ++i) run.step();
+
+  // parents are tournament winners, so they were evaluated: their hashes are known
+  std::set<std::string> evaluated;
+  for (const Genome& genome : evaluator.calls()) evaluated.insert(content_hash(genome));
+  std::size_t children = 0;
+  for (const Member& member : run.population().members()) {
+    if (member.born_in_tournament == 0) {
+      EXPECT_FALSE(member.parents);
+      continue;
+    }
+    if (!member.parents) continue;  // a copy of a first-generation parent
+    ++children;
+    const std::string self = content_hash(member.genome);
+    for (const std::string& parent : {member.parents->first, member.parents->second}) {
+      EXPECT_EQ(parent.size(), 64u);
+      EXPECT_TRUE(evaluated.count(parent)) << parent;
+      EXPECT_NE(parent, self) << "a genome is never its own parent";
+    }
+  }
+  EXPECT_GT(children, 0u);
+  // a champion carries its member's parents; the first one is from the initial population
+  ASSERT_GE(reported.size(), 2u);
+  EXPECT_FALSE(reported.front().parents);
+  EXPECT_EQ(reported.back().parents, run.best()->parents);
+  bool bred_champion = false;
+  for (const Champion& champion : reported) bred_champion |= champion.parents.has_value();
+  EXPECT_TRUE(bred_champion);
+}
+
 }  // namespace
 }  // namespace regait::evolution
