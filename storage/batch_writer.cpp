@@ -36,6 +36,7 @@ BatchWriter::~BatchWriter() {
   if (::getpid() != owner_pid_) {
     // A fork() child has no flusher thread and must not write the parent's rows.
     (void)flusher_.release();
+    (void)signals_.release();
     return;
   }
   try {
@@ -127,9 +128,9 @@ void BatchWriter::queued(std::unique_lock<std::mutex>& lock) {
     oldest_ = std::chrono::steady_clock::now();
   }
   // The flusher sleeps without a deadline only when it had nothing to do.
-  if (flusher_idle_ || queue_.rows() >= options_.max_rows) wake_.notify_one();
+  if (flusher_idle_ || queue_.rows() >= options_.max_rows) signals_->wake.notify_one();
   // Back-pressure: the evolution loop waits rather than queue without bound.
-  drained_.wait(lock, [&] {
+  signals_->drained.wait(lock, [&] {
     return queue_.rows() < kBacklogFactor * options_.max_rows || error_ || closing_;
   });
 }
@@ -148,7 +149,7 @@ void BatchWriter::write_queue() {
     std::lock_guard lock(mutex_);
     rows_written_ += batch.rows();
     ++batches_written_;
-    drained_.notify_all();
+    signals_->drained.notify_all();
   } catch (const StorageError& e) {
     if (e.kind() != Kind::invalid_input && e.kind() != Kind::not_found) {
       requeue(batch);
@@ -157,7 +158,7 @@ void BatchWriter::write_queue() {
     // The rows themselves are refused (a hash archived with another text, a run
     // deleted meanwhile): writing them again would fail again and block the queue.
     std::lock_guard lock(mutex_);
-    drained_.notify_all();
+    signals_->drained.notify_all();
     throw StorageError(e.kind(), std::string(e.what()) + "; the batch of " +
                                      std::to_string(batch.rows()) + " rows was dropped");
   } catch (...) {
@@ -175,7 +176,7 @@ void BatchWriter::requeue(Batch& batch) {
     append(batch.stats, queue_.stats);
     queue_ = std::move(batch);
     oldest_ = std::chrono::steady_clock::now();
-    drained_.notify_all();
+    signals_->drained.notify_all();
   }
 }
 
@@ -184,13 +185,13 @@ void BatchWriter::run_flusher() {
   while (!closing_) {
     if (queue_.empty() || error_) {
       flusher_idle_ = true;
-      wake_.wait(lock);
+      signals_->wake.wait(lock);
       flusher_idle_ = false;
       continue;
     }
     const auto due = oldest_ + options_.max_delay;
     if (queue_.rows() < options_.max_rows && std::chrono::steady_clock::now() < due) {
-      wake_.wait_until(lock, due);
+      signals_->wake.wait_until(lock, due);
       continue;
     }
     lock.unlock();
@@ -222,14 +223,14 @@ void BatchWriter::close() {
     closing_ = true;
     error_ = nullptr;  // the failed rows are still queued: the last write retries them
   }
-  drained_.notify_all();
-  wake_.notify_all();
+  signals_->drained.notify_all();
+  signals_->wake.notify_all();
   if (flusher_ && flusher_->joinable()) flusher_->join();
   flusher_.reset();
   write_queue();  // throws with the rows still queued if it fails; close() may be retried
   std::lock_guard lock(mutex_);
   closed_ = true;
-  drained_.notify_all();
+  signals_->drained.notify_all();
 }
 
 std::size_t BatchWriter::queued_rows() const {

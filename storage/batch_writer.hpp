@@ -73,8 +73,13 @@ class BatchWriter {
   pid_t owner_pid_;
 
   mutable std::mutex mutex_;          // guards the members below
-  std::condition_variable wake_;      // the flusher waits on it
-  std::condition_variable drained_;   // producers wait on it when the queue is too long
+  // On the heap: a fork() child must leak them, as glibc's pthread_cond_destroy
+  // waits for the waiters (the parent's flusher) that the child does not have.
+  struct Signals {
+    std::condition_variable wake;     // the flusher waits on it
+    std::condition_variable drained;  // producers wait on it when the queue is too long
+  };
+  std::unique_ptr<Signals> signals_ = std::make_unique<Signals>();
   Batch queue_;
   std::set<std::int64_t> known_runs_, known_conditions_;  // ids checked to exist
   std::chrono::steady_clock::time_point oldest_{};  // when the first queued row came

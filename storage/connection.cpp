@@ -206,6 +206,8 @@ Connection::Connection(std::string path, OpenMode mode, const std::string& vfs,
     // NORMAL in WAL: a commit is durable once the WAL is synced at checkpoint; a
     // power loss may lose the last commits but never corrupts (docs/archive.md).
     exec("PRAGMA synchronous = NORMAL", "setting synchronous");
+    // KiB of page cache (negative = KiB): index pages of a growing archive stay in memory.
+    exec("PRAGMA cache_size = -16384", "setting cache_size");
     // Bounds the WAL file left behind after a checkpoint (bytes).
     exec("PRAGMA journal_size_limit = 67108864", "setting journal_size_limit");
   } catch (...) {

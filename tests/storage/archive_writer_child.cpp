@@ -6,7 +6,8 @@
 //   archive_writer_child evolve DB N ROWS  an evolution run of N tournaments through a
 //                                          BatchWriter of ROWS rows, then 'finished'
 //
-// Prints "run <id>" once the run is recorded. Exit 0 when done, 2 on any error (so a
+// Prints "run <id>" once the run is recorded (crash mode: then "writing" once the first
+// transaction is committed). Exit 0 when done, 2 on any error (so a
 // SQLITE_BUSY that escaped the library fails the test).
 #include <chrono>
 #include <cstdio>
@@ -49,6 +50,10 @@ int crash_loop(const std::string& path) {
       batch.stats.emplace_back(run, RunStatsRow{i, static_cast<double>(i), 0.0, 3.0, 0.0, i});
     }
     archive.write_batch(batch);
+    if (transaction == 0) {
+      std::printf("writing\n");  // the first transaction is committed
+      std::fflush(stdout);
+    }
   }
 }
 

@@ -41,6 +41,7 @@ TEST(CrashSafety, SigkillAtRandomMomentsLosesNoIntegrityAndNoHalfTransaction) {
       const std::string line = child.read_line(10000);
       ASSERT_EQ(line.rfind("run ", 0), 0u) << "child said '" << line << "'";
       run = std::stoll(line.substr(4));
+      ASSERT_EQ(child.read_line(10000), "writing");  // then kill at a random moment of writing
     }
     ::usleep(std::uniform_int_distribution<int>(0, 25000)(random));
     ::kill(child.pid, SIGKILL);
@@ -77,7 +78,7 @@ TEST(CrashSafety, SigkillAtRandomMomentsLosesNoIntegrityAndNoHalfTransaction) {
     }
   }
   EXPECT_GE(marked_total, kKills * 4 / 5);
-  EXPECT_GE(killed_while_writing, kKills / 2) << "too few kills landed while writing";
+  EXPECT_EQ(killed_while_writing, kKills * 4 / 5);
 }
 
 }  // namespace
