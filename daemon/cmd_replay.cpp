@@ -69,9 +69,7 @@ int cmd_replay(int argc, char** argv) {
     controller = std::make_unique<evolution::GaitController>(evolution::load_gait_file(*args.get("gait")));
   } else {
     const evolution::Genome genome = evolution::load_genome_file(genome_path);
-    controller = std::make_unique<evolution::VrmController>(
-        std::make_shared<const evolution::Program>(genome), config.evaluation.transition_ticks,
-        config.evaluation.inputs);
+    controller = std::make_unique<evolution::VrmController>(sim::make_vrm_controller(genome, config.evaluation));
   }
 
   std::optional<TrajectoryWriter> trajectory;

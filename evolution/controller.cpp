@@ -107,8 +107,11 @@ std::uint8_t to_servo_units(double units) noexcept {
 // ---------------------------------------------------------------- VrmController
 
 VrmController::VrmController(std::shared_ptr<const Program> program, int transition_ticks,
-                             ControllerInputs inputs)
-    : program_(std::move(program)), transition_ticks_(transition_ticks), inputs_(inputs) {
+                             ControllerInputs inputs, StateOrigin origin)
+    : program_(std::move(program)),
+      transition_ticks_(transition_ticks),
+      inputs_(inputs),
+      origin_kind_(origin) {
   if (!program_) throw std::invalid_argument("VrmController: program is null");
   if (transition_ticks_ < 1) {
     throw std::invalid_argument("VrmController: transition_ticks must be >= 1, got " +
@@ -117,6 +120,7 @@ VrmController::VrmController(std::shared_ptr<const Program> program, int transit
 }
 
 void VrmController::reset(const JointUnits& start) noexcept {
+  origin_ = origin_kind_ == StateOrigin::start_pose ? start : JointUnits{};
   from_ = start;
   next_ = start;
   tick_in_transition_ = 0;
@@ -128,7 +132,7 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
     // load r0..r11 with the inputs and r12..r23 with a copy of them (paper section 3.4)
     for (int j = 0; j < kJointCount; ++j) {
       const bool use_measured = inputs_ == ControllerInputs::measured && std::isfinite(measured[j]);
-      const double input = use_measured ? measured[j] : next_[j];
+      const double input = (use_measured ? measured[j] : next_[j]) - origin_[j];
       regs_[j] = input;
       regs_[kFirstWorkRegister + j] = input;
     }
@@ -138,7 +142,7 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
     from_ = next_;
     for (int j = 0; j < kJointCount; ++j) {
       const double output = regs_[kFirstWorkRegister + j];
-      if (std::isfinite(output)) next_[j] = std::clamp(output, 0.0, kMaxUnits);
+      if (std::isfinite(output)) next_[j] = std::clamp(origin_[j] + output, 0.0, kMaxUnits);
     }
   }
   ++tick_in_transition_;

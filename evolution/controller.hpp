@@ -42,6 +42,11 @@ class Controller {
 // Which registers r0..r11 hold before each program run.
 enum class ControllerInputs { commanded, measured };
 
+// Where the registers' zero lies: at servo unit 0 (the paper: r_j is the state in units)
+// or at the start pose (r_j is the state's offset from it, so that a program's small
+// numbers are small motions around standing; docs/decisions.md).
+enum class StateOrigin { zero, start_pose };
+
 // The VRM controller (DESIGN.md section 3): every `transition_ticks` ticks, the program
 // maps the internal state (the last commanded posture, or the measured one) to the next
 // posture; the internal state is continuous and clamped to 0..255, never rounded.
@@ -50,7 +55,8 @@ class VrmController final : public Controller {
   // Throws std::invalid_argument for a null program or transition_ticks < 1.
   // With measured inputs, a non-finite measurement is replaced by the internal state.
   VrmController(std::shared_ptr<const Program> program, int transition_ticks,
-                ControllerInputs inputs = ControllerInputs::commanded);
+                ControllerInputs inputs = ControllerInputs::commanded,
+                StateOrigin origin = StateOrigin::zero);
   void reset(const JointUnits& start) noexcept override;
   void step(const JointUnits& measured, ServoTargets& targets) noexcept override;
   // Commanded inputs and the program mapped the state onto itself.
@@ -62,6 +68,8 @@ class VrmController final : public Controller {
   std::shared_ptr<const Program> program_;
   int transition_ticks_;
   ControllerInputs inputs_;
+  StateOrigin origin_kind_;
+  JointUnits origin_{};  // units subtracted from the state before a run, added back after
   JointUnits from_{};   // posture at the start of the current transition
   JointUnits next_{};   // posture at its end: the internal state
   int tick_in_transition_ = 0;

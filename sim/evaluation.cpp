@@ -207,9 +207,13 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
 SimEvaluator::SimEvaluator(std::shared_ptr<const models::RobotModel> model, EvaluationConfig config)
     : model_(std::move(model)), config_(std::move(config)) {}
 
+evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config) {
+  return evolution::VrmController(std::make_shared<const evolution::Program>(genome), config.transition_ticks,
+                                  config.inputs, config.state_origin);
+}
+
 evolution::Outcome SimEvaluator::evaluate(const evolution::Genome& genome) const {
-  evolution::VrmController controller(std::make_shared<const evolution::Program>(genome),
-                                      config_.transition_ticks, config_.inputs);
+  evolution::VrmController controller = make_vrm_controller(genome, config_);
   return run_evaluation(model_, controller, config_).outcome;
 }
 

@@ -17,6 +17,7 @@ struct EvaluationConfig {
   int settle_ticks = 125;       // ticks after the window with the last targets held, fall test only
   int transition_ticks = 16;    // VRM controller: ticks per posture transition
   evolution::ControllerInputs inputs = evolution::ControllerInputs::commanded;
+  evolution::StateOrigin state_origin = evolution::StateOrigin::start_pose;
   double fall_height_fraction = 0.5;  // fall: head below this fraction of its start height
   double fall_tilt_rad = 1.0471975511965976;  // fall: torso tilt over 60 degrees
   // A foot counts as lifted after this many ticks without contact and this clearance;
@@ -51,6 +52,9 @@ struct EvaluationResult {
 EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>& model,
                                 evolution::Controller& controller, const EvaluationConfig& config,
                                 TickObserver* observer = nullptr, int ticks_override = -1);
+
+// The VRM controller an evaluation with `config` runs for `genome`.
+evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config);
 
 // The Evaluator evolution calls: compiles the genome into a VRM controller.
 class SimEvaluator final : public evolution::Evaluator {

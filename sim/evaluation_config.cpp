@@ -84,6 +84,7 @@ EvaluationConfig evaluation_preset(std::string_view name) {
   if (name == "paper") {
     c.transition_ticks = 1;
     c.settle_ticks = 0;
+    c.state_origin = evolution::StateOrigin::zero;
     c.fitness.kind = FitnessKind::paper;
     return c;
   }
@@ -104,6 +105,10 @@ EvaluationConfig evaluation_config_from_json(const json& section, const Evaluati
       if (v == "commanded") c.inputs = evolution::ControllerInputs::commanded;
       else if (v == "measured") c.inputs = evolution::ControllerInputs::measured;
       else fail(key, "expected \"commanded\" or \"measured\", got " + shown(v));
+    } else if (key == "state_origin") {
+      if (v == "zero") c.state_origin = evolution::StateOrigin::zero;
+      else if (v == "start_pose") c.state_origin = evolution::StateOrigin::start_pose;
+      else fail(key, "expected \"zero\" or \"start_pose\", got " + shown(v));
     } else if (key == "fall_height_fraction") {
       c.fall_height_fraction = read_number(v, key, 0, 1);
     } else if (key == "fall_tilt_deg") {
@@ -136,6 +141,7 @@ json to_json(const EvaluationConfig& c) {
       {"settle_ticks", c.settle_ticks},
       {"transition_ticks", c.transition_ticks},
       {"inputs", c.inputs == evolution::ControllerInputs::measured ? "measured" : "commanded"},
+      {"state_origin", c.state_origin == evolution::StateOrigin::zero ? "zero" : "start_pose"},
       {"fall_height_fraction", c.fall_height_fraction},
       {"fall_tilt_deg", c.fall_tilt_rad / kDegree},
       {"step_min_air_ticks", c.step_min_air_ticks},
