@@ -6,3 +6,8 @@ function(regait_add_bench name)
 endfunction()
 
 regait_add_bench(archive_bench LIBS regait_storage)
+
+# VRM and simulation cost (docs/performance.md); sim_bench reads models/elvina.json.
+regait_add_bench(vrm_bench LIBS regait_evolution)
+regait_add_bench(sim_bench LIBS regait_sim regait_evolution)
+target_compile_definitions(sim_bench PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
