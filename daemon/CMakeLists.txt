@@ -7,12 +7,15 @@ add_library(regait_cli
   cmd_show.cpp
   cmd_replay.cpp
   cmd_evolve.cpp
+  run_recorder.cpp
+  cmd_archive.cpp
 )
 target_include_directories(regait_cli PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(regait_cli PUBLIC regait_sim regait_evolution regait_models)
+target_link_libraries(regait_cli PUBLIC regait_sim regait_evolution regait_models regait_storage)
 target_compile_definitions(regait_cli PRIVATE
   REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait")
+  REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait"
+  REGAIT_SIM_VERSION="${REGAIT_SIM_VERSION}")
 
 add_executable(regait main.cpp)
 target_link_libraries(regait PRIVATE regait_cli)

@@ -13,6 +13,7 @@
 #include "daemon/commands.hpp"
 #include "daemon/log.hpp"
 #include "daemon/run_config.hpp"
+#include "daemon/run_recorder.hpp"
 #include "evolution/steady_state.hpp"
 #include "sim/evaluation.hpp"
 
@@ -58,7 +59,8 @@ int cmd_evolve(int argc, char** argv) {
                  "Evolves a walking controller by steady-state tournament (the paper's Table 2)\n"
                  "on the simulated robot. Prints a progress line every second; Ctrl-C stops\n"
                  "cleanly and keeps everything. Writes DIR/stats.csv, DIR/best.genome,\n"
-                 "DIR/config.json and DIR/summary.json.");
+                 "DIR/config.json and DIR/summary.json, and records the run in the genome\n"
+                 "archive (docs/archive.md).");
   args.positional("", "", 0, 0)
       .option("config", "NAME|FILE", "configuration preset (default, paper) or JSON file")
       .option("seed", "N", "random seed (default 1); the same seed gives the same run")
@@ -68,10 +70,15 @@ int cmd_evolve(int argc, char** argv) {
       .option("population", "N", "population size (overrides the configuration)")
       .option("model", "FILE", "robot model (default: models/elvina.json)")
       .option("out", "DIR", "output directory (default: runs/seed-N)")
+      .option("archive", "FILE", "genome archive to record the run in (default: " +
+                                     storage::default_archive_path() + ")")
+      .flag("no-archive", "do not record the run in an archive")
       .flag("quiet", "no progress lines");
   if (!args.parse(argc, argv)) return 0;
   if (args.has("tournaments") && args.has("minutes"))
     throw UsageError("give --tournaments or --minutes, not both");
+  if (args.has("archive") && args.has("no-archive"))
+    throw UsageError("give --archive or --no-archive, not both");
 
   RunConfig config = load_run_config(args.get_or("config", "default"));
   if (args.has("population"))
@@ -95,6 +102,16 @@ int cmd_evolve(int argc, char** argv) {
 
   const sim::SimEvaluator evaluator(model, config.evaluation);
   evolution::SteadyStateTournament run(config.evolution, evaluator, seed, threads);
+
+  // --- archive: the run, its statistics, every new best and the final top
+  std::unique_ptr<RunRecorder> archive;
+  if (!args.has("no-archive")) {
+    archive = std::make_unique<RunRecorder>(RecordedRun{
+        args.get_or("archive", storage::default_archive_path()), !args.has("archive"),
+        models::content_hash(*model), model->name, /*faults=*/"", to_json(config).dump(), seed});
+  }
+  // --- end archive
+
   const std::filesystem::path best_path = out_dir / "best.genome";
   run.on_new_best([&](const evolution::Champion& c) {
     evolution::save_genome_file(c.genome, best_path.string());
@@ -102,6 +119,7 @@ int cmd_evolve(int argc, char** argv) {
                            {"genome", evolution::content_hash(c.genome)},
                            {"length", c.genome.size()}, {"outcome", evolution::to_json(c.outcome)}};
     std::cout << line.dump() << std::endl;
+    if (archive) archive->record_best(c);
   });
 
   log::info("evolve.start", {{"seed", std::to_string(seed)}, {"threads", std::to_string(threads)},
@@ -138,6 +156,7 @@ int cmd_evolve(int argc, char** argv) {
       if (max_tournaments && row.tournament > max_tournaments) break;
       stats << row.tournament << ',' << row.best_fitness << ',' << row.tournament_best_fitness << ','
             << row.mean_length << ',' << row.best_distance_m << '\n';
+      if (archive) archive->record_stats(row);
     }
     stats.flush();
     if (!args.has("quiet") && seconds_since(last_progress) >= 1.0) {
@@ -149,6 +168,7 @@ int cmd_evolve(int argc, char** argv) {
   std::signal(SIGTERM, SIG_DFL);
   if (!args.has("quiet")) progress();
 
+  if (archive) archive->finish(run, stop_reason == "interrupted");
   const double elapsed = seconds_since(start);
   nlohmann::json summary = {{"stopped_by", stop_reason},
                             {"seed", seed},
@@ -159,6 +179,10 @@ int cmd_evolve(int argc, char** argv) {
                             {"evaluations", run.evaluations()},
                             {"cache_hits", run.cache_hits()},
                             {"elapsed_s", elapsed}};
+  if (archive) {
+    summary["archive"] = archive->path();
+    summary["run"] = archive->run_id();
+  }
   if (const auto& best = run.best()) {
     summary["best"] = {{"genome", evolution::content_hash(best->genome)},
                        {"tournament", best->tournament},

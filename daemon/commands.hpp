@@ -12,6 +12,7 @@ namespace regait::cli {
 int cmd_show(int argc, char** argv);
 int cmd_replay(int argc, char** argv);
 int cmd_evolve(int argc, char** argv);
+int cmd_archive(int argc, char** argv);
 
 // The model used when no --model is given: $REGAIT_MODEL, else the source tree's or
 // the installed models/elvina.json.

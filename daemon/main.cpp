@@ -20,6 +20,7 @@ commands:
   evolve   evolve a controller (steady-state tournament on the simulated robot)
   replay   simulate a genome or a gait table and print its outcomes
   show     print a genome file as the paper's C-style listing
+  archive  query the genome archive: best, show, lineage, runs, stats, export, import
 
 Run 'regait COMMAND --help' for a command's options.
 )";
@@ -33,6 +34,7 @@ constexpr Command kCommands[] = {
     {"evolve", regait::cli::cmd_evolve},
     {"replay", regait::cli::cmd_replay},
     {"show", regait::cli::cmd_show},
+    {"archive", regait::cli::cmd_archive},
 };
 
 }  // namespace

@@ -1,63 +1,15 @@
 // The regait binary end to end: real child processes, real files.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
-#include <array>
-#include <cstdio>
-#include <filesystem>
-#include <fstream>
+#include <algorithm>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
+
+#include "cli_test_util.hpp"
 
 namespace {
 
-namespace fs = std::filesystem;
-
-struct Result {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-// Runs the regait binary with `args` (a shell-quoted string), capturing both streams.
-Result regait(const std::string& args) {
-  const fs::path err_file = fs::temp_directory_path() / ("regait-cli-test-" + std::to_string(::getpid()) + ".err");
-  const std::string command = std::string(REGAIT_BINARY) + " " + args + " 2>" + err_file.string();
-  Result r;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  std::array<char, 4096> buffer{};
-  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe)) r.out.append(buffer.data(), n);
-  const int raw = ::pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  std::ifstream err(err_file);
-  std::stringstream text;
-  text << err.rdbuf();
-  r.err = text.str();
-  fs::remove(err_file);
-  return r;
-}
-
-std::string read(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
-fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("regait-cli-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-// A configuration small enough for tests: short evaluations, a small population.
-fs::path small_config(const fs::path& dir) {
-  const fs::path path = dir / "small.json";
-  std::ofstream(path) << R"({"evolution": {"population_size": 16}, "evaluation": {"ticks": 250}})";
-  return path;
-}
+using namespace cli_test;
 
 constexpr const char* kPaperExample =
     "8, 22, 3, 12,\n19, 11, 2, 16,\n15, 12, 3, 12,\n8, 3, 4, 19,\n12, 12, 4, 21,\n1, 6, 5, 12,\n"
@@ -80,7 +32,7 @@ TEST(Cli, ShowPrintsThePapersListing) {
 }
 
 TEST(Cli, EverySubcommandHasHelp) {
-  for (const char* command : {"evolve", "replay", "show"}) {
+  for (const char* command : {"evolve", "replay", "show", "archive"}) {
     const Result r = regait(std::string(command) + " --help");
     EXPECT_EQ(r.status, 0) << command;
     EXPECT_NE(r.out.find("usage: regait " + std::string(command)), std::string::npos) << r.out;

@@ -1,0 +1,88 @@
+#include "daemon/run_recorder.hpp"
+
+#include <iostream>
+
+namespace regait::cli {
+
+const char* sim_version() noexcept { return REGAIT_SIM_VERSION; }
+
+namespace {
+
+storage::Archive open_for_writing(const RecordedRun& run) {
+  storage::Archive::Options options;
+  options.create_directories = run.create_directories;
+  return storage::Archive(run.archive_path, options);
+}
+
+storage::EvaluationNumbers numbers_of(const evolution::Outcome& o) {
+  return {o.fitness,  o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks,
+          o.fell,     o.steps,      o.slip_m,    o.energy_j,    o.diverged};
+}
+
+}  // namespace
+
+RunRecorder::RunRecorder(const RecordedRun& run) : archive_(open_for_writing(run)) {
+  body_condition_ = archive_.ensure_body_condition(run.model_hash, run.model_name, run.faults);
+  run_id_ = archive_.start_run(
+      {storage::RunKind::evolve, run.config_json, body_condition_, run.seed});
+  writer_ = std::make_unique<storage::BatchWriter>(archive_);
+}
+
+RunRecorder::~RunRecorder() {
+  if (ended_) return;
+  try {
+    writer_->close();
+    archive_.end_run(run_id_, storage::RunStatus::crashed);
+  } catch (const std::exception& e) {
+    std::cerr << "regait evolve: " << e.what() << "\n";
+  }
+}
+
+storage::GenomeRecord RunRecorder::record_of(
+    const evolution::Genome& genome, const std::optional<evolution::Parents>& parents) const {
+  storage::GenomeRecord record;
+  record.hash = evolution::content_hash(genome);
+  record.text = evolution::to_text(genome);
+  record.length = static_cast<int>(genome.size());
+  if (parents) {
+    record.parent1 = parents->first;
+    record.parent2 = parents->second;
+  }
+  record.origin_run = run_id_;
+  return record;
+}
+
+void RunRecorder::queue_evaluation(const evolution::Genome& genome,
+                                   const std::optional<evolution::Parents>& parents,
+                                   const evolution::Outcome& outcome) {
+  writer_->add_evaluation(record_of(genome, parents), body_condition_, sim_version(),
+                          numbers_of(outcome));
+}
+
+void RunRecorder::record_best(const evolution::Champion& champion) {
+  queue_evaluation(champion.genome, champion.parents, champion.outcome);
+}
+
+void RunRecorder::record_stats(const evolution::StatsRow& row) {
+  storage::RunStatsRow stored;
+  stored.tournament = static_cast<std::int64_t>(row.tournament) - 1;  // the archive's are 0-based
+  stored.best_fitness = row.best_fitness;
+  stored.tournament_best_fitness = row.tournament_best_fitness;
+  stored.mean_length = row.mean_length;
+  stored.best_distance_m = row.best_distance_m;
+  stored.evaluations = static_cast<std::int64_t>(row.evaluations);
+  writer_->add_stats(run_id_, stored);
+}
+
+void RunRecorder::finish(const evolution::SteadyStateTournament& run, bool stopped) {
+  for (const evolution::Member& member : run.population().top(kFinalTop))
+    queue_evaluation(member.genome, member.parents, *member.outcome);
+  writer_->close();
+  std::optional<std::string> best;
+  if (run.best()) best = evolution::content_hash(run.best()->genome);
+  ended_ = true;
+  archive_.end_run(run_id_, stopped ? storage::RunStatus::stopped : storage::RunStatus::finished,
+                   best);
+}
+
+}  // namespace regait::cli

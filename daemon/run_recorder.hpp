@@ -1,0 +1,67 @@
+// RunRecorder: what `regait evolve` writes to the genome archive (docs/archive.md). The
+// run (kind evolve, its configuration, body condition and seed), every tournament's
+// statistics, every genome that became the best with its evaluation, and at the end the
+// top of the population, all through the batched writer so the evolution loop only
+// queues rows. All calls from the evolution's main thread.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "evolution/steady_state.hpp"
+#include "storage/archive.hpp"
+#include "storage/batch_writer.hpp"
+
+namespace regait::cli {
+
+// The simulator identity of this build (CMake's REGAIT_SIM_VERSION).
+const char* sim_version() noexcept;
+
+struct RecordedRun {
+  std::string archive_path;
+  bool create_directories = false;  // true for the default path, never for --archive
+  std::string model_hash;           // models::content_hash of the intact model
+  std::string model_name;
+  std::string faults;               // canonical FaultSet string, "" = intact
+  std::string config_json;          // the run's configuration (config.json)
+  std::uint64_t seed = 0;
+};
+
+class RunRecorder {
+ public:
+  // How many of the final population's best members finish() archives.
+  static constexpr std::size_t kFinalTop = 20;
+
+  // Opens the archive (read-write) and starts the run ('running'). Throws StorageError.
+  explicit RunRecorder(const RecordedRun& run);
+  // A run never finished (an exception ended the evolution) is ended 'crashed'.
+  ~RunRecorder();
+  RunRecorder(const RunRecorder&) = delete;
+  RunRecorder& operator=(const RunRecorder&) = delete;
+
+  std::int64_t run_id() const noexcept { return run_id_; }
+  const std::string& path() const noexcept { return archive_.path(); }
+
+  void record_best(const evolution::Champion& champion);
+  void record_stats(const evolution::StatsRow& row);  // row.tournament is 1-based
+  // Archives the top kFinalTop members, writes everything queued and ends the run
+  // 'finished' or 'stopped' with its best genome.
+  void finish(const evolution::SteadyStateTournament& run, bool stopped);
+
+ private:
+  storage::GenomeRecord record_of(const evolution::Genome& genome,
+                                  const std::optional<evolution::Parents>& parents) const;
+  void queue_evaluation(const evolution::Genome& genome,
+                        const std::optional<evolution::Parents>& parents,
+                        const evolution::Outcome& outcome);
+
+  storage::Archive archive_;
+  std::int64_t body_condition_ = 0;
+  std::int64_t run_id_ = 0;
+  std::unique_ptr<storage::BatchWriter> writer_;
+  bool ended_ = false;
+};
+
+}  // namespace regait::cli
