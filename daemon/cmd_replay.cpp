@@ -53,6 +53,7 @@ int cmd_replay(int argc, char** argv) {
       .option("model", "FILE", "robot model (default: models/elvina.json)")
       .option("config", "NAME|FILE", "configuration preset or file (default, paper)")
       .option("trajectory", "OUT.csv", "write positions, contacts and joints per tick")
+      .flag("full", "simulate every tick: no early stop at rest or when no step was taken")
       .flag("json", "print the outcome as one JSON object");
   if (!args.parse(argc, argv)) return 0;
   const bool gait = args.has("gait");
@@ -60,7 +61,8 @@ int cmd_replay(int argc, char** argv) {
     throw UsageError(gait ? "give either FILE or --gait FILE, not both" : "missing FILE (or --gait FILE)");
   const std::string genome_path = gait ? "" : args.positionals()[0];
 
-  const RunConfig config = config_for(args, genome_path);
+  RunConfig config = config_for(args, genome_path);
+  if (args.has("full")) config.evaluation = sim::without_early_stops(config.evaluation);
   const auto model = load_model_or_default(args.get_or("model", ""));
   const int ticks = static_cast<int>(args.get_int("ticks", config.evaluation.ticks, 1, 100'000'000));
 

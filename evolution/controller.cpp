@@ -107,11 +107,16 @@ std::uint8_t to_servo_units(double units) noexcept {
 // ---------------------------------------------------------------- VrmController
 
 VrmController::VrmController(std::shared_ptr<const Program> program, int transition_ticks,
-                             ControllerInputs inputs, StateOrigin origin)
+                             ControllerInputs inputs, StateOrigin origin, double units_per_register)
     : program_(std::move(program)),
       transition_ticks_(transition_ticks),
       inputs_(inputs),
-      origin_kind_(origin) {
+      origin_kind_(origin),
+      units_per_register_(units_per_register) {
+  if (!(units_per_register_ > 0) || !std::isfinite(units_per_register_)) {
+    throw std::invalid_argument("VrmController: units_per_register must be > 0, got " +
+                                std::to_string(units_per_register_));
+  }
   if (!program_) throw std::invalid_argument("VrmController: program is null");
   if (transition_ticks_ < 1) {
     throw std::invalid_argument("VrmController: transition_ticks must be >= 1, got " +
@@ -132,7 +137,7 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
     // load r0..r11 with the inputs and r12..r23 with a copy of them (paper section 3.4)
     for (int j = 0; j < kJointCount; ++j) {
       const bool use_measured = inputs_ == ControllerInputs::measured && std::isfinite(measured[j]);
-      const double input = (use_measured ? measured[j] : next_[j]) - origin_[j];
+      const double input = ((use_measured ? measured[j] : next_[j]) - origin_[j]) / units_per_register_;
       regs_[j] = input;
       regs_[kFirstWorkRegister + j] = input;
     }
@@ -142,7 +147,8 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
     from_ = next_;
     for (int j = 0; j < kJointCount; ++j) {
       const double output = regs_[kFirstWorkRegister + j];
-      if (std::isfinite(output)) next_[j] = std::clamp(origin_[j] + output, 0.0, kMaxUnits);
+      const double units = origin_[j] + output * units_per_register_;
+      if (std::isfinite(units)) next_[j] = std::clamp(units, 0.0, kMaxUnits);
     }
   }
   ++tick_in_transition_;

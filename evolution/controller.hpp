@@ -54,9 +54,11 @@ class VrmController final : public Controller {
  public:
   // Throws std::invalid_argument for a null program or transition_ticks < 1.
   // With measured inputs, a non-finite measurement is replaced by the internal state.
+  // `units_per_register` scales registers to servo units: a register value of 1 is that
+  // many units of posture (1: the paper's registers in units).
   VrmController(std::shared_ptr<const Program> program, int transition_ticks,
                 ControllerInputs inputs = ControllerInputs::commanded,
-                StateOrigin origin = StateOrigin::zero);
+                StateOrigin origin = StateOrigin::zero, double units_per_register = 1.0);
   void reset(const JointUnits& start) noexcept override;
   void step(const JointUnits& measured, ServoTargets& targets) noexcept override;
   // Commanded inputs and the program mapped the state onto itself.
@@ -69,6 +71,7 @@ class VrmController final : public Controller {
   int transition_ticks_;
   ControllerInputs inputs_;
   StateOrigin origin_kind_;
+  double units_per_register_;
   JointUnits origin_{};  // units subtracted from the state before a run, added back after
   JointUnits from_{};   // posture at the start of the current transition
   JointUnits next_{};   // posture at its end: the internal state

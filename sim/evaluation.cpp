@@ -71,6 +71,8 @@ class GaitMeter {
     }
   }
 
+  int steps() const { return steps_; }
+
   bool fallen(const SimState& s) const {
     return s.head_position().z() < config_.fall_height_fraction * head_start_ ||
            s.torso_tilt() > config_.fall_tilt_rad;
@@ -134,6 +136,12 @@ evolution::JointUnits start_pose(const models::RobotModel& model) {
 
 }  // namespace
 
+EvaluationConfig without_early_stops(EvaluationConfig config) {
+  config.stop_at_rest = false;
+  config.stall_ticks = 0;
+  return config;
+}
+
 EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>& model,
                                 evolution::Controller& controller, const EvaluationConfig& config,
                                 TickObserver* observer, int ticks_override) {
@@ -144,10 +152,10 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
   const int ticks = ticks_override >= 0 ? ticks_override : config.ticks;
 
   bool fell = false;
-  bool resting = false;
+  bool stopped_early = false;
   int survived = 0;
   int rest_run = 0;  // consecutive ticks at rest while the controller holds its posture
-  while (survived < ticks && !resting) {
+  while (survived < ticks && !stopped_early) {
     controller.step(state.measured_units(), targets);
     state.step(targets);
     if (state.diverged()) break;
@@ -160,8 +168,9 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
     }
     if (config.stop_at_rest) {
       rest_run = controller.holds_posture() && at_rest(state, config) ? rest_run + 1 : 0;
-      resting = rest_run >= config.rest_ticks;
+      stopped_early = rest_run >= config.rest_ticks;
     }
+    if (config.stall_ticks > 0 && survived == config.stall_ticks && meter.steps() == 0) stopped_early = true;
   }
   EvaluationResult result;
   if (state.diverged()) {
@@ -171,11 +180,11 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
     result.outcome.fitness = kFailedFitness;
     return result;
   }
-  if (resting) survived = ticks;
+  if (stopped_early) survived = ticks;
   result.measurements = meter.measure(state, fell);
   result.measurements.survived_fraction = static_cast<double>(survived) / std::max(ticks, 1);
-  if (resting) {
-    // A recording still gets every tick; the outcome is that of the resting robot.
+  if (stopped_early) {
+    // A recording still gets every tick; the outcome is that of the robot when it stopped.
     for (int t = state.tick(); observer && t < ticks && !state.diverged(); ++t) {
       controller.step(state.measured_units(), targets);
       state.step(targets);
@@ -184,7 +193,7 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
   }
   // A gait that falls right after the window is not a gait: hold the last targets a
   // little longer and run the fall test only.
-  for (int t = 0; !fell && !resting && t < config.settle_ticks; ++t) {
+  for (int t = 0; !fell && !stopped_early && t < config.settle_ticks; ++t) {
     state.step(targets);
     fell = state.diverged() || meter.fallen(state);
   }
@@ -209,7 +218,7 @@ SimEvaluator::SimEvaluator(std::shared_ptr<const models::RobotModel> model, Eval
 
 evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config) {
   return evolution::VrmController(std::make_shared<const evolution::Program>(genome), config.transition_ticks,
-                                  config.inputs, config.state_origin);
+                                  config.inputs, config.state_origin, config.units_per_register);
 }
 
 evolution::Outcome SimEvaluator::evaluate(const evolution::Genome& genome) const {

@@ -18,6 +18,7 @@ struct EvaluationConfig {
   int transition_ticks = 16;    // VRM controller: ticks per posture transition
   evolution::ControllerInputs inputs = evolution::ControllerInputs::commanded;
   evolution::StateOrigin state_origin = evolution::StateOrigin::start_pose;
+  double units_per_register = 16.0;  // servo units per register unit (paper: 1)
   double fall_height_fraction = 0.5;  // fall: head below this fraction of its start height
   double fall_tilt_rad = 1.0471975511965976;  // fall: torso tilt over 60 degrees
   // A foot counts as lifted after this many ticks without contact and this clearance;
@@ -32,6 +33,10 @@ struct EvaluationConfig {
   int rest_ticks = 63;                    // 0.5 s at 125 Hz
   double rest_speed_m_s = 5e-4;           // every body's linear speed below this
   double rest_angular_speed_rad_s = 5e-3; // and angular speed below this
+  // Stop early, as if the window had been survived standing, if no step was taken in
+  // the first stall_ticks (0: never). A walker steps within seconds; most individuals
+  // never step, and this is where their evaluations would spend the time.
+  int stall_ticks = 500;                  // 4 s at 125 Hz
   FitnessConfig fitness;
 };
 
@@ -46,6 +51,10 @@ struct EvaluationResult {
   evolution::Outcome outcome;
   Measurements measurements;
 };
+
+// The same configuration without the early stops (stop_at_rest, stall_ticks): what
+// `regait replay --full` simulates.
+EvaluationConfig without_early_stops(EvaluationConfig config);
 
 // Runs `controller` on a fresh SimState of `model`. Deterministic; thread-safe for
 // distinct controllers.

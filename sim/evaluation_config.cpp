@@ -85,6 +85,8 @@ EvaluationConfig evaluation_preset(std::string_view name) {
     c.transition_ticks = 1;
     c.settle_ticks = 0;
     c.state_origin = evolution::StateOrigin::zero;
+    c.stall_ticks = 0;
+    c.units_per_register = 1.0;
     c.fitness.kind = FitnessKind::paper;
     return c;
   }
@@ -109,6 +111,8 @@ EvaluationConfig evaluation_config_from_json(const json& section, const Evaluati
       if (v == "zero") c.state_origin = evolution::StateOrigin::zero;
       else if (v == "start_pose") c.state_origin = evolution::StateOrigin::start_pose;
       else fail(key, "expected \"zero\" or \"start_pose\", got " + shown(v));
+    } else if (key == "units_per_register") {
+      c.units_per_register = read_number(v, key, 1e-3, 255);
     } else if (key == "fall_height_fraction") {
       c.fall_height_fraction = read_number(v, key, 0, 1);
     } else if (key == "fall_tilt_deg") {
@@ -120,6 +124,8 @@ EvaluationConfig evaluation_config_from_json(const json& section, const Evaluati
     } else if (key == "stop_at_rest") {
       if (!v.is_boolean()) fail(key, "expected true or false, got " + shown(v));
       c.stop_at_rest = v.get<bool>();
+    } else if (key == "stall_ticks") {
+      c.stall_ticks = read_int(v, key, 0, 10'000'000);
     } else if (key == "rest_ticks") {
       c.rest_ticks = read_int(v, key, 1, 1'000'000);
     } else if (key == "rest_speed_m_s") {
@@ -142,11 +148,13 @@ json to_json(const EvaluationConfig& c) {
       {"transition_ticks", c.transition_ticks},
       {"inputs", c.inputs == evolution::ControllerInputs::measured ? "measured" : "commanded"},
       {"state_origin", c.state_origin == evolution::StateOrigin::zero ? "zero" : "start_pose"},
+      {"units_per_register", c.units_per_register},
       {"fall_height_fraction", c.fall_height_fraction},
       {"fall_tilt_deg", c.fall_tilt_rad / kDegree},
       {"step_min_air_ticks", c.step_min_air_ticks},
       {"step_min_clearance_m", c.step_min_clearance_m},
       {"stop_at_rest", c.stop_at_rest},
+      {"stall_ticks", c.stall_ticks},
       {"rest_ticks", c.rest_ticks},
       {"rest_speed_m_s", c.rest_speed_m_s},
       {"rest_angular_speed_rad_s", c.rest_angular_speed_rad_s},

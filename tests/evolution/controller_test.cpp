@@ -156,6 +156,38 @@ TEST(VrmController, MeasuredInputsFeedTheProgram) {
   EXPECT_EQ(controller.state()[3], 100.0);
 }
 
+TEST(VrmController, StartPoseOriginMakesRegistersOffsetsFromTheStartPose) {
+  // r12 = r0 + r0: doubles joint 0's register
+  VrmController absolute(program_of("0, 0, 1, 12,"), 1, ControllerInputs::commanded, StateOrigin::zero);
+  absolute.reset(filled(100.0));
+  EXPECT_EQ(joint_track(absolute, 0, 2), (std::vector<int>{200, 255}));
+  // offset 0 doubles to 0: the start pose is a fixed point
+  VrmController centred(program_of("0, 0, 1, 12,"), 1, ControllerInputs::commanded, StateOrigin::start_pose);
+  centred.reset(filled(100.0));
+  EXPECT_EQ(joint_track(centred, 0, 3), (std::vector<int>{100, 100, 100}));
+  EXPECT_TRUE(centred.holds_posture());
+  // r12 = r0 / r0 (protected: 0/0 gives 1): one unit above the start pose, then stays
+  VrmController one(program_of("0, 0, 4, 12,"), 1, ControllerInputs::commanded, StateOrigin::start_pose);
+  one.reset(filled(100.0));
+  EXPECT_EQ(joint_track(one, 0, 3), (std::vector<int>{101, 101, 101}));
+}
+
+TEST(VrmController, HoldsPostureOnlyAtAFixedPointOfCommandedInputs) {
+  VrmController moving(program_of("0, 0, 4, 12,"), 2);  // r12 = 1: moves once, then holds
+  moving.reset(filled(100.0));
+  ServoTargets targets{};
+  EXPECT_FALSE(moving.holds_posture());
+  moving.step(kUnused, targets);
+  EXPECT_FALSE(moving.holds_posture());  // 100 -> 1 is under way
+  moving.step(kUnused, targets);
+  moving.step(kUnused, targets);
+  EXPECT_TRUE(moving.holds_posture());   // 1 -> 1
+  VrmController measured(std::make_shared<const Program>(), 2, ControllerInputs::measured);
+  measured.reset(filled(100.0));
+  measured.step(filled(100.0), targets);
+  EXPECT_FALSE(measured.holds_posture());  // what it measures may change
+}
+
 TEST(VrmController, ResetStartsANewTransition) {
   VrmController controller(program_of("0, 1, 1, 12,"), 4);
   JointUnits start = filled(0.0);
