@@ -1,5 +1,6 @@
 // Writes a simulation tick by tick as CSV (regait replay --trajectory): torso, head and
-// feet positions, foot contacts, and each joint's target and measured position.
+// feet positions, foot contacts, each joint's target and measured position, servo
+// temperatures and bus readouts, and the readings of the model's sensors.
 #pragma once
 
 #include <fstream>

@@ -1,5 +1,7 @@
 add_library(regait_models
   robot_model.cpp
+  fault_set.cpp
+  faults.cpp
   sha256.cpp
 )
 target_include_directories(regait_models PUBLIC ${PROJECT_SOURCE_DIR})

@@ -20,6 +20,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "models/faults.hpp"
 #include "models/sha256.hpp"
 
 namespace regait::models {
@@ -279,9 +280,19 @@ double half_height(const Shape& shape) {
 
 // ---- servos ------------------------------------------------------------------------
 
-constexpr std::array<std::string_view, 7> kServoKeys = {
+// Required in a full servo description; the optional keys keep the Servo defaults.
+constexpr std::array<std::string_view, 7> kRequiredServoKeys = {
     "neutral_units", "rad_per_unit", "direction", "max_speed",
     "stall_torque",  "gain",         "rotor_inertia"};
+constexpr std::array<std::string_view, 15> kServoKeys = {
+    "neutral_units",  "rad_per_unit",      "direction",  "max_speed",
+    "stall_torque",   "gain",              "rotor_inertia",
+    "thermal_rise_c", "thermal_time_s",    "drift_units_per_c",
+    "shutdown_c",     "resume_c",          "position_noise_units",
+    "load_noise",     "temperature_noise_c"};
+
+constexpr double kMaxTemperatureC = 500.0;  // °C; no servo survives this
+constexpr double kMaxDriftUnitsPerC = 2.0;  // the fault kind's bound (models/fault_set.cpp)
 
 void read_servo_field(Servo& servo, std::string_view key, const json& value,
                       const std::string& path) {
@@ -304,16 +315,44 @@ void read_servo_field(Servo& servo, std::string_view key, const json& value,
     servo.gain = read_positive(value, path);
   } else if (key == "rotor_inertia") {
     servo.rotor_inertia = read_non_negative(value, path);
+  } else if (key == "thermal_rise_c") {
+    servo.thermal_rise_c = read_number_in(value, path, 0.0, kMaxTemperatureC);
+  } else if (key == "thermal_time_s") {
+    servo.thermal_time_s = read_positive(value, path);
+  } else if (key == "drift_units_per_c") {
+    servo.drift_units_per_c = read_number_in(value, path, -kMaxDriftUnitsPerC, kMaxDriftUnitsPerC);
+  } else if (key == "shutdown_c") {
+    servo.shutdown_c = read_number_in(value, path, -kMaxTemperatureC, kMaxTemperatureC);
+  } else if (key == "resume_c") {
+    servo.resume_c = read_number_in(value, path, -kMaxTemperatureC, kMaxTemperatureC);
+  } else if (key == "position_noise_units") {
+    servo.position_noise_units = read_non_negative(value, path);
+  } else if (key == "load_noise") {
+    servo.load_noise = read_non_negative(value, path);
+  } else if (key == "temperature_noise_c") {
+    servo.temperature_noise_c = read_non_negative(value, path);
   }
 }
 
-// A full servo description: every field is required.
+// Checks between a servo's fields, once it is complete.
+void check_servo(const Servo& servo, const std::string& path) {
+  if (!(servo.resume_c < servo.shutdown_c)) {
+    fail(member_path(path, "resume_c"), "must be < shutdown_c " + format_number(servo.shutdown_c) +
+                                            ", got " + format_number(servo.resume_c));
+  }
+}
+
+// A full servo description: the required keys must all be there.
 Servo read_servo(const json& value, const std::string& path) {
   const ObjectReader object(value, path, kServoKeys);
   Servo servo;
-  for (const std::string_view key : kServoKeys) {
+  for (const std::string_view key : kRequiredServoKeys) {
     read_servo_field(servo, key, object.require(key), object.path_of(key));
   }
+  for (const std::string_view key : kServoKeys) {
+    if (const json* field = object.find(key)) read_servo_field(servo, key, *field, object.path_of(key));
+  }
+  check_servo(servo, path);
   return servo;
 }
 
@@ -325,14 +364,26 @@ Servo apply_servo_overrides(Servo servo, const json& value, const std::string& p
       read_servo_field(servo, key, *field, object.path_of(key));
     }
   }
+  check_servo(servo, path);
   return servo;
 }
 
 json write_servo(const Servo& servo) {
-  return {{"neutral_units", servo.neutral_units}, {"rad_per_unit", servo.rad_per_unit},
-          {"direction", servo.direction},         {"max_speed", servo.max_speed},
-          {"stall_torque", servo.stall_torque},   {"gain", servo.gain},
-          {"rotor_inertia", servo.rotor_inertia}};
+  return {{"neutral_units", servo.neutral_units},
+          {"rad_per_unit", servo.rad_per_unit},
+          {"direction", servo.direction},
+          {"max_speed", servo.max_speed},
+          {"stall_torque", servo.stall_torque},
+          {"gain", servo.gain},
+          {"rotor_inertia", servo.rotor_inertia},
+          {"thermal_rise_c", servo.thermal_rise_c},
+          {"thermal_time_s", servo.thermal_time_s},
+          {"drift_units_per_c", servo.drift_units_per_c},
+          {"shutdown_c", servo.shutdown_c},
+          {"resume_c", servo.resume_c},
+          {"position_noise_units", servo.position_noise_units},
+          {"load_noise", servo.load_noise},
+          {"temperature_noise_c", servo.temperature_noise_c}};
 }
 
 // ---- world -------------------------------------------------------------------------
@@ -345,7 +396,7 @@ World read_world(const json& value, const std::string& path) {
   const ObjectReader object(value, path,
                             {"gravity", "friction", "control_hz", "substeps", "stepper",
                              "quickstep_iterations", "erp", "cfm", "contact_erp", "contact_cfm",
-                             "max_contacts"});
+                             "max_contacts", "ambient_c"});
   World world;  // absent keys keep the struct's defaults
   constexpr int kMaxIntegerSetting = 1'000'000;
   if (const json* v = object.find("gravity")) world.gravity = read_number(*v, object.path_of("gravity"));
@@ -384,6 +435,9 @@ World read_world(const json& value, const std::string& path) {
   if (const json* v = object.find("max_contacts")) {
     world.max_contacts = read_integer_in(*v, object.path_of("max_contacts"), 1, kMaxContactsLimit);
   }
+  if (const json* v = object.find("ambient_c")) {
+    world.ambient_c = read_number_in(*v, object.path_of("ambient_c"), -100.0, 100.0);
+  }
   return world;
 }
 
@@ -398,7 +452,8 @@ json write_world(const World& world) {
           {"cfm", world.cfm},
           {"contact_erp", world.contact_erp},
           {"contact_cfm", world.contact_cfm},
-          {"max_contacts", world.max_contacts}};
+          {"max_contacts", world.max_contacts},
+          {"ambient_c", world.ambient_c}};
 }
 
 // ---- bodies ------------------------------------------------------------------------
@@ -557,11 +612,152 @@ void check_tree(const RobotModel& model, const std::string& joints_path) {
   }
 }
 
+// ---- sensors and scene -------------------------------------------------------------
+
+Eigen::Vector3d read_unit_vector3(const json& value, const std::string& path) {
+  Eigen::Vector3d v = read_vector3(value, path);
+  const double length = v.norm();
+  if (!(length > 0.0)) fail(path, "zero length");
+  if (std::abs(length - 1.0) > kUnitAxisTolerance) v /= length;
+  return v;
+}
+
+double read_noise(const ObjectReader& object, std::string_view key) {
+  const json* value = object.find(key);
+  return value == nullptr ? 0.0 : read_non_negative(*value, object.path_of(key));
+}
+
+Sensors read_sensors(const RobotModel& model, const json& value, const std::string& path) {
+  const ObjectReader object(value, path, {"imu", "psd", "camera", "noise_seed"});
+  Sensors sensors;
+  if (const json* v = object.find("noise_seed")) {
+    sensors.noise_seed = static_cast<std::uint64_t>(
+        read_integer_in(*v, object.path_of("noise_seed"), 0, std::numeric_limits<int>::max()));
+  }
+  if (const json* v = object.find("imu")) {
+    const ObjectReader imu_object(*v, object.path_of("imu"),
+                                  {"body", "orientation_noise", "rate_noise", "accel_noise"});
+    Imu imu;
+    imu.body = require_body(model, imu_object.require("body"), imu_object.path_of("body"));
+    imu.orientation_noise = read_noise(imu_object, "orientation_noise");
+    imu.rate_noise = read_noise(imu_object, "rate_noise");
+    imu.accel_noise = read_noise(imu_object, "accel_noise");
+    sensors.imu = imu;
+  }
+  if (const json* v = object.find("psd")) {
+    const ObjectReader psd_object(*v, object.path_of("psd"),
+                                  {"body", "offset", "direction", "min_range", "max_range", "noise"});
+    Psd psd;
+    psd.body = require_body(model, psd_object.require("body"), psd_object.path_of("body"));
+    psd.offset = read_optional_vector3(psd_object, "offset");
+    if (const json* d = psd_object.find("direction")) psd.direction = read_unit_vector3(*d, psd_object.path_of("direction"));
+    if (const json* r = psd_object.find("min_range")) psd.min_range = read_non_negative(*r, psd_object.path_of("min_range"));
+    if (const json* r = psd_object.find("max_range")) psd.max_range = read_positive(*r, psd_object.path_of("max_range"));
+    if (!(psd.min_range < psd.max_range)) {
+      fail(psd_object.path_of("max_range"), "must be > min_range " + format_number(psd.min_range) + ", got " +
+                                                format_number(psd.max_range));
+    }
+    psd.noise = read_noise(psd_object, "noise");
+    sensors.psd = psd;
+  }
+  if (const json* v = object.find("camera")) {
+    const ObjectReader camera_object(*v, object.path_of("camera"),
+                                     {"body", "offset", "direction", "up", "hfov", "vfov", "noise"});
+    Camera camera;
+    camera.body = require_body(model, camera_object.require("body"), camera_object.path_of("body"));
+    camera.offset = read_optional_vector3(camera_object, "offset");
+    if (const json* d = camera_object.find("direction")) {
+      camera.direction = read_unit_vector3(*d, camera_object.path_of("direction"));
+    }
+    if (const json* u = camera_object.find("up")) camera.up = read_unit_vector3(*u, camera_object.path_of("up"));
+    if (std::abs(camera.up.dot(camera.direction)) > 1e-6) {
+      fail(camera_object.path_of("up"), "must be orthogonal to direction");
+    }
+    constexpr double kMaxFov = 3.1;  // rad; a pinhole cannot see 180 degrees
+    if (const json* f = camera_object.find("hfov")) camera.hfov = read_number_in(*f, camera_object.path_of("hfov"), 1e-3, kMaxFov);
+    if (const json* f = camera_object.find("vfov")) camera.vfov = read_number_in(*f, camera_object.path_of("vfov"), 1e-3, kMaxFov);
+    camera.noise = read_noise(camera_object, "noise");
+    sensors.camera = camera;
+  }
+  return sensors;
+}
+
+json write_sensors(const RobotModel& model) {
+  const auto vector3 = [](const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); };
+  const auto body_name = [&model](int index) { return model.bodies.at(static_cast<std::size_t>(index)).name; };
+  const Sensors& sensors = model.sensors;
+  json out = {{"noise_seed", sensors.noise_seed}};
+  if (sensors.imu) {
+    out["imu"] = {{"body", body_name(sensors.imu->body)},
+                  {"orientation_noise", sensors.imu->orientation_noise},
+                  {"rate_noise", sensors.imu->rate_noise},
+                  {"accel_noise", sensors.imu->accel_noise}};
+  }
+  if (sensors.psd) {
+    const Psd& p = *sensors.psd;
+    out["psd"] = {{"body", body_name(p.body)}, {"offset", vector3(p.offset)},  {"direction", vector3(p.direction)},
+                  {"min_range", p.min_range},  {"max_range", p.max_range},   {"noise", p.noise}};
+  }
+  if (sensors.camera) {
+    const Camera& c = *sensors.camera;
+    out["camera"] = {{"body", body_name(c.body)}, {"offset", vector3(c.offset)}, {"direction", vector3(c.direction)},
+                     {"up", vector3(c.up)},       {"hfov", c.hfov},              {"vfov", c.vfov},
+                     {"noise", c.noise}};
+  }
+  return out;
+}
+
+Scene read_scene(const json& value, const std::string& path) {
+  const ObjectReader object(value, path, {"obstacles", "target"});
+  Scene scene;
+  if (const json* obstacles = object.find("obstacles")) {
+    const std::string obstacles_path = object.path_of("obstacles");
+    read_array(*obstacles, obstacles_path);
+    for (std::size_t i = 0; i < obstacles->size(); ++i) {
+      const std::string element = element_path(obstacles_path, i);
+      const ObjectReader o((*obstacles)[i], element, {"name", "position", "size"});
+      Obstacle obstacle;
+      obstacle.name = read_name(o.require("name"), o.path_of("name"));
+      obstacle.position = read_vector3(o.require("position"), o.path_of("position"));
+      const std::vector<double> size = read_numbers(o.require("size"), o.path_of("size"), 3);
+      for (std::size_t k = 0; k < 3; ++k) {
+        obstacle.size[static_cast<Eigen::Index>(k)] = read_positive(json(size[k]), element_path(o.path_of("size"), k));
+      }
+      scene.obstacles.push_back(std::move(obstacle));
+    }
+  }
+  if (const json* target = object.find("target")) {
+    const ObjectReader t(*target, object.path_of("target"), {"position", "radius", "colour"});
+    Target marker;
+    marker.position = read_vector3(t.require("position"), t.path_of("position"));
+    if (const json* r = t.find("radius")) marker.radius = read_positive(*r, t.path_of("radius"));
+    if (const json* c = t.find("colour")) marker.colour = read_name(*c, t.path_of("colour"));
+    scene.target = marker;
+  }
+  return scene;
+}
+
+json write_scene(const Scene& scene) {
+  const auto vector3 = [](const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); };
+  json obstacles = json::array();
+  for (const Obstacle& o : scene.obstacles) {
+    obstacles.push_back({{"name", o.name}, {"position", vector3(o.position)}, {"size", vector3(o.size)}});
+  }
+  json out = {{"obstacles", obstacles}};
+  if (scene.target) {
+    out["target"] = {{"position", vector3(scene.target->position)},
+                     {"radius", scene.target->radius},
+                     {"colour", scene.target->colour}};
+  }
+  return out;
+}
+
 // ---- the document ------------------------------------------------------------------
 
 RobotModel read_model(const json& document) {
   const ObjectReader root(document, "",
-                          {"name", "world", "servo_types", "bodies", "joints", "head", "torso"});
+                          {"name", "world", "servo_types", "bodies", "joints", "head", "torso", "sensors",
+                           "scene", "faults"});
   RobotModel model;
   model.name = read_name(root.require("name"), root.path_of("name"));
   if (const json* world = root.find("world")) model.world = read_world(*world, root.path_of("world"));
@@ -599,6 +795,21 @@ RobotModel read_model(const json& document) {
   model.head_body = require_body(model, head.require("body"), head.path_of("body"));
   model.head_offset = read_optional_vector3(head, "offset");
   model.torso_body = require_body(model, root.require("torso"), root.path_of("torso"));
+  if (const json* sensors = root.find("sensors")) {
+    model.sensors = read_sensors(model, *sensors, root.path_of("sensors"));
+  }
+  if (const json* scene = root.find("scene")) model.scene = read_scene(*scene, root.path_of("scene"));
+  if (const json* faults = root.find("faults")) {
+    // The canonical string; faults that do not fit this robot are refused like any field.
+    const std::string faults_path = root.path_of("faults");
+    try {
+      const FaultSet set = FaultSet::parse(read_string(*faults, faults_path));
+      validate_faults(model, set);
+      model.faults = set;
+    } catch (const FaultError& error) {
+      fail(faults_path, error.what());
+    }
+  }
   return model;
 }
 
@@ -745,7 +956,10 @@ std::string to_json(const RobotModel& model, int indent) {
                          {"bodies", bodies},
                          {"joints", joints},
                          {"head", {{"body", body_name(model.head_body)}, {"offset", vector3(model.head_offset)}}},
-                         {"torso", body_name(model.torso_body)}};
+                         {"torso", body_name(model.torso_body)},
+                         {"sensors", write_sensors(model)},
+                         {"scene", write_scene(model.scene)},
+                         {"faults", model.faults.to_string()}};
   return document.dump(indent);
 }
 

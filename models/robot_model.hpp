@@ -10,9 +10,12 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "models/fault_set.hpp"
 
 namespace regait::models {
 
@@ -58,6 +61,19 @@ struct Servo {
   double gain = 0.0;             // 1/s, position loop: speed = gain * angle error
   double rotor_inertia = 0.0;    // kg·m², reflected rotor inertia added to the child link
 
+  // Thermal model (docs/model-format.md, "Servo thermal model"): dT/dt =
+  // (thermal_rise_c * load² - (T - ambient)) / thermal_time_s, load = |torque| / stall.
+  // The defaults heat nothing: a file without these keys simulates as before.
+  double thermal_rise_c = 0.0;     // °C above ambient at continuous stall (load 1)
+  double thermal_time_s = 180.0;   // s, time constant of heating and cooling (> 0)
+  double drift_units_per_c = 0.0;  // servo units the reached position shifts per °C above ambient
+  double shutdown_c = 70.0;        // °C: at or above, the servo goes limp (overheated) ...
+  double resume_c = 60.0;          // °C: ... until it has cooled to this (< shutdown_c)
+  // Noise (sigma) of the servo bus readouts; 0 = exact.
+  double position_noise_units = 0.0;  // servo units
+  double load_noise = 0.0;            // fraction of stall torque
+  double temperature_noise_c = 0.0;   // °C
+
   bool operator==(const Servo&) const = default;
 };
 
@@ -97,8 +113,82 @@ struct World {
   double contact_erp = 0.2;
   double contact_cfm = 1e-5;
   int max_contacts = 4;      // per geom pair
+  double ambient_c = 25.0;   // °C, air temperature the servos cool towards
 
   bool operator==(const World&) const = default;
+};
+
+// ---- sensors (docs/model-format.md, "sensors"); each is optional ------------------
+
+// Inertial unit at a body's centre of mass. Readings are in the robot frame
+// (forward = -y, left = +x, up = +z at the start pose).
+struct Imu {
+  int body = -1;                  // body index
+  double orientation_noise = 0.0; // rad, sigma of roll, pitch, yaw
+  double rate_noise = 0.0;        // rad/s, sigma of each angular rate
+  double accel_noise = 0.0;       // m/s², sigma of each specific-force component
+
+  bool operator==(const Imu&) const = default;
+};
+
+// Infrared distance sensor (a Sharp GP2Y0A21-like PSD): one ray from the body.
+struct Psd {
+  int body = -1;
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();        // m, from the body's centre
+  Eigen::Vector3d direction = -Eigen::Vector3d::UnitY();   // unit, world frame at the start pose
+  double min_range = 0.1;  // m
+  double max_range = 0.8;  // m
+  double noise = 0.0;      // m, sigma
+
+  bool operator==(const Psd&) const = default;
+};
+
+// Camera as a target tracker: a pinhole looking along `direction`.
+struct Camera {
+  int body = -1;
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();       // m, from the body's centre
+  Eigen::Vector3d direction = -Eigen::Vector3d::UnitY();  // unit, optical axis, world frame at start
+  Eigen::Vector3d up = Eigen::Vector3d::UnitZ();          // unit, image up, orthogonal to direction
+  double hfov = 1.0;   // rad, full horizontal field of view
+  double vfov = 0.75;  // rad, full vertical field of view
+  double noise = 0.0;  // rad, sigma of each bearing
+
+  bool operator==(const Camera&) const = default;
+};
+
+struct Sensors {
+  std::optional<Imu> imu;
+  std::optional<Psd> psd;
+  std::optional<Camera> camera;
+  // Seed of the sensor noise: the same seed gives the same noise, tick by tick.
+  std::uint64_t noise_seed = 1;
+
+  bool operator==(const Sensors&) const = default;
+};
+
+// ---- scene: what else is in the world ---------------------------------------------
+
+struct Obstacle {  // a fixed box, e.g. a wall
+  std::string name;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  // m, centre, world frame
+  Eigen::Vector3d size = Eigen::Vector3d::Zero();      // m, full extents (axis-aligned)
+
+  bool operator==(const Obstacle&) const = default;
+};
+
+struct Target {  // a coloured marker the camera tracks; not a collision object
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  // m, world frame
+  double radius = 0.03;                                // m
+  std::string colour = "red";
+
+  bool operator==(const Target&) const = default;
+};
+
+struct Scene {
+  std::vector<Obstacle> obstacles;
+  std::optional<Target> target;
+
+  bool operator==(const Scene&) const = default;
 };
 
 // A model has exactly this many joints: one per VRM I/O register r0..r11.
@@ -113,6 +203,11 @@ struct RobotModel {
   int head_body = -1;            // body whose highest point is "the head" (fall test, eq. 2)
   Eigen::Vector3d head_offset = Eigen::Vector3d::Zero();  // m, head point from that body's centre
   int torso_body = -1;           // body tracked for distance, drift, heading and tilt
+  Sensors sensors;
+  Scene scene;
+  // The body's damage (models/faults.hpp): what apply() added. Validated against this
+  // model; part of the content hash, so it names the body condition.
+  FaultSet faults;
 
   int body_index(const std::string& body_name) const;   // -1 if none
   int joint_index(const std::string& joint_name) const; // -1 if none

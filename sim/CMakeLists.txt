@@ -1,5 +1,7 @@
 add_library(regait_sim
   sim_state.cpp
+  servo.cpp
+  sensors.cpp
   fitness.cpp
   evaluation.cpp
   evaluation_config.cpp

@@ -113,15 +113,70 @@ SimState::SimState(std::shared_ptr<const models::RobotModel> model) : model_(std
   dWorldSetAutoDisableFlag(world_, 0);
   ground_ = dCreatePlane(nullptr, 0, 0, 1, 0);
   contacts_ = dJointGroupCreate(0);
+
+  // The body condition first: faults decide the start angles and torque limits.
+  condition_ = models::body_condition(*model_);
+  channels_ = models::sensor_channels(*model_);
+  frozen_.assign(channels_.size(), {});
+  for (std::size_t c = 0; c < channels_.size(); ++c) {
+    const auto& ch = channels_[c];
+    const int index = static_cast<int>(c);
+    switch (ch.kind) {
+      case models::ChannelKind::imu_orientation: imu_channel_ = index; break;
+      case models::ChannelKind::psd: psd_channel_ = index; break;
+      case models::ChannelKind::camera: camera_channel_ = index; break;
+      case models::ChannelKind::contact: contact_channel_.push_back(index); break;
+      case models::ChannelKind::servo_position: servo_channel_[ch.index] = index; break;
+      default: break;
+    }
+  }
+  const double tick_s = 1.0 / w.control_hz;
+  for (int k = 0; k < kJointCount; ++k) {
+    const models::Servo& servo = model_->joints[k].servo;
+    thermal_[k].temperature_c = w.ambient_c;
+    thermal_k_[k] = thermal_constants(servo, tick_s);
+  }
+
   build_bodies();
   build_joints();
+  build_scene();
   place_start_pose();
+  for (int k = 0; k < kJointCount; ++k) {
+    lock_angle_[k] = start_angle(k);
+    servo_goal_[k] = start_angle(k);
+  }
+  // Channels dead from the start read their start value for ever.
+  for (std::size_t c = 0; c < channels_.size(); ++c) {
+    if (condition_.channels[c].dead) {
+      condition_.channels[c].dead = false;
+      frozen_[c] = channel_values(static_cast<int>(c));
+      condition_.channels[c].dead = true;
+    }
+  }
+}
+
+double SimState::start_angle(int joint) const noexcept {
+  const models::Joint& j = model_->joints[joint];
+  const models::JointCondition& c = condition_.joints[joint];
+  const double units = c.locked && !std::isnan(c.locked_units) ? c.locked_units : j.start_units + c.offset_units;
+  return std::clamp(j.angle_of(units), j.lo, j.hi);
+}
+
+void SimState::build_scene() {
+  for (const models::Obstacle& o : model_->scene.obstacles) {
+    dGeomID box = dCreateBox(nullptr, o.size.x(), o.size.y(), o.size.z());
+    dGeomSetPosition(box, o.position.x(), o.position.y(), o.position.z());
+    obstacles_.push_back(box);
+  }
+  if (model_->sensors.psd) psd_ray_ = dCreateRay(nullptr, model_->sensors.psd->max_range);
 }
 
 SimState::~SimState() {
   for (auto& body_geoms : geoms_)
     for (dGeomID g : body_geoms) dGeomDestroy(g);
   dGeomDestroy(ground_);
+  for (dGeomID g : obstacles_) dGeomDestroy(g);
+  if (psd_ray_ != nullptr) dGeomDestroy(psd_ray_);
   dJointGroupDestroy(contacts_);
   dWorldDestroy(world_);  // destroys bodies and joints
 }
@@ -185,8 +240,9 @@ void SimState::build_joints() {
     dJointSetHingeAxis(joint, -j.axis.x(), -j.axis.y(), -j.axis.z());
     dJointSetHingeParam(joint, dParamLoStop, j.lo);
     dJointSetHingeParam(joint, dParamHiStop, j.hi);
-    dJointSetHingeParam(joint, dParamFMax, j.servo.stall_torque);
+    dJointSetHingeParam(joint, dParamFMax, 0);
     dJointSetHingeParam(joint, dParamVel, 0);
+    fmax_[joints_.size()] = 0;  // drive_servos sets the limit of the servo's condition
     joints_.push_back(joint);
   }
 }
@@ -225,7 +281,7 @@ void SimState::place_start_pose() {
     const int body = order.front();
     order.pop();
     for (int k : child_joints[body]) {
-      const double angle = joints[k].angle_of(joints[k].start_units);
+      const double angle = start_angle(k);
       const Eigen::Matrix3d r = Eigen::AngleAxisd(angle, axis[k]).toRotationMatrix();
       const Eigen::Vector3d a = anchor[k];
       for (int b : subtree(joints[k].child)) {
@@ -276,18 +332,81 @@ void SimState::collide() noexcept {
         dJointAttach(j, bodies_[b], nullptr);
       }
       if (count > 0 && foot_of_body_[b] >= 0) foot_contact_[foot_of_body_[b]] = 1;
+      for (dGeomID obstacle : obstacles_) {
+        const int hits = dCollide(g, obstacle, max_contacts, &contact[0].geom, sizeof(dContact));
+        for (int c = 0; c < hits; ++c) {
+          dSurfaceParameters& s = contact[c].surface;
+          s.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
+          s.mu = w.friction;
+          s.soft_erp = w.contact_erp;
+          s.soft_cfm = w.contact_cfm;
+          dJointID j = dJointCreateContact(world_, contacts_, &contact[c]);
+          dJointAttach(j, bodies_[b], nullptr);
+        }
+      }
     }
   }
 }
 
+// A jammed gearbox holds far more than any servo of this robot can push (N·m).
+constexpr double kLockedTorque = 20.0;
+
 void SimState::drive_servos(const ServoTargets& targets) noexcept {
   const auto& joints = model_->joints;
+  const double ambient = model_->world.ambient_c;
   for (std::size_t k = 0; k < joints.size(); ++k) {
     const models::Joint& j = joints[k];
-    const double target = std::clamp(j.angle_of(targets[k]), j.lo, j.hi);
-    const double error = target - dJointGetHingeAngle(joints_[k]);
-    const double speed = std::clamp(j.servo.gain * error, -j.servo.max_speed, j.servo.max_speed);
+    const models::JointCondition& c = condition_.joints[k];
+    const double angle = dJointGetHingeAngle(joints_[k]);
+    // The servo drives to its command shifted by its calibration error (offset, drift).
+    const double drift = c.drift_units_per_c * (thermal_[k].temperature_c - ambient);
+    servo_goal_[k] = std::clamp(j.angle_of(targets[k] + c.offset_units + drift), j.lo, j.hi);
+    double speed = 0;
+    double fmax = 0;
+    if (c.locked) {
+      speed = std::clamp(j.servo.gain * (lock_angle_[k] - angle), -j.servo.max_speed, j.servo.max_speed);
+      fmax = kLockedTorque;
+    } else {
+      speed = std::clamp(j.servo.gain * (servo_goal_[k] - angle), -j.servo.max_speed, j.servo.max_speed);
+      fmax = c.limp || thermal_[k].shut_down ? 0.0 : j.servo.stall_torque * c.torque_factor;
+    }
     dJointSetHingeParam(joints_[k], dParamVel, speed);
+    if (fmax != fmax_[k]) {
+      dJointSetHingeParam(joints_[k], dParamFMax, fmax);
+      fmax_[k] = fmax;
+    }
+  }
+}
+
+double SimState::servo_load(int joint) const noexcept {
+  const models::Joint& j = model_->joints[joint];
+  const models::JointCondition& c = condition_.joints[joint];
+  if (c.limp || thermal_[joint].shut_down) return 0.0;
+  if (c.locked) {
+    // The jammed servo's controller pushes as its position error asks, up to stall.
+    const double effort = j.servo.gain * (servo_goal_[joint] - joint_angle(joint)) / j.servo.max_speed;
+    return std::clamp(effort, -1.0, 1.0);
+  }
+  const double stall = j.servo.stall_torque * c.torque_factor;
+  if (!(stall > 0)) return 0.0;
+  return std::clamp(joint_torque(joint) / stall, -1.0, 1.0);
+}
+
+double SimState::servo_error_units(int joint) const noexcept {
+  const models::JointCondition& c = condition_.joints[joint];
+  return c.offset_units + c.drift_units_per_c * (thermal_[joint].temperature_c - model_->world.ambient_c);
+}
+
+// After each tick: the servos' temperatures, and the IMU's velocity history.
+void SimState::update_servos() noexcept {
+  // Always, not only for servos that heat: the overload flag needs the load history.
+  const double ambient = model_->world.ambient_c;
+  for (int k = 0; k < kJointCount; ++k) {
+    thermal_step(model_->joints[k].servo, thermal_k_[k], ambient, std::abs(servo_load(k)), thermal_[k]);
+  }
+  if (model_->sensors.imu) {
+    imu_last_velocity_ = imu_velocity_;
+    imu_velocity_ = body_linear_velocity(model_->sensors.imu->body);
   }
 }
 
@@ -307,6 +426,7 @@ void SimState::step(const ServoTargets& targets) noexcept {
       return;
     }
   }
+  update_servos();
   ++tick_;
 }
 

@@ -1,6 +1,11 @@
 // SimState: the mutable ODE world of one simulated robot, built from an immutable
 // models::RobotModel (MuJoCo's mjModel / mjData split). One SimState per evaluation;
 // stepping it allocates nothing of ours (ODE reuses its step arena).
+//
+// The servos are position controllers with speed and torque limits, a thermal model
+// (heating with load, drift, shutdown: sim/servo.hpp) and the faults of the model's
+// body condition plus any injected at run time (models/faults.hpp). Sensors
+// (sim/sensors.hpp) are computed when read, never by step().
 #pragma once
 
 #include <Eigen/Core>
@@ -10,7 +15,10 @@
 #include <vector>
 
 #include "evolution/controller.hpp"
+#include "models/faults.hpp"
 #include "models/robot_model.hpp"
+#include "sim/sensors.hpp"
+#include "sim/servo.hpp"
 
 // ODE's opaque handles, so that users of this header need not include ODE.
 struct dxWorld;
@@ -68,6 +76,37 @@ class SimState {
   double torso_tilt() const noexcept;
   double torso_yaw() const noexcept;
 
+  // ---- servos: true state (the simulator's view) ----
+  double servo_temperature(int joint) const noexcept { return thermal_[joint].temperature_c; }  // °C
+  bool servo_shut_down(int joint) const noexcept { return thermal_[joint].shut_down; }
+  // Servo units the joint is off its command by: offset fault plus thermal drift.
+  double servo_error_units(int joint) const noexcept;
+  // Electrical load, fraction of the effective stall torque, signed, -1..1.
+  double servo_load(int joint) const noexcept;
+
+  // ---- sensors, read on demand (sim/sensors.hpp); noise and dead channels applied ----
+  // A reading of a sensor the model does not have is all zeros (not visible, not in range).
+  ServoReadout servo_readout(int joint) const noexcept;
+  ImuReading imu() const noexcept;
+  bool contact_switch(int foot) const noexcept;
+  PsdReading psd() const noexcept;        // one ray cast per call
+  CameraReading camera() const noexcept;
+  const std::vector<models::SensorChannel>& sensor_channels() const noexcept { return channels_; }
+
+  // ---- faults at run time: between ticks, never during one (they allocate) ----
+  // Adds faults to the injected set; validated against the model and the faults it and
+  // the injected set already have (throws models::FaultError, state unchanged). A
+  // sensor that dies freezes at its reading of this tick; a locked joint without a
+  // position locks where it is now.
+  void inject_faults(const models::FaultSet& faults);
+  // Removes injected faults matching `faults` by target and kind; others are ignored
+  // (the model's own faults are part of the body and stay).
+  void clear_faults(const models::FaultSet& faults);
+  const models::FaultSet& injected_faults() const noexcept { return injected_; }
+  // The model's faults and the injected ones.
+  models::FaultSet active_faults() const { return model_->faults.with(injected_); }
+  const models::BodyCondition& condition() const noexcept { return condition_; }
+
  private:
   void build_bodies();
   void build_joints();
@@ -75,6 +114,13 @@ class SimState {
   void collide() noexcept;
   void drive_servos(const ServoTargets& targets) noexcept;
   bool finite_and_bounded() const noexcept;
+  void build_scene();
+  void update_servos() noexcept;
+  void set_condition(models::FaultSet injected);
+  double noise(int channel, int component) const noexcept;
+  // The channel's reading now, as up to 4 numbers (for freezing a dying sensor).
+  std::array<double, 4> channel_values(int channel) const noexcept;
+  double start_angle(int joint) const noexcept;
 
   std::shared_ptr<const models::RobotModel> model_;
   dxWorld* world_ = nullptr;
@@ -89,6 +135,28 @@ class SimState {
   std::vector<int> foot_of_body_;  // body -> foot index or -1
   int tick_ = 0;
   bool diverged_ = false;
+
+  // servos
+  models::FaultSet injected_;
+  models::BodyCondition condition_;
+  std::array<ServoThermal, kJointCount> thermal_{};
+  std::array<ThermalConstants, kJointCount> thermal_k_{};
+  std::array<double, kJointCount> lock_angle_{};    // rad, of locked joints
+  std::array<double, kJointCount> servo_goal_{};    // rad, what each servo is driving to
+  std::array<double, kJointCount> fmax_{};          // N·m, the torque limit set in ODE
+
+  // sensors
+  std::vector<models::SensorChannel> channels_;
+  std::vector<std::array<double, 4>> frozen_;      // per channel: its value when it died
+  int imu_channel_ = -1;                            // first of the IMU's three channels
+  int psd_channel_ = -1;
+  int camera_channel_ = -1;
+  std::vector<int> contact_channel_;                // per foot
+  std::array<int, kJointCount> servo_channel_{};    // per joint: its position channel (+1 load, +2 temp)
+  Eigen::Vector3d imu_velocity_ = Eigen::Vector3d::Zero();       // m/s, this tick
+  Eigen::Vector3d imu_last_velocity_ = Eigen::Vector3d::Zero();  // m/s, the tick before
+  dxGeom* psd_ray_ = nullptr;
+  std::vector<dxGeom*> obstacles_;
 };
 
 }  // namespace regait::sim
