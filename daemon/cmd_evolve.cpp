@@ -182,6 +182,8 @@ int cmd_evolve(int argc, char** argv) {
   if (archive) {
     summary["archive"] = archive->path();
     summary["run"] = archive->run_id();
+    summary["archive_rows"] = archive->rows_written();
+    summary["archive_s"] = archive->seconds_spent();  // the evolution loop's cost of archiving
   }
   if (const auto& best = run.best()) {
     summary["best"] = {{"genome", evolution::content_hash(best->genome)},

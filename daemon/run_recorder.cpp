@@ -8,6 +8,20 @@ const char* sim_version() noexcept { return REGAIT_SIM_VERSION; }
 
 namespace {
 
+// Adds the lifetime of the scope to a duration.
+class ScopeTimer {
+ public:
+  explicit ScopeTimer(std::chrono::steady_clock::duration& total)
+      : total_(total), start_(std::chrono::steady_clock::now()) {}
+  ~ScopeTimer() { total_ += std::chrono::steady_clock::now() - start_; }
+  ScopeTimer(const ScopeTimer&) = delete;
+  ScopeTimer& operator=(const ScopeTimer&) = delete;
+
+ private:
+  std::chrono::steady_clock::duration& total_;
+  std::chrono::steady_clock::time_point start_;
+};
+
 storage::Archive open_for_writing(const RecordedRun& run) {
   storage::Archive::Options options;
   options.create_directories = run.create_directories;
@@ -21,7 +35,12 @@ storage::EvaluationNumbers numbers_of(const evolution::Outcome& o) {
 
 }  // namespace
 
-RunRecorder::RunRecorder(const RecordedRun& run) : archive_(open_for_writing(run)) {
+RunRecorder::RunRecorder(const RecordedRun& run)
+    : archive_([&] {
+        const ScopeTimer timer(spent_);
+        return open_for_writing(run);
+      }()) {
+  const ScopeTimer timer(spent_);
   body_condition_ = archive_.ensure_body_condition(run.model_hash, run.model_name, run.faults);
   run_id_ = archive_.start_run(
       {storage::RunKind::evolve, run.config_json, body_condition_, run.seed});
@@ -60,10 +79,12 @@ void RunRecorder::queue_evaluation(const evolution::Genome& genome,
 }
 
 void RunRecorder::record_best(const evolution::Champion& champion) {
+  const ScopeTimer timer(spent_);
   queue_evaluation(champion.genome, champion.parents, champion.outcome);
 }
 
 void RunRecorder::record_stats(const evolution::StatsRow& row) {
+  const ScopeTimer timer(spent_);
   storage::RunStatsRow stored;
   stored.tournament = static_cast<std::int64_t>(row.tournament) - 1;  // the archive's are 0-based
   stored.best_fitness = row.best_fitness;
@@ -75,9 +96,11 @@ void RunRecorder::record_stats(const evolution::StatsRow& row) {
 }
 
 void RunRecorder::finish(const evolution::SteadyStateTournament& run, bool stopped) {
+  const ScopeTimer timer(spent_);
   for (const evolution::Member& member : run.population().top(kFinalTop))
     queue_evaluation(member.genome, member.parents, *member.outcome);
   writer_->close();
+  rows_written_ = writer_->rows_written();
   std::optional<std::string> best;
   if (run.best()) best = evolution::content_hash(run.best()->genome);
   ended_ = true;

@@ -5,6 +5,7 @@
 // queues rows. All calls from the evolution's main thread.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -43,6 +44,10 @@ class RunRecorder {
 
   std::int64_t run_id() const noexcept { return run_id_; }
   const std::string& path() const noexcept { return archive_.path(); }
+  // s, wall time the calling thread spent in this recorder (opening, queueing, the last
+  // writes): the archive's cost to the evolution loop, apart from the writer thread.
+  double seconds_spent() const noexcept { return std::chrono::duration<double>(spent_).count(); }
+  std::uint64_t rows_written() const noexcept { return rows_written_; }
 
   void record_best(const evolution::Champion& champion);
   void record_stats(const evolution::StatsRow& row);  // row.tournament is 1-based
@@ -57,11 +62,13 @@ class RunRecorder {
                         const std::optional<evolution::Parents>& parents,
                         const evolution::Outcome& outcome);
 
+  std::chrono::steady_clock::duration spent_{};  // first: the archive's opening counts
   storage::Archive archive_;
   std::int64_t body_condition_ = 0;
   std::int64_t run_id_ = 0;
   std::unique_ptr<storage::BatchWriter> writer_;
   bool ended_ = false;
+  std::uint64_t rows_written_ = 0;  // by finish()
 };
 
 }  // namespace regait::cli
