@@ -9,6 +9,8 @@ add_library(regait_cli
   cmd_evolve.cpp
   run_recorder.cpp
   cmd_archive.cpp
+  cmd_model.cpp
+  fault_spec.cpp
 )
 target_include_directories(regait_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(regait_cli PUBLIC regait_sim regait_evolution regait_models regait_storage)

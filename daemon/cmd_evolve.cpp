@@ -69,6 +69,7 @@ int cmd_evolve(int argc, char** argv) {
       .option("threads", "N", "evaluation threads (default: all cores); results do not depend on it")
       .option("population", "N", "population size (overrides the configuration)")
       .option("model", "FILE", "robot model (default: models/elvina.json)")
+      .option("faults", "SPEC", "evolve on the damaged model: a canonical fault string or a JSON file (docs/faults.md)")
       .option("out", "DIR", "output directory (default: runs/seed-N)")
       .option("archive", "FILE", "genome archive to record the run in (default: " +
                                      storage::default_archive_path() + ")")
@@ -91,7 +92,7 @@ int cmd_evolve(int argc, char** argv) {
   const double max_minutes = args.get_double("minutes", 0, 0, 1e7);
   const std::filesystem::path out_dir = args.get_or("out", "runs/seed-" + std::to_string(seed));
   const std::string model_path = args.get_or("model", default_model_path());
-  const auto model = load_model_or_default(model_path);
+  const auto model = load_model_with_faults(model_path, args.get_or("faults", ""));
 
   std::filesystem::create_directories(out_dir);
   write_json_file(out_dir / "config.json", to_json(config));
@@ -108,7 +109,7 @@ int cmd_evolve(int argc, char** argv) {
   if (!args.has("no-archive")) {
     archive = std::make_unique<RunRecorder>(RecordedRun{
         args.get_or("archive", storage::default_archive_path()), !args.has("archive"),
-        models::content_hash(*model), model->name, /*faults=*/"", to_json(config).dump(), seed});
+        models::content_hash(*model), model->name, model->faults.to_string(), to_json(config).dump(), seed});
   }
   // --- end archive
 
@@ -175,6 +176,7 @@ int cmd_evolve(int argc, char** argv) {
                             {"threads", threads},
                             {"model", model_path},
                             {"model_hash", models::content_hash(*model)},
+                            {"faults", model->faults.to_string()},
                             {"tournaments", std::min<std::uint64_t>(run.tournaments(), max_tournaments ? max_tournaments : run.tournaments())},
                             {"evaluations", run.evaluations()},
                             {"cache_hits", run.cache_hits()},

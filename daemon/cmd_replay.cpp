@@ -51,8 +51,11 @@ int cmd_replay(int argc, char** argv) {
       .option("gait", "FILE", "replay a gait table instead of a genome (docs/gait-format.md)")
       .option("ticks", "N", "control ticks to simulate (default: the configuration's, 2500 = 20 s)")
       .option("model", "FILE", "robot model (default: models/elvina.json)")
+      .option("faults", "SPEC", "simulate the damaged model: a canonical fault string\n"
+                                "      (knee_l:locked@120;ankle_roll_r:weak@0.4) or a JSON file (docs/faults.md)")
       .option("config", "NAME|FILE", "configuration preset or file (default, paper)")
-      .option("trajectory", "OUT.csv", "write positions, contacts and joints per tick")
+      .option("trajectory", "OUT.csv", "write positions, contacts, joint targets and positions, servo\n"
+                                       "      temperatures and readouts, and sensor readings per tick")
       .flag("full", "simulate every tick: no early stop at rest or when no step was taken")
       .flag("json", "print the outcome as one JSON object");
   if (!args.parse(argc, argv)) return 0;
@@ -63,7 +66,7 @@ int cmd_replay(int argc, char** argv) {
 
   RunConfig config = config_for(args, genome_path);
   if (args.has("full")) config.evaluation = sim::without_early_stops(config.evaluation);
-  const auto model = load_model_or_default(args.get_or("model", ""));
+  const auto model = load_model_with_faults(args.get_or("model", ""), args.get_or("faults", ""));
   const int ticks = static_cast<int>(args.get_int("ticks", config.evaluation.ticks, 1, 100'000'000));
 
   std::unique_ptr<evolution::Controller> controller;

@@ -5,6 +5,7 @@
 #include <memory>
 #include <string>
 
+#include "models/fault_set.hpp"
 #include "models/robot_model.hpp"
 
 namespace regait::cli {
@@ -13,10 +14,19 @@ int cmd_show(int argc, char** argv);
 int cmd_replay(int argc, char** argv);
 int cmd_evolve(int argc, char** argv);
 int cmd_archive(int argc, char** argv);
+int cmd_model(int argc, char** argv);
 
 // The model used when no --model is given: $REGAIT_MODEL, else the source tree's or
 // the installed models/elvina.json.
 std::string default_model_path();
 std::shared_ptr<const models::RobotModel> load_model_or_default(const std::string& path);
+
+// --faults SPEC: an existing file (JSON, or holding a canonical string), else the
+// canonical string itself (docs/faults.md). Throws models::FaultError.
+models::FaultSet load_fault_spec(const std::string& spec);
+// The model (default if `model_path` is empty) with the faults of `fault_spec` applied
+// ("" = as it is).
+std::shared_ptr<const models::RobotModel> load_model_with_faults(const std::string& model_path,
+                                                                 const std::string& fault_spec);
 
 }  // namespace regait::cli

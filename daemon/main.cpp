@@ -21,6 +21,7 @@ commands:
   replay   simulate a genome or a gait table and print its outcomes
   show     print a genome file as the paper's C-style listing
   archive  query the genome archive: best, show, lineage, runs, stats, export, import
+  model    validate or print a robot model, apply faults to it
 
 Run 'regait COMMAND --help' for a command's options.
 )";
@@ -35,6 +36,7 @@ constexpr Command kCommands[] = {
     {"replay", regait::cli::cmd_replay},
     {"show", regait::cli::cmd_show},
     {"archive", regait::cli::cmd_archive},
+    {"model", regait::cli::cmd_model},
 };
 
 }  // namespace

@@ -66,8 +66,13 @@ void validate_faults(const RobotModel& model, const FaultSet& faults) {
           refuse(fault, in_quotes(fault.target) + " is a joint; " + std::string(fault_kind_name(fault.kind)) +
                             " applies to a sensor channel such as " + in_quotes(fault.target + ".position"));
         }
+        std::string similar;
+        for (const SensorChannel& ch : channels) {
+          if (ch.name.rfind(fault.target + ".", 0) == 0) similar += (similar.empty() ? "" : ", ") + ch.name;
+        }
         refuse(fault, "unknown sensor " + in_quotes(fault.target) + " on model " + in_quotes(model.name) +
-                          " (regait model show lists its sensor channels)");
+                          (similar.empty() ? " (regait model show lists its sensor channels)"
+                                           : " (its channels: " + similar + ")"));
       }
       if (fault.kind == FaultKind::sensor_noise && channels[static_cast<std::size_t>(channel)].kind == ChannelKind::contact)
         refuse(fault, in_quotes(fault.target) + " is an on/off switch: it has no Gaussian noise (use sensor_dead)");
