@@ -34,8 +34,16 @@ configure: deps $(BUILD_DIR)/build.ninja
 build: configure
 	cmake --build $(BUILD_DIR) -j $(JOBS)
 
+# The demonstration: a 3-minute evolution (progress every second), then the best genome
+# replayed, next to the hand-made gait it has to beat.
+DEMO_DIR ?= runs/demo
+DEMO_MINUTES ?= 3
 run: build
-	./scripts/demo.sh $(REGAIT)
+	$(REGAIT) evolve --seed 1 --minutes $(DEMO_MINUTES) --out $(DEMO_DIR) --archive $(DEMO_DIR)/archive.db
+	@echo "--- the best evolved genome ($(DEMO_DIR)/best.genome), replayed for 20 s:"
+	$(REGAIT) replay $(DEMO_DIR)/best.genome
+	@echo "--- the hand-made static gait (models/gaits/elvina-static.gait), for comparison:"
+	$(REGAIT) replay --gait models/gaits/elvina-static.gait
 
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)

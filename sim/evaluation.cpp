@@ -98,10 +98,13 @@ class GaitMeter {
     out.steps = steps_;
     out.fell = fell;
     // Feet in model order: the first foot is the left one in elvina; eq. 2 sums both.
+    double feet_dx = 0;
     for (int f = 0; f < s.foot_count(); ++f) {
-      const double dy = s.body_position(s.foot_body(f)).y() - foot_start_[f].y();
-      (f == 0 ? out.foot_dy_left_m : out.foot_dy_right_m) += dy;
+      const Eigen::Vector3d d = s.body_position(s.foot_body(f)) - foot_start_[f];
+      (f == 0 ? out.foot_dy_left_m : out.foot_dy_right_m) += d.y();
+      feet_dx += d.x() / s.foot_count();
     }
+    out.feet_lateral_m = std::abs(feet_dx);
     return out;
   }
 

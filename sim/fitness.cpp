@@ -23,7 +23,7 @@ double walk_fitness(const Measurements& m, const FitnessConfig& c) {
   const double bonus = c.step_bonus_m * std::min(m.steps, c.step_bonus_max);
   // Falling always costs at least half the penalty; falling early costs all of it.
   const double fall = m.fell ? c.fall_penalty * (1.0 - 0.5 * std::clamp(m.survived_fraction, 0.0, 1.0)) : 0.0;
-  return progress + bonus - c.slip_weight * m.slip_m - c.lateral_weight * m.lateral_m -
+  return progress + bonus - c.slip_weight * m.slip_m - c.lateral_weight * m.feet_lateral_m -
          c.heading_weight * std::abs(m.heading_rad) - fall;
 }
 

@@ -15,6 +15,7 @@ struct Measurements {
   double foot_dy_right_m = 0; // y displacement of the right foot, m
   double torso_forward_m = 0; // -y displacement of the torso, m
   double lateral_m = 0;       // |x| displacement of the torso, m
+  double feet_lateral_m = 0;  // |x| displacement of the mean of the feet, m
   double heading_rad = 0;     // accumulated heading change of the torso, rad (unwrapped)
   double slip_m = 0;          // horizontal displacement of feet over their stances, m
   double energy_j = 0;        // mechanical work of the servos, sum of |torque x speed| dt, J
@@ -34,7 +35,8 @@ struct FitnessConfig {
   // walk fitness (docs/decisions.md, "The default fitness"):
   double step_length_m = 0.06;    // forward credit per step at most, m
   double slip_weight = 1.0;       // per m of foot slip
-  double lateral_weight = 1.0;    // per m of sideways drift
+  double lateral_weight = 1.0;    // per m of sideways drift of the feet (a torso that
+                                  // falls sideways is the fall penalty's business)
   double heading_weight = 0.2;    // m per rad of heading change
   double fall_penalty = 1.0;      // m-equivalent lost by falling at once; half of it by
                                   // falling at the very end

@@ -32,6 +32,7 @@ Measurements honest_slow_walk() {
   m.steps = 20;
   m.slip_m = 0.05;
   m.lateral_m = 0.05;
+  m.feet_lateral_m = 0.05;
   m.heading_rad = 0.05;
   return m;
 }
@@ -64,7 +65,7 @@ TEST(WalkFitness, CirclingShuffleLosesToHeadingAndLateralDrift) {
   m.foot_dy_left_m = m.foot_dy_right_m = -1.58;
   m.steps = 140;
   m.slip_m = 1.2;
-  m.lateral_m = 1.44;
+  m.lateral_m = m.feet_lateral_m = 1.44;
   m.heading_rad = 3.0;
   EXPECT_LT(walk_fitness(m, {}), walk_fitness(honest_slow_walk(), {}));
 }
