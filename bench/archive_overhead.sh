@@ -58,8 +58,12 @@ for ((i = 1; i <= repeat; i++)); do
     read -r w_on c_on <<<"$(run on --archive "$work/on.db")"
     read -r w_off c_off <<<"$(run off --no-archive)"
   fi
-  cmp -s "$work/off/stats.csv" "$work/on/stats.csv" ||
-    { echo "archive_overhead.sh: the archived run differs from the plain one (stats.csv)" >&2; exit 1; }
+  if ! cmp -s "$work/off/stats.csv" "$work/on/stats.csv"; then
+    trap - EXIT
+    echo "archive_overhead.sh: the archived run differs from the plain one (stats.csv), kept in $work:" >&2
+    diff "$work/off/stats.csv" "$work/on/stats.csv" | head -5 >&2
+    exit 1
+  fi
   rows=$("$regait" archive stats 1 --csv --archive "$work/on.db" | tail -n +2 | wc -l)
   printf 'pair %d: wall %.3f s -> %.3f s (ratio %.4f), cpu %.3f s -> %.3f s (ratio %.4f); %d stats rows archived\n' \
     "$i" "$w_off" "$w_on" "$(echo "$w_on / $w_off" | bc -l)" \
