@@ -59,8 +59,6 @@ struct JointCondition {
   double torque_factor = 1.0;     // weak
   double offset_units = 0.0;      // reached = command + offset (+ thermal drift)
   double drift_units_per_c = 0.0; // the servo's coefficient, or the drift fault's
-
-  bool operator==(const JointCondition&) const = default;
 };
 
 // What the faults do to one sensor channel.

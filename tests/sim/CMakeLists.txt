@@ -1,3 +1,6 @@
 regait_add_test(sim/sim_state LIBS regait_sim)
 regait_add_test(sim/evaluation LIBS regait_sim)
 regait_add_test(sim/fitness LIBS regait_sim)
+regait_add_test(sim/faults LIBS regait_sim)
+regait_add_test(sim/servo LIBS regait_sim)
+regait_add_test(sim/sensors LIBS regait_sim)
