@@ -5,3 +5,7 @@ add_dependencies(test_cli_cli regait)
 regait_add_test(cli/archive_cli LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(test_cli_archive_cli PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_cli_archive_cli regait)
+
+regait_add_test(cli/model_cli LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(test_cli_model_cli PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
+add_dependencies(test_cli_model_cli regait)
