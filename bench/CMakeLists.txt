@@ -11,3 +11,7 @@ regait_add_bench(archive_bench LIBS regait_storage)
 regait_add_bench(vrm_bench LIBS regait_evolution)
 regait_add_bench(sim_bench LIBS regait_sim regait_evolution)
 target_compile_definitions(sim_bench PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Servo thermal and sensor model cost against the plain servo model (issue 3).
+regait_add_bench(faults_bench LIBS regait_sim regait_evolution)
+target_compile_definitions(faults_bench PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
