@@ -19,5 +19,14 @@ target_compile_definitions(regait_cli PRIVATE
   REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait"
   REGAIT_SIM_VERSION="${REGAIT_SIM_VERSION}")
 
+# The daemon: control loop, fault detector, supervisor, its configuration (docs/daemon.md).
+add_library(regait_daemon
+  control_loop.cpp
+  detector.cpp
+)
+target_include_directories(regait_daemon PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(regait_daemon PUBLIC regait_cli regait_hal regait_storage Threads::Threads)
+target_compile_definitions(regait_daemon PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 add_executable(regait main.cpp)
-target_link_libraries(regait PRIVATE regait_cli)
+target_link_libraries(regait PRIVATE regait_cli regait_daemon)

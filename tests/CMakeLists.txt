@@ -14,6 +14,8 @@ add_subdirectory(models)
 add_subdirectory(evolution)
 add_subdirectory(sim)
 add_subdirectory(cli)
+add_subdirectory(hal)
+add_subdirectory(daemon)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/storage/CMakeLists.txt)  # TEMP until storage lands
   add_subdirectory(storage)
 endif()

@@ -1,0 +1,170 @@
+// The control loop (DESIGN.md section 2): its own thread, a fixed rate, absolute-time
+// sleeping, SCHED_FIFO where permitted. Every tick, in this order:
+//   frame = hal.read() -> observer.observe(frame, last command) -> controller.step -> hal.write
+// The controller is an immutable compiled program (DeployedController) published by any
+// thread with deploy(); the loop picks it up at the start of the next tick, never inside
+// one. The tick path does not allocate, lock or log: a deployed controller is handed over
+// through an atomic pointer, and the one it replaces goes back through a fixed ring for
+// the publishing side to free (an RCU-style deferred free; docs/daemon.md).
+//
+// On a HAL error the loop holds its declared fallback (the standing pose, or torque off):
+// it tries to recover the hardware every recovery_interval_ticks, and after a recovery
+// it sends the fallback for fallback_hold_ticks before the controller starts again.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "evolution/controller.hpp"
+#include "evolution/genome.hpp"
+#include "evolution/program.hpp"
+#include "hal/backend.hpp"
+#include "sim/evaluation.hpp"
+
+namespace regait::daemon {
+
+// What the loop runs: a genome compiled once, with the evaluation's controller settings
+// (so the robot runs exactly what the simulator scored). Immutable once built.
+struct DeployedController {
+  DeployedController(evolution::Genome genome, const sim::EvaluationConfig& config);
+  evolution::Genome genome;
+  std::string hash;  // content hash
+  std::shared_ptr<const evolution::Program> program;
+  int transition_ticks;
+  evolution::ControllerInputs inputs;
+  evolution::StateOrigin origin;
+  double units_per_register;
+};
+
+enum class FallbackPolicy { hold_stand, torque_off };
+const char* to_string(FallbackPolicy policy) noexcept;
+
+struct LoopConfig {
+  double rate_hz = 125.0;      // control ticks per second (of robot time)
+  double time_scale = 1.0;     // robot seconds per wall second; 0: as fast as possible
+  FallbackPolicy fallback = FallbackPolicy::hold_stand;
+  bool realtime = true;        // try SCHED_FIFO
+  int realtime_priority = 40;  // 1..99
+  int recovery_interval_ticks = 125;  // ticks between attempts to recover the HAL
+  int fallback_hold_ticks = 125;      // ticks of fallback after a recovery
+  int stop_fallback_ticks = 13;       // ticks of fallback written before stopping
+};
+
+// Sees every frame on the tick (the fault detector). Must be allocation-free and fast.
+class FrameObserver {
+ public:
+  virtual ~FrameObserver() = default;
+  virtual void observe(const hal::Frame& frame, const hal::Command& last_command) noexcept = 0;
+};
+
+// Upper bounds of the tick duration histogram's buckets, µs (the last bucket is +Inf).
+inline constexpr std::array<double, 9> kTickBucketsUs = {50, 100, 200, 500, 1000, 2000, 4000, 8000, 16000};
+
+enum class LoopMode { starting, running, fallback, hal_error, stopped };
+const char* to_string(LoopMode mode) noexcept;
+
+struct LoopStatus {
+  LoopMode mode = LoopMode::starting;
+  bool realtime = false;           // SCHED_FIFO in effect
+  std::string realtime_note;       // why not, when not
+  std::uint64_t ticks = 0;         // ticks run (each reads once, or tries to recover)
+  std::uint64_t deadline_misses = 0;
+  std::uint64_t hal_errors = 0;
+  std::uint64_t recoveries = 0;
+  std::uint64_t fallback_ticks = 0;  // ticks that sent (or held) the fallback
+  std::uint64_t swaps = 0;           // controllers taken up
+  std::array<std::uint64_t, kTickBucketsUs.size() + 1> tick_histogram{};  // counts per bucket
+  double tick_sum_us = 0;            // µs, over all ticks (for a Prometheus histogram)
+  double max_tick_us = 0;
+  std::string genome_hash;           // the controller running ("" = none: fallback)
+  std::string hal_state;
+  std::string hal_last_error;
+};
+
+class ControlLoop {
+ public:
+  // `hardware` and `observer` (may be null) must outlive the loop. `stand_pose` is the
+  // fallback posture and the pose a controller starts from.
+  ControlLoop(hal::HardwareComponent& hardware, FrameObserver* observer, LoopConfig config,
+              evolution::JointUnits stand_pose);
+  ~ControlLoop();  // stops
+  ControlLoop(const ControlLoop&) = delete;
+  ControlLoop& operator=(const ControlLoop&) = delete;
+
+  // Configures and activates the hardware (on the loop's thread) and starts ticking.
+  void start();
+  // Ends the loop in the fallback pose, deactivates the hardware, joins. Idempotent.
+  void stop();
+
+  // Any thread: the loop runs `controller` from its next tick on (null: the fallback).
+  void deploy(std::shared_ptr<const DeployedController> controller);
+  // The controller the loop runs or is about to (the last deployed).
+  std::shared_ptr<const DeployedController> deployed() const;
+
+  LoopStatus status() const;
+  const LoopConfig& config() const noexcept { return config_; }
+  // The last command written (a copy; any thread).
+  hal::Command last_command() const noexcept;
+
+ private:
+  struct Slot;  // a deployed controller as the tick sees it
+  void run() noexcept;
+  void tick() noexcept;
+  void write_fallback() noexcept;
+  void take_pending() noexcept;
+  void free_retired();
+  void record_duration(double us) noexcept;
+  void set_realtime();
+
+  hal::HardwareComponent& hardware_;
+  FrameObserver* observer_;
+  LoopConfig config_;
+  evolution::JointUnits stand_pose_;
+  hal::Command fallback_command_;
+
+  // publishing side (mutex), never touched by the tick
+  mutable std::mutex publish_mutex_;
+  std::vector<std::unique_ptr<Slot>> owned_;       // every slot not yet freed
+  std::shared_ptr<const DeployedController> last_deployed_;
+
+  // hand-over: the publisher stores, the tick exchanges
+  std::atomic<Slot*> pending_{nullptr};
+  static constexpr std::size_t kRetireRing = 16;
+  std::array<std::atomic<Slot*>, kRetireRing> retired_{};  // SPSC: tick pushes, publisher pops
+  std::atomic<std::size_t> retire_head_{0};  // next to write (tick)
+  std::atomic<std::size_t> retire_tail_{0};  // next to read (publisher)
+  std::atomic<Slot*> active_{nullptr};       // for status()
+
+  // the tick's own state
+  Slot* running_ = nullptr;
+  std::optional<evolution::VrmController> controller_;
+  hal::Frame frame_{};
+  hal::Command command_{};
+  int hold_ticks_ = 0;
+  std::uint64_t error_ticks_ = 0;
+
+  // counters (written by the tick, read by status())
+  std::atomic<LoopMode> mode_{LoopMode::starting};
+  std::atomic<std::uint64_t> ticks_{0}, misses_{0}, hal_errors_{0}, recoveries_{0}, fallback_ticks_{0},
+      swaps_{0};
+  std::array<std::atomic<std::uint64_t>, kTickBucketsUs.size() + 1> histogram_{};
+  std::atomic<double> tick_sum_us_{0}, max_tick_us_{0};
+  std::array<std::atomic<std::uint8_t>, hal::kJointCount> last_targets_{};
+  std::atomic<bool> last_torque_{true};
+  std::atomic<hal::State> hal_state_{hal::State::unconfigured};
+
+  std::atomic<bool> realtime_{false};
+  std::string realtime_note_;  // written before the loop starts ticking; guarded by publish_mutex_
+  std::string hal_error_;      // guarded by publish_mutex_, copied off the tick
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace regait::daemon

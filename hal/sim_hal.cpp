@@ -1,0 +1,169 @@
+#include "hal/sim_hal.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "models/faults.hpp"
+#include "sim/sim_state.hpp"
+
+namespace regait::hal {
+
+namespace {
+constexpr double kFallTiltRad = 1.0471975511965976;  // 60 degrees, as the evaluation's fall test
+constexpr double kFallHeightFraction = 0.5;
+}  // namespace
+
+SimHal::SimHal(std::shared_ptr<const models::RobotModel> model, SimHalOptions options)
+    : model_(std::move(model)), options_(options) {}
+
+SimHal::~SimHal() = default;
+
+bool SimHal::on_configure() {
+  state_ = std::make_unique<sim::SimState>(model_);
+  head_start_m_ = state_->head_position().z();
+  torso_y_start_ = state_->body_position(model_->torso_body).y();
+  return true;
+}
+
+bool SimHal::on_activate() {
+  if (!state_) return false;
+  sequence_ = 0;
+  return true;
+}
+
+bool SimHal::on_deactivate() { return true; }
+
+bool SimHal::on_error() {
+  state_.reset();
+  return true;
+}
+
+void SimHal::inject(const models::FaultSet& faults) {
+  std::lock_guard lock(faults_mutex_);
+  const models::FaultSet next = wanted_.with(faults);
+  models::validate_faults(*model_, next);
+  wanted_ = next;
+  faults_changed_ = true;
+}
+
+void SimHal::clear(const models::FaultSet& faults) {
+  std::lock_guard lock(faults_mutex_);
+  wanted_ = wanted_.without(faults);
+  faults_changed_ = true;
+}
+
+void SimHal::clear_all() {
+  std::lock_guard lock(faults_mutex_);
+  wanted_ = {};
+  faults_changed_ = true;
+}
+
+SimTruth SimHal::truth() const {
+  SimTruth t;
+  {
+    std::lock_guard lock(faults_mutex_);
+    t.injected = wanted_;
+  }
+  t.forward_m = forward_m_.load();
+  t.falls = falls_.load();
+  t.ticks = truth_ticks_.load();
+  return t;
+}
+
+// On the tick, between two steps. The lock is only tried: if another thread holds it,
+// the change waits for the next tick. Changing the fault set allocates, as the hardware
+// breaking costs the hardware, not the daemon's tick.
+void SimHal::apply_pending_faults() noexcept {
+  std::unique_lock lock(faults_mutex_, std::try_to_lock);
+  if (!lock.owns_lock() || !faults_changed_) return;
+  try {
+    state_->clear_faults(state_->injected_faults().without(wanted_));
+    state_->inject_faults(wanted_.without(state_->injected_faults()));
+    faults_changed_ = false;
+  } catch (...) {
+    // validated by inject(); a parameter change of a fault already present is applied
+    // by clearing it first next time
+    faults_changed_ = false;
+  }
+}
+
+void SimHal::stand_up() noexcept {
+  try {
+    forward_before_m_ += -(state_->body_position(model_->torso_body).y() - torso_y_start_);
+    const models::FaultSet injected = state_->injected_faults();
+    state_ = std::make_unique<sim::SimState>(model_);
+    state_->inject_faults(injected);
+    torso_y_start_ = state_->body_position(model_->torso_body).y();
+  } catch (...) {
+  }
+  fallen_ticks_ = 0;
+}
+
+Status SimHal::read(Frame& frame) noexcept {
+  if (!state_ || state_->diverged()) return Status::error;
+  const sim::SimState& s = *state_;
+  frame.sequence = ++sequence_;
+  frame.timestamp_ns = static_cast<std::int64_t>(std::llround(ticks_ * 1e9 / model_->world.control_hz));
+  for (int j = 0; j < kJointCount; ++j) {
+    const sim::ServoReadout r = s.servo_readout(j);
+    frame.joints[j] = {r.position_units, r.load, r.temperature_c, r.errors};
+  }
+  frame.imu.present = model_->sensors.imu.has_value();
+  if (frame.imu.present) {
+    const sim::ImuReading imu = s.imu();
+    for (int k = 0; k < 3; ++k) {
+      frame.imu.orientation[k] = imu.orientation[k];
+      frame.imu.rate[k] = imu.rate[k];
+      frame.imu.accel[k] = imu.accel[k];
+    }
+  }
+  frame.foot_count = std::min(s.foot_count(), kMaxFeet);
+  for (int f = 0; f < frame.foot_count; ++f) frame.foot_contact[f] = s.contact_switch(f);
+  frame.psd_present = model_->sensors.psd.has_value();
+  if (frame.psd_present) {
+    const sim::PsdReading p = s.psd();
+    frame.psd_in_range = p.in_range;
+    frame.psd_distance_m = p.distance_m;
+  }
+  frame.camera_present = model_->sensors.camera.has_value();
+  if (frame.camera_present) {
+    const sim::CameraReading c = s.camera();
+    frame.target_visible = c.visible;
+    frame.target_bearing_h_rad = c.bearing_h_rad;
+    frame.target_bearing_v_rad = c.bearing_v_rad;
+    frame.target_size_rad = c.size_rad;
+  }
+  return Status::ok;
+}
+
+Status SimHal::write(const Command& command) noexcept {
+  if (!state_) return Status::error;
+  apply_pending_faults();
+  sim::ServoTargets targets = command.targets;
+  if (!command.torque_enabled) {
+    // The simulator has no torque switch: each servo is told to stay where it is, the
+    // nearest a position servo comes to letting go (docs/daemon.md).
+    const auto measured = state_->measured_units();
+    for (int j = 0; j < kJointCount; ++j) targets[j] = evolution::to_servo_units(measured[j]);
+  }
+  state_->step(targets);
+  if (state_->diverged()) return Status::error;
+  ++ticks_;
+  truth_ticks_.store(ticks_, std::memory_order_relaxed);
+  forward_m_.store(forward_before_m_ - (state_->body_position(model_->torso_body).y() - torso_y_start_),
+                   std::memory_order_relaxed);
+  const bool fallen = state_->torso_tilt() > kFallTiltRad ||
+                      state_->head_position().z() < kFallHeightFraction * head_start_m_;
+  if (fallen) {
+    if (fallen_ticks_ == 0) falls_.fetch_add(1, std::memory_order_relaxed);
+    ++fallen_ticks_;
+    if (options_.reset_after_fall_s > 0 &&
+        fallen_ticks_ >= options_.reset_after_fall_s * model_->world.control_hz)
+      stand_up();
+  } else {
+    fallen_ticks_ = 0;
+  }
+  return Status::ok;
+}
+
+}  // namespace regait::hal

@@ -1,0 +1,87 @@
+// SimHal: the simulated robot twin as a hal::Backend (like ros2_control's mock
+// components, beside the interface). Each write() steps the ODE robot one control tick
+// with the command; read() reports what its servo bus and sensors would (noise and
+// dead channels applied by sim::SimState). The pace is the caller's: the control loop
+// ticks it in real time, or faster with a time scale.
+//
+// Faults can be injected and cleared from any thread while it runs; they take effect
+// between two ticks. Nothing in a Frame says which faults are active: the daemon has
+// to detect them from the readings, as on hardware. The ground truth (injected faults,
+// distance walked) is available to tests and the summary line through truth().
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <vector>
+
+#include "hal/backend.hpp"
+#include "models/fault_set.hpp"
+#include "models/robot_model.hpp"
+
+namespace regait::sim {
+class SimState;
+}
+
+namespace regait::hal {
+
+struct SimHalOptions {
+  // A robot that has fallen (torso tilt over 60 degrees or head below half its start
+  // height) for this long is stood up again at the start pose, faults kept, as a
+  // person would on the bench. 0: never.
+  double reset_after_fall_s = 2.0;
+};
+
+// What the simulator knows and the daemon must not use for detection.
+struct SimTruth {
+  models::FaultSet injected;   // faults injected and not cleared
+  double forward_m = 0.0;      // m, torso's forward travel since activation (all stand-ups)
+  int falls = 0;               // falls since activation
+  std::uint64_t ticks = 0;     // steps simulated since activation
+};
+
+class SimHal final : public Backend {
+ public:
+  explicit SimHal(std::shared_ptr<const models::RobotModel> model, SimHalOptions options = {});
+  ~SimHal() override;
+
+  std::string name() const override { return "sim"; }
+  bool on_configure() override;
+  bool on_activate() override;
+  bool on_deactivate() override;
+  bool on_error() override;
+  Status read(Frame& frame) noexcept override;
+  Status write(const Command& command) noexcept override;
+
+  // Any thread. Validates against the model and the faults already injected (throws
+  // models::FaultError, nothing changes); applied before the next tick.
+  void inject(const models::FaultSet& faults);
+  void clear(const models::FaultSet& faults);
+  void clear_all();
+  SimTruth truth() const;
+  const models::RobotModel& model() const noexcept { return *model_; }
+
+ private:
+  void apply_pending_faults() noexcept;
+  void stand_up() noexcept;
+
+  std::shared_ptr<const models::RobotModel> model_;
+  SimHalOptions options_;
+  std::unique_ptr<sim::SimState> state_;  // the tick thread's
+  std::uint64_t sequence_ = 0;
+  std::uint64_t ticks_ = 0;
+  double head_start_m_ = 0.0;
+  double torso_y_start_ = 0.0;
+  double forward_before_m_ = 0.0;  // m, travel of earlier stand-ups
+  int fallen_ticks_ = 0;
+
+  mutable std::mutex faults_mutex_;         // never waited for on the tick (try_lock)
+  models::FaultSet wanted_;                 // guarded: what inject/clear asked for
+  bool faults_changed_ = false;             // guarded
+  std::atomic<double> forward_m_{0.0};
+  std::atomic<int> falls_{0};
+  std::atomic<std::uint64_t> truth_ticks_{0};
+};
+
+}  // namespace regait::hal

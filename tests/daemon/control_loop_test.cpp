@@ -1,0 +1,167 @@
+#include "daemon/control_loop.hpp"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <thread>
+
+#include "tests/hal/test_backends.hpp"
+
+namespace {
+
+using namespace regait;
+using namespace std::chrono_literals;
+
+evolution::JointUnits stand_pose() {
+  evolution::JointUnits p{};
+  p.fill(128);
+  return p;
+}
+
+// A genome whose every output is one constant: 0 (r = r - r) or 1 (r = r / r).
+evolution::Genome constant_genome(int value) {
+  std::vector<evolution::Instruction> code;
+  for (int j = 0; j < 12; ++j)
+    code.push_back({static_cast<std::uint8_t>(j), static_cast<std::uint8_t>(j),
+                    static_cast<std::uint8_t>(value == 0 ? 2 : 4), static_cast<std::uint8_t>(12 + j)});
+  return evolution::Genome(code);
+}
+
+sim::EvaluationConfig literal_config() {
+  sim::EvaluationConfig c;
+  c.transition_ticks = 1;
+  c.state_origin = evolution::StateOrigin::zero;
+  c.units_per_register = 1;
+  return c;
+}
+
+// Checks every command on the tick itself: all 12 targets from one controller.
+class CheckingBackend final : public hal::Backend {
+ public:
+  std::atomic<std::uint64_t> writes{0}, mixed{0}, zeros{0}, ones{0}, stands{0};
+  std::string name() const override { return "checking"; }
+  bool on_configure() override { return true; }
+  bool on_activate() override { return true; }
+  bool on_deactivate() override { return true; }
+  bool on_error() override { return true; }
+  hal::Status read(hal::Frame& f) noexcept override {
+    f.sequence++;
+    return hal::Status::ok;
+  }
+  hal::Status write(const hal::Command& c) noexcept override {
+    ++writes;
+    const auto first = c.targets[0];
+    for (auto t : c.targets)
+      if (t != first) ++mixed;
+    (first == 0 ? zeros : first == 1 ? ones : stands)++;
+    return hal::Status::ok;
+  }
+};
+
+TEST(ControlLoop, HotSwapUnderLoadNeverGivesATickAHalfSwappedController) {
+  auto backend = std::make_unique<CheckingBackend>();
+  CheckingBackend* b = backend.get();
+  hal::HardwareComponent hw(std::move(backend));
+  daemon::LoopConfig config;
+  config.time_scale = 0;  // as fast as it goes: the most ticks per swap
+  config.realtime = false;
+  daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
+  const auto zero = std::make_shared<const daemon::DeployedController>(constant_genome(0), literal_config());
+  const auto one = std::make_shared<const daemon::DeployedController>(constant_genome(1), literal_config());
+  loop.start();
+  std::thread publisher([&] {
+    for (int i = 0; i < 3000; ++i) {
+      loop.deploy(i % 2 ? one : std::make_shared<const daemon::DeployedController>(constant_genome(0), literal_config()));
+      if (i % 16 == 0) std::this_thread::yield();
+    }
+  });
+  std::thread reader([&] {
+    for (int i = 0; i < 2000; ++i) (void)loop.status();
+  });
+  publisher.join();
+  reader.join();
+  std::this_thread::sleep_for(20ms);
+  loop.stop();
+  const auto s = loop.status();
+  EXPECT_EQ(b->mixed, 0u);
+  EXPECT_GT(b->zeros + b->ones, 100u);
+  EXPECT_GT(s.swaps, 10u);
+  EXPECT_EQ(s.mode, daemon::LoopMode::stopped);
+  EXPECT_EQ(hw.state(), hal::State::inactive);
+  EXPECT_EQ(loop.last_command().targets[0], 128) << "ends in the fallback pose";
+  (void)zero;
+}
+
+TEST(ControlLoop, HoldsTheFallbackWhileTheHalIsInErrorAndAfterItRecovers) {
+  auto backend = std::make_unique<hal_test::FailingBackend>();
+  hal_test::FailingBackend* b = backend.get();
+  b->fail_read_from = 50;
+  b->fail_read_until = 300;
+  hal::HardwareComponent hw(std::move(backend));
+  daemon::LoopConfig config;
+  config.time_scale = 10;  // 0.8 ms per tick: slow enough to look at it in error
+  config.realtime = false;
+  config.recovery_interval_ticks = 5;
+  config.fallback_hold_ticks = 20;
+  config.stop_fallback_ticks = 3;
+  daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
+  loop.deploy(std::make_shared<const daemon::DeployedController>(constant_genome(1), literal_config()));
+  loop.start();
+  while (b->reads < 200) std::this_thread::yield();
+  const auto during = loop.status();
+  EXPECT_EQ(during.mode, daemon::LoopMode::hal_error)
+      << daemon::to_string(during.mode) << " ticks " << during.ticks << " errors " << during.hal_errors << " reads "
+      << b->reads << " writes " << b->writes;
+  EXPECT_EQ(loop.last_command().targets[0], 1) << "nothing new was written while in error";
+  while (b->reads < 600) std::this_thread::yield();
+  loop.stop();
+  const auto s = loop.status();
+  EXPECT_GT(s.hal_errors, 10u);
+  EXPECT_GT(s.recoveries, 10u);
+  EXPECT_GT(b->errors, 10u) << "on_error was called for every failure";
+  std::lock_guard lock(b->m);
+  const auto& w = b->written;
+  ASSERT_GT(w.size(), 49u + 20u + 3u);
+  for (std::size_t i = 0; i < 49; ++i) ASSERT_EQ(w[i].targets[0], 1) << i;
+  for (std::size_t i = 49; i < 69; ++i) ASSERT_EQ(w[i].targets[0], 128) << "fallback after recovery, write " << i;
+  EXPECT_EQ(w[69].targets[0], 1) << "the controller resumes after the hold";
+  for (std::size_t i = w.size() - 3; i < w.size(); ++i) EXPECT_EQ(w[i].targets[0], 128) << "stops in the fallback";
+}
+
+TEST(ControlLoop, TorqueOffFallback) {
+  auto backend = std::make_unique<hal_test::FailingBackend>();
+  hal_test::FailingBackend* b = backend.get();
+  hal::HardwareComponent hw(std::move(backend));
+  daemon::LoopConfig config;
+  config.time_scale = 0;
+  config.realtime = false;
+  config.fallback = daemon::FallbackPolicy::torque_off;
+  daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
+  loop.start();  // no controller: the fallback
+  while (b->writes < 20) std::this_thread::yield();
+  loop.stop();
+  std::lock_guard lock(b->m);
+  for (const auto& c : b->written) EXPECT_FALSE(c.torque_enabled);
+}
+
+TEST(ControlLoop, PacedAtItsRateAndSaysWhetherItIsRealTime) {
+  auto backend = std::make_unique<hal_test::FailingBackend>();
+  hal::HardwareComponent hw(std::move(backend));
+  daemon::LoopConfig config;
+  config.time_scale = 4;  // 500 ticks per second
+  daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
+  loop.start();
+  std::this_thread::sleep_for(500ms);
+  loop.stop();
+  const auto s = loop.status();
+  EXPECT_GT(s.ticks, 150u);
+  EXPECT_LT(s.ticks, 300u);
+  if (!s.realtime) {
+    EXPECT_NE(s.realtime_note.find("SCHED_FIFO"), std::string::npos) << s.realtime_note;
+  }
+  std::uint64_t counted = 0;
+  for (auto n : s.tick_histogram) counted += n;
+  EXPECT_EQ(counted, s.ticks);
+}
+
+}  // namespace

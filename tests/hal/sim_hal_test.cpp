@@ -1,0 +1,78 @@
+#include "hal/sim_hal.hpp"
+
+#include <gtest/gtest.h>
+
+#include "models/faults.hpp"
+
+namespace {
+
+using namespace regait;
+using namespace regait::hal;
+
+std::shared_ptr<const models::RobotModel> elvina() {
+  static auto m = models::load_model_file(REGAIT_SOURCE_DIR "/models/elvina.json");
+  return m;
+}
+
+Command stand(const models::RobotModel& m) {
+  Command c;
+  for (int j = 0; j < kJointCount; ++j) c.targets[j] = static_cast<std::uint8_t>(std::lround(m.joints[j].start_units));
+  return c;
+}
+
+TEST(SimHal, FramesCarryReadingsSequenceAndTime) {
+  HardwareComponent c(std::make_unique<SimHal>(elvina()));
+  ASSERT_TRUE(c.configure() && c.activate());
+  Frame f;
+  const Command cmd = stand(*elvina());
+  for (int t = 0; t < 10; ++t) {
+    ASSERT_EQ(c.read(f), Status::ok);
+    ASSERT_EQ(c.write(cmd), Status::ok);
+  }
+  EXPECT_EQ(f.sequence, 10u);
+  EXPECT_EQ(f.timestamp_ns, 72'000'000);  // 9 ticks of 8 ms simulated before the 10th read
+  EXPECT_TRUE(f.imu.present);
+  EXPECT_NEAR(f.imu.accel[2], 9.81, 1.0);
+  EXPECT_EQ(f.foot_count, 2);
+  EXPECT_TRUE(f.foot_contact[0] && f.foot_contact[1]);
+  for (int j = 0; j < kJointCount; ++j) EXPECT_NEAR(f.joints[j].position_units, cmd.targets[j], 3.0) << j;
+}
+
+TEST(SimHal, FaultsInjectedWhileRunningChangeTheRobotNotTheFrameLayout) {
+  auto hal = std::make_unique<SimHal>(elvina());
+  SimHal* sim = hal.get();
+  HardwareComponent c(std::move(hal));
+  ASSERT_TRUE(c.configure() && c.activate());
+  Frame f;
+  Command cmd = stand(*elvina());
+  for (int t = 0; t < 50; ++t) c.read(f), c.write(cmd);
+  sim->inject(models::FaultSet::parse("shoulder_l:locked@128"));
+  EXPECT_EQ(sim->truth().injected.to_string(), "shoulder_l:locked@128");
+  const int shoulder = elvina()->joint_index("shoulder_l");
+  cmd.targets[shoulder] = 180;
+  for (int t = 0; t < 100; ++t) c.read(f), c.write(cmd);
+  EXPECT_NEAR(f.joints[shoulder].position_units, 128, 3) << "locked: does not follow the command";
+  sim->clear(models::FaultSet::parse("shoulder_l:locked"));
+  for (int t = 0; t < 100; ++t) c.read(f), c.write(cmd);
+  EXPECT_NEAR(f.joints[shoulder].position_units, 180, 3) << "cleared: follows again";
+  EXPECT_TRUE(sim->truth().injected.empty());
+  EXPECT_THROW(sim->inject(models::FaultSet::parse("no_such_joint:limp")), models::FaultError);
+}
+
+TEST(SimHal, AFallenRobotIsStoodUpAgain) {
+  auto hal = std::make_unique<SimHal>(elvina(), SimHalOptions{.reset_after_fall_s = 1.0});
+  SimHal* sim = hal.get();
+  HardwareComponent c(std::move(hal));
+  ASSERT_TRUE(c.configure() && c.activate());
+  sim->inject(models::FaultSet::parse("knee_l:limp;knee_r:limp"));
+  Frame f;
+  const Command cmd = stand(*elvina());
+  for (int t = 0; t < 125 * 4; ++t) {
+    ASSERT_EQ(c.read(f), Status::ok);
+    ASSERT_EQ(c.write(cmd), Status::ok);
+  }
+  EXPECT_GE(sim->truth().falls, 1);
+  EXPECT_EQ(f.sequence, 500u) << "the frames go on through a stand-up";
+}
+
+}  // namespace
