@@ -61,6 +61,8 @@ class GaitMeter {
         if (t.air_ticks >= config_.step_min_air_ticks &&
             t.max_clearance_m >= config_.step_min_clearance_m) {
           ++steps_;
+          // forward is -y: the foot landed ahead of where it lifted off
+          if (t.lift_off.y() - p.y() >= config_.forward_step_min_m) ++forward_steps_;
           slip_ += (t.lift_off - t.stance_start).norm();
           t.stance_start = p;
         }
@@ -96,6 +98,7 @@ class GaitMeter {
       out.slip_m += (end - t.stance_start).norm();
     }
     out.steps = steps_;
+    out.forward_steps = forward_steps_;
     out.fell = fell;
     // Feet in model order: the first foot is the left one in elvina; eq. 2 sums both.
     double feet_dx = 0;
@@ -117,6 +120,7 @@ class GaitMeter {
   double slip_ = 0;
   double energy_ = 0;
   int steps_ = 0;
+  int forward_steps_ = 0;
   std::vector<FootTrack> feet_;
   std::vector<Eigen::Vector3d> foot_start_;
   std::vector<double> sole_start_;

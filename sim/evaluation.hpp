@@ -15,16 +15,17 @@ namespace regait::sim {
 struct EvaluationConfig {
   int ticks = 2500;             // control ticks of the evaluation window (20 s at 125 Hz)
   int settle_ticks = 125;       // ticks after the window with the last targets held, fall test only
-  int transition_ticks = 16;    // VRM controller: ticks per posture transition
+  int transition_ticks = 24;    // VRM controller: ticks per posture transition
   evolution::ControllerInputs inputs = evolution::ControllerInputs::commanded;
   evolution::StateOrigin state_origin = evolution::StateOrigin::start_pose;
-  double units_per_register = 16.0;  // servo units per register unit (paper: 1)
+  double units_per_register = 24.0;  // servo units per register unit (paper: 1)
   double fall_height_fraction = 0.5;  // fall: head below this fraction of its start height
   double fall_tilt_rad = 1.0471975511965976;  // fall: torso tilt over 60 degrees
   // A foot counts as lifted after this many ticks without contact and this clearance;
   // shorter or lower losses of contact are vibration, not steps.
   int step_min_air_ticks = 4;
   double step_min_clearance_m = 0.003;
+  double forward_step_min_m = 0.01;  // a step that lands this far ahead is a forward step
   // Stop early, as if the window had been survived standing, once the controller holds
   // one posture and every body has been at rest for rest_ticks: nothing can change any
   // more (the drift test holds constant postures still for 60 s). Saves most of the time

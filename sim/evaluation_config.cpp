@@ -67,6 +67,8 @@ FitnessConfig fitness_from_json(const json& section, FitnessConfig f) {
       f.fall_penalty = read_number(v, path, 0, 1e3);
     } else if (key == "step_bonus_m") {
       f.step_bonus_m = read_number(v, path, 0, 1);
+    } else if (key == "forward_step_bonus_m") {
+      f.forward_step_bonus_m = read_number(v, path, 0, 1);
     } else if (key == "step_bonus_max") {
       f.step_bonus_max = read_int(v, path, 0, 1'000'000);
     } else {
@@ -121,6 +123,8 @@ EvaluationConfig evaluation_config_from_json(const json& section, const Evaluati
       c.step_min_air_ticks = read_int(v, key, 1, 10'000);
     } else if (key == "step_min_clearance_m") {
       c.step_min_clearance_m = read_number(v, key, 0, 1);
+    } else if (key == "forward_step_min_m") {
+      c.forward_step_min_m = read_number(v, key, 0, 1);
     } else if (key == "stop_at_rest") {
       if (!v.is_boolean()) fail(key, "expected true or false, got " + shown(v));
       c.stop_at_rest = v.get<bool>();
@@ -153,6 +157,7 @@ json to_json(const EvaluationConfig& c) {
       {"fall_tilt_deg", c.fall_tilt_rad / kDegree},
       {"step_min_air_ticks", c.step_min_air_ticks},
       {"step_min_clearance_m", c.step_min_clearance_m},
+      {"forward_step_min_m", c.forward_step_min_m},
       {"stop_at_rest", c.stop_at_rest},
       {"stall_ticks", c.stall_ticks},
       {"rest_ticks", c.rest_ticks},
@@ -167,7 +172,8 @@ json to_json(const EvaluationConfig& c) {
         {"heading_weight", c.fitness.heading_weight},
         {"fall_penalty", c.fitness.fall_penalty},
         {"step_bonus_m", c.fitness.step_bonus_m},
-        {"step_bonus_max", c.fitness.step_bonus_max}}},
+        {"step_bonus_max", c.fitness.step_bonus_max},
+        {"forward_step_bonus_m", c.fitness.forward_step_bonus_m}}},
   };
 }
 

@@ -20,7 +20,8 @@ double walk_fitness(const Measurements& m, const FitnessConfig& c) {
   // Progress needs steps: at most one step length per real step (no skating, sliding
   // or vibrating forward on flat feet).
   if (progress > 0) progress = std::min(progress, c.step_length_m * m.steps);
-  const double bonus = c.step_bonus_m * std::min(m.steps, c.step_bonus_max);
+  const double bonus = c.step_bonus_m * std::min(m.steps, c.step_bonus_max) +
+                       c.forward_step_bonus_m * std::min(m.forward_steps, c.step_bonus_max);
   // Falling always costs at least half the penalty; falling early costs all of it.
   const double fall = m.fell ? c.fall_penalty * (1.0 - 0.5 * std::clamp(m.survived_fraction, 0.0, 1.0)) : 0.0;
   return progress + bonus - c.slip_weight * m.slip_m - c.lateral_weight * m.feet_lateral_m -

@@ -20,6 +20,7 @@ struct Measurements {
   double slip_m = 0;          // horizontal displacement of feet over their stances, m
   double energy_j = 0;        // mechanical work of the servos, sum of |torque x speed| dt, J
   int steps = 0;              // lift-offs followed by touch-downs
+  int forward_steps = 0;      // steps whose foot landed ahead of where it lifted off
   bool fell = false;
   double survived_fraction = 1;  // share of the window survived before a fall, 0..1
 };
@@ -38,10 +39,12 @@ struct FitnessConfig {
   double lateral_weight = 1.0;    // per m of sideways drift of the feet (a torso that
                                   // falls sideways is the fall penalty's business)
   double heading_weight = 0.2;    // m per rad of heading change
-  double fall_penalty = 1.0;      // m-equivalent lost by falling at once; half of it by
+  double fall_penalty = 0.2;      // m-equivalent lost by falling at once; half of it by
                                   // falling at the very end
-  double step_bonus_m = 0.002;    // per step, for at most step_bonus_max steps: a gradient
-  int step_bonus_max = 50;        // from standing still towards stepping
+  double step_bonus_m = 0.01;     // per step, for at most step_bonus_max steps: a gradient
+  int step_bonus_max = 40;        // from standing still towards stepping
+  double forward_step_bonus_m = 0.01;  // per forward step, for at most step_bonus_max:
+                                       // the gradient from stepping in place to walking
 };
 
 double paper_fitness(const Measurements& m, double w);

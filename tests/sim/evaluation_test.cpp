@@ -38,6 +38,7 @@ TEST(Evaluation, ShippedStaticGaitWalksHalfAMetreInTwentySecondsAndStandsForSixt
   EXPECT_FALSE(twenty.outcome.fell);
   EXPECT_GE(twenty.outcome.distance_m, 0.5);
   EXPECT_GE(twenty.outcome.steps, 10);
+  EXPECT_GE(twenty.measurements.forward_steps, twenty.outcome.steps * 3 / 4);
   EXPECT_LT(twenty.outcome.slip_m, twenty.outcome.distance_m / 2);
   EXPECT_LT(twenty.outcome.lateral_m, twenty.outcome.distance_m / 4);
   const EvaluationResult sixty = run_gait(gait, 7500);
@@ -45,7 +46,7 @@ TEST(Evaluation, ShippedStaticGaitWalksHalfAMetreInTwentySecondsAndStandsForSixt
   EXPECT_GT(sixty.outcome.distance_m, 1.5);
 }
 
-TEST(Evaluation, ProgramRunsOncePerTransitionAndStepsAreCountedPerFoot) {
+TEST(Evaluation, SteppingInPlaceCountsStepsButNoForwardSteps) {
   // Stepping in place: real lift-offs and touch-downs, no forward progress.
   const EvaluationResult r = run_gait(
       "40: 112 112 96 112 144 144 112 96 112 112 128 128\n"
@@ -59,6 +60,7 @@ TEST(Evaluation, ProgramRunsOncePerTransitionAndStepsAreCountedPerFoot) {
       2500);
   EXPECT_FALSE(r.outcome.fell);
   EXPECT_GE(r.outcome.steps, 16);  // ~10 cycles of two steps in 20 s
+  EXPECT_LE(r.measurements.forward_steps, 2);
   EXPECT_LT(std::abs(r.outcome.distance_m), 0.05);
 }
 

@@ -30,6 +30,7 @@ Measurements honest_slow_walk() {
   m.torso_forward_m = 0.5;
   m.foot_dy_left_m = m.foot_dy_right_m = -0.5;
   m.steps = 20;
+  m.forward_steps = 20;
   m.slip_m = 0.05;
   m.lateral_m = 0.05;
   m.feet_lateral_m = 0.05;
@@ -39,12 +40,14 @@ Measurements honest_slow_walk() {
 
 TEST(WalkFitness, HonestSlowWalkScoresItsDistanceLessItsFaults) {
   const FitnessConfig c;
-  EXPECT_NEAR(walk_fitness(honest_slow_walk(), c), 0.5 + 20 * 0.002 - 0.05 - 0.05 - 0.01, 1e-12);
+  EXPECT_NEAR(walk_fitness(honest_slow_walk(), c),
+              0.5 + 20 * (c.step_bonus_m + c.forward_step_bonus_m) - c.slip_weight * 0.05 - c.lateral_weight * 0.05 - c.heading_weight * 0.05,
+              1e-12);
 }
 
 TEST(WalkFitness, SlidingStatueEarnsNothingForDistanceWithoutSteps) {
   Measurements m = honest_slow_walk();
-  m.steps = 0;
+  m.steps = m.forward_steps = 0;
   m.slip_m = 0.5;  // the whole distance was slid
   EXPECT_LT(walk_fitness(m, {}), 0.0);
 }
@@ -53,7 +56,7 @@ TEST(WalkFitness, SkatingFarWithFewStepsIsCappedByTheStepLength) {
   Measurements m = honest_slow_walk();
   m.torso_forward_m = 1.5;
   m.foot_dy_left_m = m.foot_dy_right_m = -1.5;
-  m.steps = 4;
+  m.steps = m.forward_steps = 4;
   m.slip_m = 1.2;
   EXPECT_LT(walk_fitness(m, {}), walk_fitness(honest_slow_walk(), {}));
 }
@@ -63,7 +66,7 @@ TEST(WalkFitness, CirclingShuffleLosesToHeadingAndLateralDrift) {
   Measurements m = honest_slow_walk();
   m.torso_forward_m = 1.58;
   m.foot_dy_left_m = m.foot_dy_right_m = -1.58;
-  m.steps = 140;
+  m.steps = m.forward_steps = 140;
   m.slip_m = 1.2;
   m.lateral_m = m.feet_lateral_m = 1.44;
   m.heading_rad = 3.0;
@@ -71,22 +74,26 @@ TEST(WalkFitness, CirclingShuffleLosesToHeadingAndLateralDrift) {
 }
 
 TEST(WalkFitness, LeaningTheTorsoForwardOrKickingAFootAheadAloneEarnNothing) {
-  Measurements lean = honest_slow_walk();
-  lean.foot_dy_left_m = lean.foot_dy_right_m = 0;  // feet stayed, torso 0.5 m ahead
-  EXPECT_LT(walk_fitness(lean, {}), 0.1);
-  Measurements kick = honest_slow_walk();
-  kick.torso_forward_m = 0;
-  EXPECT_LT(walk_fitness(kick, {}), 0.1);
+  Measurements in_place = honest_slow_walk();  // same steps and faults, no progress
+  in_place.torso_forward_m = 0;
+  in_place.foot_dy_left_m = in_place.foot_dy_right_m = 0;
+  Measurements lean = in_place;
+  lean.torso_forward_m = 0.5;  // the torso got 0.5 m ahead, the feet stayed
+  EXPECT_DOUBLE_EQ(walk_fitness(lean, {}), walk_fitness(in_place, {}));
+  Measurements kick = in_place;
+  kick.foot_dy_left_m = kick.foot_dy_right_m = -0.5;  // the feet got ahead, the torso stayed
+  EXPECT_DOUBLE_EQ(walk_fitness(kick, {}), walk_fitness(in_place, {}));
 }
 
 TEST(WalkFitness, FallingCostsAtLeastHalfThePenaltyAndMoreWhenEarly) {
   Measurements m = honest_slow_walk();
-  const double upright = walk_fitness(m, {});
+  const FitnessConfig c;
+  const double upright = walk_fitness(m, c);
   m.fell = true;
   m.survived_fraction = 1.0;
-  EXPECT_NEAR(walk_fitness(m, {}), upright - 0.5, 1e-12);
+  EXPECT_NEAR(walk_fitness(m, c), upright - c.fall_penalty / 2, 1e-12);
   m.survived_fraction = 0.0;
-  EXPECT_NEAR(walk_fitness(m, {}), upright - 1.0, 1e-12);
+  EXPECT_NEAR(walk_fitness(m, c), upright - c.fall_penalty, 1e-12);
 }
 
 TEST(FitnessKind, NamesRoundTripAndUnknownNamesAreRefused) {
