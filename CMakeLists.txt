@@ -38,11 +38,9 @@ set(REGAIT_SIM_VERSION "regait-${PROJECT_VERSION}/ode-${ODE_VERSION}")
 add_subdirectory(models)
 add_subdirectory(evolution)
 add_subdirectory(sim)
+add_subdirectory(storage)
 add_subdirectory(hal)
 add_subdirectory(daemon)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/storage/CMakeLists.txt)  # TEMP until storage lands
-  add_subdirectory(storage)
-endif()
 
 enable_testing()
 add_subdirectory(tests)

@@ -16,6 +16,4 @@ add_subdirectory(sim)
 add_subdirectory(cli)
 add_subdirectory(hal)
 add_subdirectory(daemon)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/storage/CMakeLists.txt)  # TEMP until storage lands
-  add_subdirectory(storage)
-endif()
+add_subdirectory(storage)
