@@ -23,10 +23,16 @@ target_compile_definitions(regait_cli PRIVATE
 add_library(regait_daemon
   control_loop.cpp
   detector.cpp
+  child_process.cpp
+  supervisor.cpp
+  daemon_config.cpp
+  cmd_daemon.cpp
 )
 target_include_directories(regait_daemon PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(regait_daemon PUBLIC regait_cli regait_hal regait_storage Threads::Threads)
-target_compile_definitions(regait_daemon PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(regait_daemon PRIVATE
+  REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait")
 
 add_executable(regait main.cpp)
 target_link_libraries(regait PRIVATE regait_cli regait_daemon)

@@ -70,6 +70,7 @@ int cmd_evolve(int argc, char** argv) {
       .option("population", "N", "population size (overrides the configuration)")
       .option("model", "FILE", "robot model (default: models/elvina.json)")
       .option("faults", "SPEC", "evolve on the damaged model: a canonical fault string or a JSON file (docs/faults.md)")
+      .option("seed-genomes", "FILE[,FILE...]", "genome files that fill the first slots of the initial population")
       .option("out", "DIR", "output directory (default: runs/seed-N)")
       .option("archive", "FILE", "genome archive to record the run in (default: " +
                                      storage::default_archive_path() + ")")

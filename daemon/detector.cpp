@@ -33,6 +33,9 @@ Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConf
     const std::string& name = model_->joints[j].name;
     position_channel_[j] = models::channel_index(channels_, name + ".position");
     position_sigma_[j] = model_->joints[j].servo.position_noise_units;
+    const models::Joint& joint = model_->joints[j];
+    range_lo_[j] = std::min(joint.units_of(joint.lo), joint.units_of(joint.hi));
+    range_hi_[j] = std::max(joint.units_of(joint.lo), joint.units_of(joint.hi));
   }
   imu_channel_ = models::channel_index(channels_, "imu.orientation");
   windows_.resize(hal::kJointCount);
@@ -55,7 +58,8 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
   for (int j = 0; j < hal::kJointCount; ++j) {
     JointWindow& win = windows_[j];
     win.reading[head_] = frame.joints[j].position_units;
-    win.command[head_] = last_command.targets[j];
+    // The joint cannot go past its stops: a command beyond them is tracked at the stop.
+    win.command[head_] = std::clamp(static_cast<double>(last_command.targets[j]), range_lo_[j], range_hi_[j]);
     win.load[head_] = frame.joints[j].load;
     win.errors[head_] = frame.joints[j].errors;
   }
@@ -82,7 +86,8 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
                                               std::abs(frame.imu.orientation[1]) < config_.upright_tilt_rad);
   upright_ticks_ = upright ? upright_ticks_ + 1 : 0;
 
-  if (++since_judgement_ >= config_.evaluate_every && filled_ >= w) {
+  ++observed_;
+  if (++since_judgement_ >= config_.evaluate_every && filled_ >= w && observed_ >= 2 * static_cast<std::uint64_t>(w)) {
     since_judgement_ = 0;
     judge(frame.sequence);
   }

@@ -133,6 +133,8 @@ class Detector final : public FrameObserver {
   std::array<int, hal::kJointCount> position_channel_{};  // channel index of each joint's position
   int imu_channel_ = -1;
   std::array<double, hal::kJointCount> position_sigma_{};
+  std::array<double, hal::kJointCount> range_lo_{}, range_hi_{};  // units, the joint's stops
+  std::uint64_t observed_ = 0;  // frames; nothing is judged in the first two windows (start-up)
 
   std::vector<JointWindow> windows_;  // per joint, allocated at construction
   int filled_ = 0;

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "daemon/cli_args.hpp"
+#include "daemon/cmd_daemon.hpp"
 #include "daemon/commands.hpp"
 #include "daemon/log.hpp"
 
@@ -18,6 +19,7 @@ programming on an ODE simulation of it.
 
 commands:
   evolve   evolve a controller (steady-state tournament on the simulated robot)
+  daemon   run the robot: controller, fault detection, recovery by evolution, hot-swap
   replay   simulate a genome or a gait table and print its outcomes
   show     print a genome file as the paper's C-style listing
   archive  query the genome archive: best, show, lineage, runs, stats, export, import
@@ -33,6 +35,7 @@ struct Command {
 
 constexpr Command kCommands[] = {
     {"evolve", regait::cli::cmd_evolve},
+    {"daemon", regait::cli::cmd_daemon},
     {"replay", regait::cli::cmd_replay},
     {"show", regait::cli::cmd_show},
     {"archive", regait::cli::cmd_archive},

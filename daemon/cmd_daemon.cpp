@@ -1,0 +1,174 @@
+#include "daemon/cmd_daemon.hpp"
+
+#include <pthread.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "daemon/cli_args.hpp"
+#include "daemon/commands.hpp"
+#include "daemon/control_loop.hpp"
+#include "daemon/daemon_config.hpp"
+#include "daemon/detector.hpp"
+#include "daemon/log.hpp"
+#include "daemon/run_config.hpp"
+#include "daemon/supervisor.hpp"
+#include "hal/sim_hal.hpp"
+#include "models/faults.hpp"
+#include "storage/archive.hpp"
+
+namespace regait::cli {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string self_path() {
+  std::error_code ec;
+  const auto p = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("regait") : p.string();
+}
+
+std::string default_start_genome() {
+  for (const std::string& dir : {std::string(REGAIT_SOURCE_DIR) + "/models/genomes", std::string(REGAIT_DATA_DIR) + "/genomes"}) {
+    const std::string path = dir + "/start.genome";
+    if (std::filesystem::exists(path)) return path;
+  }
+  return "";
+}
+
+std::string fixed(double v, int digits) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", digits, v);
+  return b;
+}
+
+}  // namespace
+
+int cmd_daemon(int argc, char** argv) {
+  ArgParser args("daemon",
+                 "Runs the robot: the best controller through the HAL at a fixed rate, the fault\n"
+                 "detector on every frame, and recovery by off-line evolution on the damaged model\n"
+                 "with hot-swapping (docs/daemon.md). SIGTERM or SIGINT stop it cleanly.");
+  args.positional("", "", 0, 0)
+      .option("config", "FILE", "daemon configuration (JSON, docs/daemon.md); default: built-in defaults")
+      .option("archive", "FILE", "genome archive (overrides the configuration)")
+      .option("time-scale", "X", "robot seconds per wall second (overrides the configuration; 0: as fast as possible)")
+      .option("inject", "SPEC", "sim backend: inject these faults (canonical string) after --inject-after seconds")
+      .option("inject-after", "S", "robot seconds before --inject (default 10)")
+      .option("run-for", "S", "stop after S wall seconds (default: until SIGTERM/SIGINT)")
+      .flag("print-config", "print the effective configuration as JSON and exit");
+  if (!args.parse(argc, argv)) return 0;
+
+  daemon::DaemonConfig config;
+  try {
+    config = args.has("config") ? daemon::load_daemon_config(*args.get("config")) : daemon::DaemonConfig{};
+  } catch (const daemon::DaemonConfigError& e) {
+    std::cerr << "regait daemon: " << e.what() << "\n";
+    return 2;
+  }
+  if (args.has("time-scale")) config.loop.time_scale = args.get_double("time-scale", 1, 0, 1000);
+  if (args.has("archive")) config.archive_path = *args.get("archive");
+  const bool default_archive = config.archive_path.empty();
+  if (default_archive) config.archive_path = storage::default_archive_path();
+  if (config.recovery.work_dir.empty())
+    config.recovery.work_dir = (std::filesystem::path(config.archive_path).parent_path() / "recovery").string();
+  if (config.recovery.regait_binary.empty()) config.recovery.regait_binary = self_path();
+  if (config.genome_path.empty()) config.genome_path = default_start_genome();
+  if (config.loop.time_scale == 0) config.loop.realtime = false;  // a busy loop must not run SCHED_FIFO
+  if (args.has("print-config")) {
+    std::cout << daemon::to_json(config).dump(2) << "\n";
+    return 0;
+  }
+  log::set_level(log::level_from_string(config.log_level));
+  const double inject_after = args.get_double("inject-after", 10, 0, 1e7);
+  const double run_for = args.get_double("run-for", 0, 0, 1e9);
+  std::optional<models::FaultSet> inject;
+  if (args.has("inject")) inject = models::FaultSet::parse(*args.get("inject"));
+
+  // Signals go to the main thread only, through sigwait; every thread inherits the mask.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+
+  const auto model = load_model_or_default(config.model_path);
+  const sim::EvaluationConfig evaluation = load_run_config(config.evaluation).evaluation;
+  if (inject) models::validate_faults(*model, *inject);
+  storage::Archive::Options options;
+  options.create_directories = default_archive;
+  storage::Archive archive(config.archive_path, options);
+
+  std::optional<evolution::Genome> start_genome;
+  if (!config.genome_path.empty()) start_genome = evolution::load_genome_file(config.genome_path);
+
+  auto sim_backend = std::make_unique<hal::SimHal>(model, config.sim);
+  hal::SimHal* sim = sim_backend.get();
+  hal::HardwareComponent hardware(std::move(sim_backend));
+  daemon::Detector detector(model, config.detector);
+  evolution::JointUnits stand{};
+  for (int j = 0; j < hal::kJointCount; ++j) stand[j] = model->joints[j].start_units;
+  daemon::ControlLoop loop(hardware, &detector, config.loop, stand);
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, config.recovery);
+
+  log::info("daemon.start", {{"pid", std::to_string(::getpid())}, {"model", model->name},
+                             {"hal", config.hal_backend}, {"rate_hz", fixed(config.loop.rate_hz, 1)},
+                             {"time_scale", fixed(config.loop.time_scale, 2)}, {"archive", archive.path()},
+                             {"fallback", daemon::to_string(config.loop.fallback)},
+                             {"genome", config.genome_path.empty() ? "-" : config.genome_path}});
+  supervisor.deploy_intact(start_genome);
+  loop.start();
+  supervisor.start();
+
+  const auto started = Clock::now();
+  auto last_summary = started;
+  int stop_signal = 0;
+  while (true) {
+    const timespec wait{0, 200'000'000};
+    const int sig = sigtimedwait(&stop_signals, nullptr, &wait);
+    if (sig == SIGTERM || sig == SIGINT) {
+      stop_signal = sig;
+      break;
+    }
+    const double wall_s = std::chrono::duration<double>(Clock::now() - started).count();
+    if (run_for > 0 && wall_s >= run_for) break;
+    const daemon::LoopStatus s = loop.status();
+    const double robot_s = s.ticks / config.loop.rate_hz;
+    if (inject && robot_s >= inject_after) {
+      try {
+        supervisor.inject(*inject);
+      } catch (const std::exception& e) {
+        log::error("fault.inject_failed", {{"what", e.what()}});
+      }
+      inject.reset();
+    }
+    if (std::chrono::duration<double>(Clock::now() - last_summary).count() >= config.summary_interval_s) {
+      last_summary = Clock::now();
+      const auto c = supervisor.counters();
+      const auto truth = sim->truth();
+      log::info("summary", {{"ticks", std::to_string(s.ticks)}, {"deadline_misses", std::to_string(s.deadline_misses)},
+                            {"max_tick_us", fixed(s.max_tick_us, 0)}, {"mode", daemon::to_string(s.mode)},
+                            {"realtime", s.realtime ? "true" : "false"},
+                            {"genome", s.genome_hash.substr(0, 12)}, {"condition", c.condition},
+                            {"genome_distance_m", fixed(c.running_distance_m, 3)},
+                            {"walked_m", fixed(truth.forward_m, 3)}, {"falls", std::to_string(truth.falls)},
+                            {"child", c.child_pid ? std::to_string(*c.child_pid) : "-"}});
+    }
+  }
+  log::info("daemon.stopping", {{"signal", stop_signal ? strsignal(stop_signal) : "run-for"}});
+  supervisor.stop();
+  loop.stop();
+  const auto s = loop.status();
+  const auto last = loop.last_command();
+  log::info("daemon.stop", {{"ticks", std::to_string(s.ticks)}, {"deadline_misses", std::to_string(s.deadline_misses)},
+                            {"mode", daemon::to_string(s.mode)}, {"hal", s.hal_state},
+                            {"last_command", last.torque_enabled ? "stand" : "torque_off"}});
+  return 0;
+}
+
+}  // namespace regait::cli

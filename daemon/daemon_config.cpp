@@ -1,0 +1,164 @@
+#include "daemon/daemon_config.hpp"
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "daemon/log.hpp"
+
+namespace regait::daemon {
+
+namespace {
+
+using json = nlohmann::json;
+
+[[noreturn]] void fail(const std::string& field, const std::string& what) {
+  throw DaemonConfigError("daemon config: " + field + ": " + what);
+}
+
+void only_keys(const json& object, const std::string& where, const std::set<std::string>& keys) {
+  if (!object.is_object()) fail(where.empty() ? "(top level)" : where, "expected an object");
+  for (const auto& [key, value] : object.items())
+    if (!keys.count(key)) fail(where.empty() ? key : where + "." + key, "unknown key");
+}
+
+double number(const json& o, const std::string& key, const std::string& field, double value, double lo, double hi) {
+  const auto it = o.find(key);
+  if (it == o.end()) return value;
+  if (!it->is_number()) fail(field, "expected a number, got " + it->dump());
+  const double v = it->get<double>();
+  if (!(v >= lo && v <= hi)) {
+    std::ostringstream msg;
+    msg << "expected a number in " << lo << ".." << hi << ", got " << it->dump();
+    fail(field, msg.str());
+  }
+  return v;
+}
+
+int integer(const json& o, const std::string& key, const std::string& field, int value, int lo, int hi) {
+  const auto it = o.find(key);
+  if (it == o.end()) return value;
+  if (!it->is_number_integer()) fail(field, "expected an integer, got " + it->dump());
+  const auto v = it->get<long long>();
+  if (v < lo || v > hi) fail(field, "expected an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got " + it->dump());
+  return static_cast<int>(v);
+}
+
+std::string text(const json& o, const std::string& key, const std::string& field, std::string value) {
+  const auto it = o.find(key);
+  if (it == o.end()) return value;
+  if (!it->is_string()) fail(field, "expected a string, got " + it->dump());
+  return it->get<std::string>();
+}
+
+bool boolean(const json& o, const std::string& key, const std::string& field, bool value) {
+  const auto it = o.find(key);
+  if (it == o.end()) return value;
+  if (!it->is_boolean()) fail(field, "expected true or false, got " + it->dump());
+  return it->get<bool>();
+}
+
+}  // namespace
+
+DaemonConfig daemon_config_from_json(const json& d) {
+  DaemonConfig c;
+  only_keys(d, "", {"rate_hz", "time_scale", "fallback", "realtime", "realtime_priority", "hal", "archive", "genome",
+                    "evaluation", "recovery", "detector", "log_level", "summary_interval_s"});
+  c.loop.rate_hz = number(d, "rate_hz", "rate_hz", c.loop.rate_hz, 1, 2000);
+  c.loop.time_scale = number(d, "time_scale", "time_scale", c.loop.time_scale, 0, 1000);
+  const std::string fallback = text(d, "fallback", "fallback", "hold_stand");
+  if (fallback == "hold_stand") {
+    c.loop.fallback = FallbackPolicy::hold_stand;
+  } else if (fallback == "torque_off") {
+    c.loop.fallback = FallbackPolicy::torque_off;
+  } else {
+    fail("fallback", "expected \"hold_stand\" or \"torque_off\", got \"" + fallback + "\"");
+  }
+  c.loop.realtime = boolean(d, "realtime", "realtime", c.loop.realtime);
+  c.loop.realtime_priority = integer(d, "realtime_priority", "realtime_priority", c.loop.realtime_priority, 1, 99);
+  if (d.contains("hal")) {
+    const json& h = d["hal"];
+    only_keys(h, "hal", {"backend", "model", "reset_after_fall_s"});
+    c.hal_backend = text(h, "backend", "hal.backend", c.hal_backend);
+    if (c.hal_backend != "sim") fail("hal.backend", "expected \"sim\" (the only backend so far), got \"" + c.hal_backend + "\"");
+    c.model_path = text(h, "model", "hal.model", c.model_path);
+    c.sim.reset_after_fall_s = number(h, "reset_after_fall_s", "hal.reset_after_fall_s", c.sim.reset_after_fall_s, 0, 3600);
+  }
+  c.archive_path = text(d, "archive", "archive", c.archive_path);
+  c.genome_path = text(d, "genome", "genome", c.genome_path);
+  c.evaluation = text(d, "evaluation", "evaluation", c.evaluation);
+  if (d.contains("recovery")) {
+    const json& r = d["recovery"];
+    only_keys(r, "recovery", {"budget_minutes", "margin", "threads", "population", "seed", "max_restarts",
+                              "restart_backoff_s", "hang_timeout_s", "work_dir", "nice"});
+    RecoveryConfig& rc = c.recovery;
+    rc.budget_minutes = number(r, "budget_minutes", "recovery.budget_minutes", rc.budget_minutes, 0.001, 1e6);
+    rc.margin = number(r, "margin", "recovery.margin", rc.margin, 0, 1e6);
+    rc.child_threads = integer(r, "threads", "recovery.threads", rc.child_threads, 1, 256);
+    rc.population = integer(r, "population", "recovery.population", rc.population, 0, 1'000'000);
+    if (rc.population != 0 && rc.population < 8) fail("recovery.population", "expected 0 (the preset's) or at least 8");
+    rc.seed = static_cast<std::uint64_t>(integer(r, "seed", "recovery.seed", static_cast<int>(rc.seed), 0, 1 << 30));
+    rc.max_restarts = integer(r, "max_restarts", "recovery.max_restarts", rc.max_restarts, 0, 1000);
+    rc.restart_backoff_s = number(r, "restart_backoff_s", "recovery.restart_backoff_s", rc.restart_backoff_s, 0, 3600);
+    rc.hang_timeout_s = number(r, "hang_timeout_s", "recovery.hang_timeout_s", rc.hang_timeout_s, 1, 86400);
+    rc.child_nice = integer(r, "nice", "recovery.nice", rc.child_nice, 0, 19);
+    rc.work_dir = text(r, "work_dir", "recovery.work_dir", rc.work_dir);
+  }
+  if (d.contains("detector")) {
+    const json& t = d["detector"];
+    only_keys(t, "detector", {"window_ticks", "confirm_evaluations", "clear_evaluations", "tracking_error_units",
+                              "frozen_ticks", "noise_factor"});
+    DetectorConfig& dc = c.detector;
+    dc.window_ticks = integer(t, "window_ticks", "detector.window_ticks", dc.window_ticks, 8, 1024);
+    dc.confirm_evaluations = integer(t, "confirm_evaluations", "detector.confirm_evaluations", dc.confirm_evaluations, 1, 1000);
+    dc.clear_evaluations = integer(t, "clear_evaluations", "detector.clear_evaluations", dc.clear_evaluations, 1, 10000);
+    dc.tracking_error_units = number(t, "tracking_error_units", "detector.tracking_error_units", dc.tracking_error_units, 0.1, 255);
+    dc.frozen_ticks = integer(t, "frozen_ticks", "detector.frozen_ticks", dc.frozen_ticks, 2, 100000);
+    dc.noise_factor = number(t, "noise_factor", "detector.noise_factor", dc.noise_factor, 1, 1000);
+  }
+  c.log_level = text(d, "log_level", "log_level", c.log_level);
+  try {
+    log::level_from_string(c.log_level);
+  } catch (const std::invalid_argument& e) {
+    fail("log_level", e.what());
+  }
+  c.summary_interval_s = number(d, "summary_interval_s", "summary_interval_s", c.summary_interval_s, 0.1, 86400);
+  return c;
+}
+
+DaemonConfig load_daemon_config(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw DaemonConfigError(path + ": cannot read");
+  std::stringstream s;
+  s << in.rdbuf();
+  try {
+    return daemon_config_from_json(json::parse(s.str()));
+  } catch (const json::parse_error& e) {
+    throw DaemonConfigError(path + ": invalid JSON: " + e.what());
+  } catch (const DaemonConfigError& e) {
+    throw DaemonConfigError(path + ": " + e.what());
+  }
+}
+
+json to_json(const DaemonConfig& c) {
+  return {{"rate_hz", c.loop.rate_hz},
+          {"time_scale", c.loop.time_scale},
+          {"fallback", to_string(c.loop.fallback)},
+          {"realtime", c.loop.realtime},
+          {"realtime_priority", c.loop.realtime_priority},
+          {"hal", {{"backend", c.hal_backend}, {"model", c.model_path}, {"reset_after_fall_s", c.sim.reset_after_fall_s}}},
+          {"archive", c.archive_path},
+          {"genome", c.genome_path},
+          {"evaluation", c.evaluation},
+          {"recovery",
+           {{"budget_minutes", c.recovery.budget_minutes}, {"margin", c.recovery.margin},
+            {"threads", c.recovery.child_threads}, {"population", c.recovery.population},
+            {"seed", c.recovery.seed}, {"max_restarts", c.recovery.max_restarts},
+            {"restart_backoff_s", c.recovery.restart_backoff_s}, {"hang_timeout_s", c.recovery.hang_timeout_s},
+            {"nice", c.recovery.child_nice}, {"work_dir", c.recovery.work_dir}}},
+          {"log_level", c.log_level},
+          {"summary_interval_s", c.summary_interval_s}};
+}
+
+}  // namespace regait::daemon

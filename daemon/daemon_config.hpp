@@ -1,0 +1,43 @@
+// The daemon's configuration file (docs/daemon.md, "Configuration"): JSON, every key
+// optional, unknown keys refused. A bad value is refused at start with its field named:
+// "daemon config: recovery.margin: expected a number >= 0, got -1".
+#pragma once
+
+#include <nlohmann/json_fwd.hpp>
+#include <stdexcept>
+#include <string>
+
+#include "daemon/control_loop.hpp"
+#include "daemon/detector.hpp"
+#include "daemon/supervisor.hpp"
+#include "hal/sim_hal.hpp"
+#include "sim/evaluation.hpp"
+
+namespace regait::daemon {
+
+class DaemonConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct DaemonConfig {
+  LoopConfig loop;                 // rate_hz, time_scale, fallback, realtime, realtime_priority
+  std::string hal_backend = "sim"; // hal.backend: only "sim" so far
+  std::string model_path;          // hal.model: "" = the default model
+  hal::SimHalOptions sim;          // hal.reset_after_fall_s
+  std::string archive_path;        // archive: "" = the user's data directory
+  std::string genome_path;         // genome: the starting genome ("" = models/genomes/start.genome)
+  std::string evaluation = "default";  // evaluation preset or run-config file for checks and children
+  RecoveryConfig recovery;         // recovery.*
+  DetectorConfig detector;         // detector.*
+  std::string log_level = "info";
+  double summary_interval_s = 10;  // s, wall time between summary lines
+};
+
+// Parses a configuration document; throws DaemonConfigError naming the field.
+DaemonConfig daemon_config_from_json(const nlohmann::json& document);
+// Reads a file; errors name the file.
+DaemonConfig load_daemon_config(const std::string& path);
+nlohmann::json to_json(const DaemonConfig& config);
+
+}  // namespace regait::daemon

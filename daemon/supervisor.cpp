@@ -1,0 +1,502 @@
+#include "daemon/supervisor.hpp"
+
+#include <signal.h>
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "daemon/log.hpp"
+#include "daemon/run_config.hpp"
+#include "daemon/run_recorder.hpp"
+#include "models/faults.hpp"
+
+namespace regait::daemon {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using json = nlohmann::json;
+
+std::string short_hash(const std::string& h) { return h.substr(0, 12); }
+
+std::string fixed(double v, int digits = 3) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, "%.*f", digits, v);
+  return buffer;
+}
+
+storage::EvaluationNumbers numbers_of(const evolution::Outcome& o) {
+  return {o.fitness, o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks, o.fell, o.steps, o.slip_m,
+          o.energy_j, o.diverged};
+}
+
+std::string params_json(const models::Fault& f) { return json(f.params).dump(); }
+
+}  // namespace
+
+Supervisor::Supervisor(std::shared_ptr<const models::RobotModel> model, storage::Archive& archive, ControlLoop& loop,
+                       Detector& detector, hal::SimHal* sim, sim::EvaluationConfig evaluation, RecoveryConfig config)
+    : model_(std::move(model)),
+      model_hash_(models::content_hash(*model_)),
+      archive_(archive),
+      loop_(loop),
+      detector_(detector),
+      sim_(sim),
+      evaluation_(evaluation),
+      config_(std::move(config)) {
+  std::filesystem::create_directories(config_.work_dir);
+}
+
+Supervisor::~Supervisor() { stop(); }
+
+std::int64_t Supervisor::condition_id(const models::FaultSet& faults) {
+  return archive_.ensure_body_condition(model_hash_, model_->name, faults.to_string());
+}
+
+evolution::Outcome Supervisor::evaluate(const evolution::Genome& genome, const models::FaultSet& faults) {
+  const std::string key = evolution::content_hash(genome) + "|" + faults.to_string();
+  {
+    std::lock_guard lock(mutex_);
+    if (auto it = outcomes_.find(key); it != outcomes_.end()) return it->second;
+  }
+  const auto damaged = std::make_shared<const models::RobotModel>(models::apply(*model_, faults));
+  auto controller = sim::make_vrm_controller(genome, evaluation_);
+  const evolution::Outcome outcome = sim::run_evaluation(damaged, controller, evaluation_).outcome;
+  std::lock_guard lock(mutex_);
+  outcomes_[key] = outcome;
+  return outcome;
+}
+
+void Supervisor::archive_evaluation(const evolution::Genome& genome, const models::FaultSet& faults,
+                                    const evolution::Outcome& outcome) {
+  try {
+    storage::GenomeRecord record;
+    record.hash = evolution::content_hash(genome);
+    record.text = evolution::to_text(genome);
+    record.length = static_cast<int>(genome.size());
+    archive_.put_genome(record);
+    archive_.put_evaluation({record.hash, condition_id(faults), cli::sim_version(), numbers_of(outcome)});
+  } catch (const std::exception& e) {
+    log::warn("archive.error", {{"what", e.what()}});
+  }
+}
+
+std::vector<evolution::Genome> Supervisor::archived_candidates(const models::FaultSet& faults, int limit) {
+  std::vector<evolution::Genome> out;
+  try {
+    for (const storage::NearCondition& near : archive_.nearest_body_conditions(model_hash_, faults.to_string(), 3)) {
+      for (const storage::RankedGenome& r : archive_.best({near.condition.id, storage::RankBy::fitness, limit, std::string(cli::sim_version())})) {
+        try {
+          out.push_back(evolution::parse_genome(r.genome.text));
+        } catch (const std::exception&) {
+        }
+      }
+    }
+  } catch (const std::exception& e) {
+    log::warn("archive.error", {{"what", e.what()}});
+  }
+  return out;
+}
+
+void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason) {
+  const double before = running_ ? running_outcome_.fitness : 0.0;
+  const bool had = running_.has_value();
+  loop_.deploy(std::make_shared<const DeployedController>(genome, evaluation_));
+  running_ = genome;
+  running_outcome_ = outcome;
+  const std::string hash = evolution::content_hash(genome);
+  archive_evaluation(genome, condition_, outcome);
+  try {
+    storage::NewDeployment d;
+    d.genome_hash = hash;
+    d.reason = reason;
+    d.body_condition_id = condition_id(condition_);
+    if (had) d.fitness_before = before;
+    d.fitness_after = outcome.fitness;
+    archive_.record_deployment(d);
+  } catch (const std::exception& e) {
+    log::warn("archive.error", {{"what", e.what()}});
+  }
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.deployments;
+    counters_.running_genome = hash;
+    counters_.running_fitness = outcome.fitness;
+    counters_.running_distance_m = outcome.distance_m;
+  }
+  log::info("deployment", {{"genome", short_hash(hash)}, {"condition", condition_.to_string()},
+                           {"fitness", fixed(outcome.fitness)}, {"distance_m", fixed(outcome.distance_m)},
+                           {"before", had ? fixed(before) : "-"}, {"reason", reason}});
+}
+
+void Supervisor::deploy_intact(const std::optional<evolution::Genome>& fallback_genome) {
+  condition_ = {};
+  std::vector<evolution::Genome> candidates = archived_candidates({}, 5);
+  if (fallback_genome) candidates.push_back(*fallback_genome);
+  std::optional<evolution::Genome> best;
+  evolution::Outcome best_outcome;
+  for (const auto& g : candidates) {
+    const auto o = evaluate(g, {});
+    archive_evaluation(g, {}, o);  // the starting genome is imported into the archive here
+    if (!best || o.fitness > best_outcome.fitness) best = g, best_outcome = o;
+  }
+  if (!best) {
+    log::warn("supervisor.no_genome", {{"note", "no genome for the intact body: the loop holds the fallback"}});
+    return;
+  }
+  if (running_ && evolution::content_hash(*running_) == evolution::content_hash(*best)) {
+    running_outcome_ = best_outcome;
+    return;
+  }
+  deploy(*best, best_outcome, "intact body: best genome");
+}
+
+void Supervisor::start() {
+  stop_ = false;
+  thread_ = std::thread([this] { run(); });
+}
+
+void Supervisor::stop() {
+  stop_ = true;
+  if (thread_.joinable()) thread_.join();
+  if (child_) {
+    const int status = child_->stop(2000);
+    log::info("recovery.child_stopped", {{"pid", std::to_string(child_->pid())}, {"how", describe_wait_status(status)}});
+    child_.reset();
+  }
+  end_recovery(storage::RunStatus::stopped);
+}
+
+void Supervisor::inject(const models::FaultSet& faults) {
+  if (!sim_) throw std::runtime_error("fault injection needs the sim backend");
+  sim_->inject(faults);
+  for (const models::Fault& f : faults.faults()) {
+    storage::NewFaultEvent e;
+    e.joint_or_sensor = f.target;
+    e.kind = std::string(models::fault_kind_name(f.kind));
+    e.params_json = params_json(f);
+    e.source = "injected";
+    const auto id = archive_.record_fault_event(e);
+    std::lock_guard lock(mutex_);
+    injected_events_[{e.joint_or_sensor, e.kind}] = id;
+  }
+  log::info("fault.injected", {{"faults", faults.to_string()}});
+}
+
+void Supervisor::clear_injected(const models::FaultSet& faults) {
+  if (!sim_) throw std::runtime_error("fault injection needs the sim backend");
+  sim_->clear(faults);
+  for (const models::Fault& f : faults.faults()) {
+    std::optional<std::int64_t> id;
+    {
+      std::lock_guard lock(mutex_);
+      auto it = injected_events_.find({f.target, std::string(models::fault_kind_name(f.kind))});
+      if (it != injected_events_.end()) id = it->second, injected_events_.erase(it);
+    }
+    if (id) archive_.clear_fault_event(*id);
+  }
+  log::info("fault.injection_cleared", {{"faults", faults.to_string()}});
+}
+
+SupervisorCounters Supervisor::counters() const {
+  std::lock_guard lock(mutex_);
+  SupervisorCounters c = counters_;
+  return c;
+}
+
+void Supervisor::run() {
+  while (!stop_) {
+    try {
+      on_detector_events();
+      poll_child();
+    } catch (const std::exception& e) {
+      log::error("supervisor.error", {{"what", e.what()}});
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    }
+  }
+}
+
+void Supervisor::on_detector_events() {
+  bool changed = false;
+  for (const DetectorEvent& event : detector_.take_events()) {
+    const models::Fault fault = detector_.fault_of(event);
+    const std::pair<std::string, std::string> key{fault.target, std::string(models::fault_kind_name(fault.kind))};
+    if (event.type == DetectorEvent::Type::diagnosed) {
+      storage::NewFaultEvent e;
+      e.joint_or_sensor = fault.target;
+      e.kind = key.second;
+      e.params_json = params_json(fault);
+      e.source = "detected";
+      e.confidence = event.confidence;
+      e.evidence_json = detector_.evidence_json(event);
+      const auto id = archive_.record_fault_event(e);
+      {
+        std::lock_guard lock(mutex_);
+        open_events_[key] = id;
+        ++counters_.diagnoses;
+      }
+      log::info("diagnosis", {{"fault", models::to_string(fault)}, {"confidence", fixed(event.confidence, 2)},
+                              {"evidence", e.evidence_json.value_or("")}});
+      diagnosed_.push_back(fault);
+    } else {
+      std::optional<std::int64_t> id;
+      {
+        std::lock_guard lock(mutex_);
+        if (auto it = open_events_.find(key); it != open_events_.end()) id = it->second, open_events_.erase(it);
+        ++counters_.clearings;
+      }
+      if (id) archive_.clear_fault_event(*id);
+      log::info("fault.cleared", {{"fault", key.first + ":" + key.second}});
+      std::erase_if(diagnosed_, [&](const models::Fault& f) { return f.target == fault.target && f.kind == fault.kind; });
+    }
+    changed = true;
+  }
+  if (!changed) return;
+  // Several faults at once are one body condition; a contradicting one (say weak after
+  // locked on one joint) is left out.
+  models::FaultSet condition;
+  for (const models::Fault& f : diagnosed_) {
+    try {
+      const models::FaultSet next = condition.with(models::FaultSet({f}));
+      models::validate_faults(*model_, next);
+      condition = next;
+    } catch (const models::FaultError& e) {
+      log::warn("diagnosis.ignored", {{"fault", models::to_string(f)}, {"why", e.what()}});
+    }
+  }
+  if (condition.to_string() != condition_.to_string()) on_condition_changed(condition);
+}
+
+void Supervisor::end_recovery(storage::RunStatus status) {
+  std::optional<std::int64_t> run;
+  {
+    std::lock_guard lock(mutex_);
+    run = counters_.recover_run;
+    counters_.recover_run.reset();
+    counters_.child_pid.reset();
+  }
+  if (!run) return;
+  try {
+    std::optional<std::string> best;
+    if (running_) best = evolution::content_hash(*running_);
+    archive_.end_run(*run, status, best);
+  } catch (const std::exception& e) {
+    log::warn("archive.error", {{"what", e.what()}});
+  }
+  log::info("recovery.end", {{"run", std::to_string(*run)}, {"status", storage::to_string(status)}});
+}
+
+void Supervisor::on_condition_changed(const models::FaultSet& condition) {
+  if (child_) {
+    child_->stop(2000);
+    child_.reset();
+  }
+  restart_pending_ = false;
+  end_recovery(storage::RunStatus::stopped);
+  condition_ = condition;
+  {
+    std::lock_guard lock(mutex_);
+    counters_.condition = condition.to_string();
+  }
+  if (condition.empty()) {
+    log::info("recovery.intact", {{"note", "faults cleared: back to the best intact-body genome"}});
+    deploy_intact(running_);
+    return;
+  }
+  // 1. instant: how the running genome does on the damaged body, and the archive's best
+  if (running_) running_outcome_ = evaluate(*running_, condition);
+  log::info("recovery.start", {{"condition", condition.to_string()},
+                               {"running_fitness", running_ ? fixed(running_outcome_.fitness) : "-"},
+                               {"running_distance_m", running_ ? fixed(running_outcome_.distance_m) : "-"}});
+  if (running_) archive_evaluation(*running_, condition, running_outcome_);
+  {
+    std::lock_guard lock(mutex_);
+    counters_.running_fitness = running_outcome_.fitness;
+    counters_.running_distance_m = running_outcome_.distance_m;
+  }
+  for (const evolution::Genome& g : archived_candidates(condition, 3)) consider(g, "fault " + condition.to_string() + ": archived genome", true);
+
+  // 2. the evolution child
+  try {
+    json config = {{"faults", condition.to_string()}, {"budget_minutes", config_.budget_minutes},
+                   {"margin", config_.margin}, {"running_genome", running_ ? evolution::content_hash(*running_) : ""}};
+    storage::NewRun run;
+    run.kind = storage::RunKind::recover;
+    run.config_json = config.dump();
+    run.body_condition_id = condition_id(condition);
+    run.seed = config_.seed;
+    const auto id = archive_.start_run(run);
+    std::lock_guard lock(mutex_);
+    counters_.recover_run = id;
+  } catch (const std::exception& e) {
+    log::warn("archive.error", {{"what", e.what()}});
+  }
+  recovery_started_ = Clock::now();
+  restarts_ = 0;
+  start_child();
+}
+
+void Supervisor::consider(const evolution::Genome& genome, const std::string& reason, bool instant) {
+  const evolution::Outcome o = evaluate(genome, condition_);
+  archive_evaluation(genome, condition_, o);
+  const double needed = running_ ? running_outcome_.fitness + (instant ? 0.0 : config_.margin) : -1e300;
+  if (running_ && evolution::content_hash(genome) == evolution::content_hash(*running_)) return;
+  if (o.fitness > needed) deploy(genome, o, reason);
+}
+
+void Supervisor::start_child() {
+  const double elapsed_min = std::chrono::duration<double>(Clock::now() - recovery_started_).count() / 60.0;
+  const double minutes = config_.budget_minutes - elapsed_min;
+  if (minutes <= 0.05 / 60) {
+    end_recovery(storage::RunStatus::finished);
+    return;
+  }
+  std::optional<std::int64_t> run;
+  {
+    std::lock_guard lock(mutex_);
+    run = counters_.recover_run;
+  }
+  const int attempt = restarts_;
+  child_dir_ = config_.work_dir + "/recover-" + (run ? std::to_string(*run) : "x") + "-" + std::to_string(attempt);
+  std::filesystem::create_directories(child_dir_);
+  // seeds: the running genome and the archive's best for nearby conditions
+  std::vector<std::string> seeds;
+  std::vector<evolution::Genome> genomes;
+  if (running_) genomes.push_back(*running_);
+  for (auto& g : archived_candidates(condition_, 3)) genomes.push_back(std::move(g));
+  std::vector<std::string> hashes;
+  for (const auto& g : genomes) {
+    const std::string h = evolution::content_hash(g);
+    if (std::find(hashes.begin(), hashes.end(), h) != hashes.end()) continue;
+    hashes.push_back(h);
+    const std::string path = child_dir_ + "/seed-" + short_hash(h) + ".genome";
+    evolution::save_genome_file(g, path);
+    seeds.push_back(path);
+  }
+  cli::RunConfig rc = cli::run_preset("default");
+  rc.evaluation = evaluation_;
+  if (config_.population > 0) rc.evolution.population_size = config_.population;
+  const std::string config_path = child_dir_ + "/config.json";
+  std::ofstream(config_path) << cli::to_json(rc).dump(2) << "\n";
+  std::string seed_list;
+  for (const auto& s : seeds) seed_list += (seed_list.empty() ? "" : ",") + s;
+  std::vector<std::string> argv = {config_.regait_binary, "evolve",
+                                   "--config", config_path,
+                                   "--faults", condition_.to_string(),
+                                   "--seed", std::to_string(config_.seed + attempt),
+                                   "--minutes", fixed(minutes, 4),
+                                   "--threads", std::to_string(config_.child_threads),
+                                   "--out", child_dir_,
+                                   "--archive", archive_.path()};
+  if (!seed_list.empty()) argv.insert(argv.end(), {"--seed-genomes", seed_list});
+  try {
+    child_ = std::make_unique<ChildProcess>(argv, config_.child_nice);
+  } catch (const std::exception& e) {
+    log::error("recovery.child_failed_to_start", {{"what", e.what()}});
+    restart_pending_ = true;
+    restart_at_ = Clock::now() + std::chrono::seconds(5);
+    return;
+  }
+  child_last_output_ = Clock::now();
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.child_starts;
+    if (attempt > 0) ++counters_.child_restarts;
+    counters_.child_pid = child_->pid();
+  }
+  log::info(attempt > 0 ? "recovery.child_restarted" : "recovery.child_started",
+            {{"pid", std::to_string(child_->pid())}, {"attempt", std::to_string(attempt)},
+             {"minutes", fixed(minutes, 2)}, {"seeds", std::to_string(seeds.size())}, {"out", child_dir_}});
+}
+
+void Supervisor::handle_line(const std::string& line) {
+  json event;
+  try {
+    event = json::parse(line);
+  } catch (const json::exception&) {
+    log::debug("recovery.child_stdout", {{"line", line}});
+    return;
+  }
+  const std::string type = event.value("event", "");
+  if (type == "best") {
+    const std::string hash = event.value("genome", "");
+    evolution::Genome genome;
+    try {
+      genome = evolution::load_genome_file(child_dir_ + "/best.genome");
+    } catch (const std::exception& e) {
+      log::warn("recovery.unreadable_best", {{"what", e.what()}});
+      return;
+    }
+    // best.genome may already hold a newer best; that one is checked now, and again
+    // (from the cache) when its own line comes
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.verified;
+    }
+    const double reported = event.contains("outcome") ? event["outcome"].value("fitness", 0.0) : 0.0;
+    log::info("recovery.improvement", {{"genome", short_hash(hash)}, {"reported_fitness", fixed(reported)}});
+    consider(genome, "fault " + condition_.to_string() + ": recovery evolution improvement", false);
+  } else if (type == "finished") {
+    log::info("recovery.child_finished", {{"summary", event.value("summary", json::object()).dump()}});
+  }
+}
+
+void Supervisor::poll_child() {
+  if (!child_) {
+    if (restart_pending_ && Clock::now() >= restart_at_) {
+      restart_pending_ = false;
+      start_child();
+    } else {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return;
+  }
+  std::vector<std::string> out, err;
+  child_->poll(50, out, err);
+  if (!out.empty() || !err.empty()) child_last_output_ = Clock::now();
+  for (const auto& line : out) handle_line(line);
+  for (const auto& line : err) log::debug("recovery.child_stderr", {{"line", line}});
+  std::optional<int> status = child_->exited();
+  bool failed = false;
+  if (!status && std::chrono::duration<double>(Clock::now() - child_last_output_).count() > config_.hang_timeout_s) {
+    log::warn("recovery.child_hung", {{"pid", std::to_string(child_->pid())},
+                                      {"silent_s", fixed(config_.hang_timeout_s, 0)}});
+    child_->kill_now();
+    status = child_->exited();
+    failed = true;
+  }
+  if (!status) return;
+  // the rest of its output
+  child_->poll(0, out, err);
+  for (const auto& line : out) handle_line(line);
+  failed = failed || !WIFEXITED(*status) || WEXITSTATUS(*status) != 0;
+  const pid_t pid = child_->pid();
+  child_.reset();
+  if (!failed) {
+    log::info("recovery.child_done", {{"pid", std::to_string(pid)}});
+    end_recovery(storage::RunStatus::finished);
+    return;
+  }
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.child_failures;
+    counters_.child_pid.reset();
+  }
+  if (restarts_ >= config_.max_restarts) {
+    log::error("recovery.child_gave_up", {{"pid", std::to_string(pid)}, {"how", describe_wait_status(*status)},
+                                          {"restarts", std::to_string(restarts_)}});
+    end_recovery(storage::RunStatus::crashed);
+    return;
+  }
+  const double backoff = std::min(60.0, config_.restart_backoff_s * (1 << std::min(restarts_, 6)));
+  ++restarts_;
+  restart_pending_ = true;
+  restart_at_ = Clock::now() + std::chrono::milliseconds(static_cast<int>(backoff * 1000));
+  log::warn("recovery.child_failed", {{"pid", std::to_string(pid)}, {"how", describe_wait_status(*status)},
+                                      {"restart_in_s", fixed(backoff, 1)}});
+}
+
+}  // namespace regait::daemon

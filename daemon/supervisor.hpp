@@ -1,0 +1,133 @@
+// The supervisor (DESIGN.md section 2, docs/daemon.md "Recovery"): turns the detector's
+// diagnoses into a body condition and recovers the gait on it.
+//   1. instant: the archive's best genomes for that condition or the nearest ones,
+//      re-checked in simulation on the damaged model; the best is hot-swapped if it
+//      beats the running controller there;
+//   2. a `regait evolve` child (nice 19) on the damaged model, seeded with the running
+//      genome and those archived ones, within a time budget; its JSON lines are read
+//      from a pipe;
+//   3. every improvement it reports is re-checked on the damaged model and hot-swapped
+//      if it beats the running controller by the margin (a `deployments` row).
+// A child that crashes or hangs is logged and restarted with back-off; a condition that
+// clears returns to the best genome for the intact body. Diagnoses, clearings and
+// injections go to `fault_events`; each recovery is a run of kind 'recover'.
+//
+// Threads: its own (start/stop); inject/clear and the counters from any thread.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "daemon/child_process.hpp"
+#include "daemon/control_loop.hpp"
+#include "daemon/detector.hpp"
+#include "evolution/evaluator.hpp"
+#include "hal/sim_hal.hpp"
+#include "models/fault_set.hpp"
+#include "sim/evaluation.hpp"
+#include "storage/archive.hpp"
+
+namespace regait::daemon {
+
+struct RecoveryConfig {
+  double budget_minutes = 10.0;   // wall minutes of evolution per recovery (all restarts)
+  double margin = 0.02;           // fitness a candidate must beat the running one by
+  int child_threads = 1;          // evolution threads of the child
+  int child_nice = 19;
+  int population = 0;             // 0: the evolution preset's
+  std::uint64_t seed = 1;         // the child's --seed (restarts add their count)
+  int max_restarts = 5;           // per recovery
+  double restart_backoff_s = 1.0; // doubles on every restart, at most 60 s
+  double hang_timeout_s = 60.0;   // a child silent on both pipes this long is killed
+  std::string regait_binary;      // the program to run as `regait evolve`
+  std::string work_dir;           // child output directories, seed genomes, config
+};
+
+struct SupervisorCounters {
+  int diagnoses = 0;        // fault_events written from the detector
+  int clearings = 0;
+  int deployments = 0;
+  int verified = 0;         // child improvements re-checked
+  int child_starts = 0;
+  int child_restarts = 0;   // starts after a crash or hang
+  int child_failures = 0;   // crashes and hangs seen
+  std::string condition;    // the body condition being recovered ("" intact)
+  std::string running_genome;
+  double running_fitness = 0;   // on that condition
+  double running_distance_m = 0;
+  std::optional<std::int64_t> recover_run;
+  std::optional<pid_t> child_pid;
+};
+
+class Supervisor {
+ public:
+  Supervisor(std::shared_ptr<const models::RobotModel> model, storage::Archive& archive, ControlLoop& loop,
+             Detector& detector, hal::SimHal* sim, sim::EvaluationConfig evaluation, RecoveryConfig config);
+  ~Supervisor();
+
+  // Deploys the best genome for the intact body (archive, else `fallback_genome`).
+  void deploy_intact(const std::optional<evolution::Genome>& fallback_genome);
+  void start();
+  void stop();  // stops the child (SIGTERM, then SIGKILL), ends the recovery run
+
+  // Injections into the SimHal, recorded in fault_events (source 'injected').
+  void inject(const models::FaultSet& faults);
+  void clear_injected(const models::FaultSet& faults);
+
+  SupervisorCounters counters() const;
+  // The outcome of `genome` on `faults` (cached; deterministic).
+  evolution::Outcome evaluate(const evolution::Genome& genome, const models::FaultSet& faults);
+
+ private:
+  void run();
+  void on_detector_events();
+  void on_condition_changed(const models::FaultSet& condition);
+  void start_child();
+  void poll_child();
+  void end_recovery(storage::RunStatus status);
+  void handle_line(const std::string& line);
+  void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
+  void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
+  std::int64_t condition_id(const models::FaultSet& faults);
+  void archive_evaluation(const evolution::Genome& genome, const models::FaultSet& faults,
+                          const evolution::Outcome& outcome);
+  std::vector<evolution::Genome> archived_candidates(const models::FaultSet& faults, int limit);
+
+  std::shared_ptr<const models::RobotModel> model_;
+  std::string model_hash_;
+  storage::Archive& archive_;
+  ControlLoop& loop_;
+  Detector& detector_;
+  hal::SimHal* sim_;
+  sim::EvaluationConfig evaluation_;
+  RecoveryConfig config_;
+
+  mutable std::mutex mutex_;  // counters_, the maps below, archive calls from inject()
+  SupervisorCounters counters_;
+  std::map<std::pair<std::string, std::string>, std::int64_t> open_events_;  // (target, kind) -> id
+  std::map<std::pair<std::string, std::string>, std::int64_t> injected_events_;
+  std::map<std::string, evolution::Outcome> outcomes_;  // hash + "|" + condition
+
+  // supervisor thread only
+  std::vector<models::Fault> diagnosed_;
+  models::FaultSet condition_;
+  std::optional<evolution::Genome> running_;
+  evolution::Outcome running_outcome_;
+  std::unique_ptr<ChildProcess> child_;
+  std::chrono::steady_clock::time_point recovery_started_, child_last_output_, restart_at_;
+  bool restart_pending_ = false;
+  int restarts_ = 0;
+  std::string child_dir_;
+
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace regait::daemon
