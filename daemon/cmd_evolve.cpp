@@ -103,7 +103,13 @@ int cmd_evolve(int argc, char** argv) {
   stats << std::setprecision(17);
 
   const sim::SimEvaluator evaluator(model, config.evaluation);
-  evolution::SteadyStateTournament run(config.evolution, evaluator, seed, threads);
+  std::vector<evolution::Genome> seed_genomes;
+  for (std::string rest = args.get_or("seed-genomes", ""); !rest.empty();) {
+    const auto comma = rest.find(',');
+    seed_genomes.push_back(evolution::load_genome_file(rest.substr(0, comma)));
+    rest = comma == std::string::npos ? "" : rest.substr(comma + 1);
+  }
+  evolution::SteadyStateTournament run(config.evolution, evaluator, seed, threads, std::move(seed_genomes));
 
   // --- archive: the run, its statistics, every new best and the final top
   std::unique_ptr<RunRecorder> archive;
