@@ -16,7 +16,7 @@
 #include "daemon/run_recorder.hpp"
 #include "evolution/genome.hpp"
 #include "storage/archive.hpp"
-#include "storage/fault_key.hpp"
+#include "models/fault_set.hpp"
 
 namespace regait::cli {
 
@@ -181,33 +181,14 @@ storage::Archive open_for_reading(const ArgParser& args) {
   return storage::Archive(archive_path(args), options);
 }
 
-// The canonical FaultSet string of `spec`: entries "target:kind@p1,p2" separated by ';'
-// in any order. Sorted by target, then kind, as models' canonical form is.
-std::string canonical_faults(const std::string& spec) {
-  std::vector<std::string> entries;
-  std::string entry;
-  std::istringstream in(spec);
-  while (std::getline(in, entry, ';')) {
-    const auto first = entry.find_first_not_of(' ');
-    const auto last = entry.find_last_not_of(' ');
-    if (first != std::string::npos) entries.push_back(entry.substr(first, last - first + 1));
-  }
-  const auto target_and_kind = [](const std::string& e) {
-    const std::string head = e.substr(0, e.find('@'));
-    const auto colon = head.find(':');
-    return std::pair(head.substr(0, colon), colon == std::string::npos ? "" : head.substr(colon + 1));
-  };
-  std::sort(entries.begin(), entries.end(), [&](const std::string& a, const std::string& b) {
-    return target_and_kind(a) < target_and_kind(b);
-  });
-  std::string canonical;
-  for (const std::string& e : entries) canonical += (canonical.empty() ? "" : ";") + e;
+// The body condition of --model and --faults, as `regait evolve` recorded it.
+BodyConditionKey body_condition_of_options(const ArgParser& args) {
   try {
-    storage::parse_fault_key(canonical);  // the shape; models/ validates kinds and targets
-  } catch (const storage::StorageError& e) {
+    return body_condition_of(
+        *load_model_with_faults(args.get_or("model", ""), args.get_or("faults", "")));
+  } catch (const models::FaultError& e) {
     throw UsageError("--faults: " + std::string(e.what()));
   }
-  return canonical;
 }
 
 // --- subcommands ----------------------------------------------------------------------
@@ -219,7 +200,9 @@ int archive_best(int argc, char** argv) {
   args.positional("", "", 0, 0);
   archive_option(args)
       .option("model", "FILE", "robot model (default: models/elvina.json)")
-      .option("faults", "SPEC", "fault set, e.g. 'knee_l:locked@120;ankle_r:weak@0.4' (default: intact)")
+      .option("faults", "SPEC",
+              "fault set: a canonical string ('knee_l:locked@120;ankle_roll_r:weak@0.4', any\n"
+              "      order) or a JSON file (docs/faults.md); default: intact")
       .option("limit", "N", "how many (default 10)")
       .option("by", "fitness|distance", "rank by fitness (default) or forward distance")
       .option("sim-version", "V|all",
@@ -230,10 +213,10 @@ int archive_best(int argc, char** argv) {
   const int limit = static_cast<int>(args.get_int("limit", 10, 1, 10000));
   const std::string by = args.get_or("by", "fitness");
   if (by != "fitness" && by != "distance") throw UsageError("--by: expected fitness or distance, got '" + by + "'");
-  const std::string faults = canonical_faults(args.get_or("faults", ""));
   const std::string version = args.get_or("sim-version", sim_version());
-  const auto model = load_model_or_default(args.get_or("model", ""));
-  const std::string model_hash = models::content_hash(*model);
+  const BodyConditionKey body = body_condition_of_options(args);
+  const std::string& model_hash = body.model_hash;
+  const std::string& faults = body.faults;
 
   const storage::Archive archive = open_for_reading(args);
   std::vector<storage::RankedGenome> best;
@@ -247,7 +230,7 @@ int archive_best(int argc, char** argv) {
     best = archive.best(query);
   }
   if (best.empty()) {
-    std::cerr << "no evaluations in '" << archive.path() << "' for model '" << model->name << "' ("
+    std::cerr << "no evaluations in '" << archive.path() << "' for model '" << body.model_name << "' ("
               << short_hash(model_hash) << ") " << faults_label(faults)
               << (version == "all" ? "" : " with simulator " + version) << "\n";
     const auto near = archive.nearest_body_conditions(model_hash, faults, 3);
@@ -267,7 +250,7 @@ int archive_best(int argc, char** argv) {
     return 0;
   }
   if (best.empty()) return 0;
-  std::cout << "model " << model->name << " (" << short_hash(model_hash) << "), "
+  std::cout << "model " << body.model_name << " (" << short_hash(model_hash) << "), "
             << faults_label(faults) << ", simulator " << version << "\n\n";
   Table table({{"rank", true}, {"genome"}, {"fitness", true}, {"distance_m", true},
                {"lateral_m", true}, {"heading_deg", true}, {"fell"}, {"steps", true},

@@ -116,7 +116,7 @@ int cmd_evolve(int argc, char** argv) {
   if (!args.has("no-archive")) {
     archive = std::make_unique<RunRecorder>(RecordedRun{
         args.get_or("archive", storage::default_archive_path()), !args.has("archive"),
-        models::content_hash(*model), model->name, model->faults.to_string(), to_json(config).dump(), seed});
+        body_condition_of(*model), to_json(config).dump(), seed});
   }
   // --- end archive
 

@@ -6,6 +6,12 @@ namespace regait::cli {
 
 const char* sim_version() noexcept { return REGAIT_SIM_VERSION; }
 
+BodyConditionKey body_condition_of(const models::RobotModel& model) {
+  models::RobotModel intact = model;
+  intact.faults = models::FaultSet{};
+  return {models::content_hash(intact), model.name, model.faults.to_string()};
+}
+
 namespace {
 
 // Adds the lifetime of the scope to a duration.
@@ -41,7 +47,7 @@ RunRecorder::RunRecorder(const RecordedRun& run)
         return open_for_writing(run);
       }()) {
   const ScopeTimer timer(spent_);
-  body_condition_ = archive_.ensure_body_condition(run.model_hash, run.model_name, run.faults);
+  body_condition_ = archive_.ensure_body_condition(run.body.model_hash, run.body.model_name, run.body.faults);
   run_id_ = archive_.start_run(
       {storage::RunKind::evolve, run.config_json, body_condition_, run.seed});
   writer_ = std::make_unique<storage::BatchWriter>(archive_);

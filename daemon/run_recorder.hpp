@@ -12,6 +12,7 @@
 #include <string>
 
 #include "evolution/steady_state.hpp"
+#include "models/robot_model.hpp"
 #include "storage/archive.hpp"
 #include "storage/batch_writer.hpp"
 
@@ -20,12 +21,21 @@ namespace regait::cli {
 // The simulator identity of this build (CMake's REGAIT_SIM_VERSION).
 const char* sim_version() noexcept;
 
+// A body condition as the archive keys it: the content hash and name of the model
+// without any faults, and the canonical string of the faults it has.
+struct BodyConditionKey {
+  std::string model_hash;
+  std::string model_name;
+  std::string faults;
+};
+// `model` may be damaged (models::apply): its faults are part of its content hash, so
+// the key hashes a copy without them.
+BodyConditionKey body_condition_of(const models::RobotModel& model);
+
 struct RecordedRun {
   std::string archive_path;
   bool create_directories = false;  // true for the default path, never for --archive
-  std::string model_hash;           // models::content_hash of the intact model
-  std::string model_name;
-  std::string faults;               // canonical FaultSet string, "" = intact
+  BodyConditionKey body;
   std::string config_json;          // the run's configuration (config.json)
   std::uint64_t seed = 0;
 };

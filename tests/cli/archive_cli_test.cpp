@@ -279,6 +279,38 @@ TEST(ArchiveCliDefault, EvolveUsesTheDefaultArchiveUnlessToldNot) {
   EXPECT_EQ(regait(evolve + " --no-archive --archive x.db").status, 2);
 }
 
+// A run on a damaged body is keyed by the intact model's hash and the canonical FaultSet
+// string, so `archive best --faults` (in any order) finds it.
+TEST(ArchiveCliFaults, ADamagedRunIsFoundByItsFaults) {
+  const fs::path dir = scratch("archive-faults");
+  const std::string db = " --archive " + (dir / "f.db").string();
+  const std::string evolve =
+      "evolve --quiet --config " + small_config(dir).string() + " --tournaments 4 --out " + (dir / "run").string();
+  ASSERT_EQ(regait(evolve + " --faults 'knee_l:limp;ankle_roll_r:weak@0.5'" + db).status, 0);
+  ASSERT_EQ(regait(evolve + db).status, 0);
+  const Result r = regait("archive runs --json" + db);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const json runs = json::parse(r.out);  // newest first
+  ASSERT_EQ(runs.size(), 2u);
+  EXPECT_EQ(runs[1]["body_condition"]["faults"], "ankle_roll_r:weak@0.5;knee_l:limp");
+  EXPECT_EQ(runs[0]["body_condition"]["faults"], "");
+  EXPECT_EQ(runs[0]["body_condition"]["model_hash"], runs[1]["body_condition"]["model_hash"]);
+
+  const Result damaged = regait("archive best --json --faults 'knee_l:limp;ankle_roll_r:weak@0.5'" + db);
+  ASSERT_EQ(damaged.status, 0) << damaged.err;
+  const json best = json::parse(damaged.out);
+  ASSERT_GE(best.size(), 1u);
+  EXPECT_EQ(best[0]["evaluation"]["faults"], "ankle_roll_r:weak@0.5;knee_l:limp");
+  EXPECT_EQ(best[0]["origin_run"], runs[1]["id"]);
+  const Result intact = regait("archive best --json" + db);
+  ASSERT_EQ(intact.status, 0) << intact.err;
+  // the same seed draws the same first genomes: archived once (origin: the first run),
+  // evaluated on both bodies
+  const json on_intact = json::parse(intact.out);
+  ASSERT_GE(on_intact.size(), 1u);
+  EXPECT_EQ(on_intact[0]["evaluation"]["faults"], "");
+}
+
 // A child regait process with its stdout on a pipe.
 class Child {
  public:
