@@ -22,6 +22,17 @@ std::string read_file(const std::string& path) {
   return text.str();
 }
 
+// The shipped gait's sway and lift without its swing: real steps, no progress.
+constexpr const char* kSteppingInPlace =
+    "40: 112 112 96 112 144 144 112 96 112 112 128 128\n"
+    "20: 112 98 124 98 144 144 112 96 112 112 128 128\n"
+    "40: 112 98 124 98 144 144 112 96 112 112 128 128\n"
+    "20: 112 112 96 112 144 144 112 96 112 112 128 128\n"
+    "40: 144 112 96 112 112 112 112 96 112 144 128 128\n"
+    "20: 144 112 96 112 112 112 98 124 98 144 128 128\n"
+    "40: 144 112 96 112 112 112 98 124 98 144 128 128\n"
+    "20: 144 112 96 112 112 112 112 96 112 144 128 128\n";
+
 TEST(Evaluation, EmptyGenomeHoldsTheStartPoseForTheWholeEvaluation) {
   const SimEvaluator evaluator(elvina(), EvaluationConfig{});
   const evolution::Outcome o = evaluator.evaluate(evolution::Genome{});
@@ -48,16 +59,7 @@ TEST(Evaluation, ShippedStaticGaitWalksHalfAMetreInTwentySecondsAndStandsForSixt
 
 TEST(Evaluation, SteppingInPlaceCountsStepsButNoForwardSteps) {
   // Stepping in place: real lift-offs and touch-downs, no forward progress.
-  const EvaluationResult r = run_gait(
-      "40: 112 112 96 112 144 144 112 96 112 112 128 128\n"
-      "20: 112 98 124 98 144 144 112 96 112 112 128 128\n"
-      "40: 112 98 124 98 144 144 112 96 112 112 128 128\n"
-      "20: 112 112 96 112 144 144 112 96 112 112 128 128\n"
-      "40: 144 112 96 112 112 112 112 96 112 144 128 128\n"
-      "20: 144 112 96 112 112 112 98 124 98 144 128 128\n"
-      "40: 144 112 96 112 112 112 98 124 98 144 128 128\n"
-      "20: 144 112 96 112 112 112 112 96 112 144 128 128\n",
-      2500);
+  const EvaluationResult r = run_gait(kSteppingInPlace, 2500);
   EXPECT_FALSE(r.outcome.fell);
   EXPECT_GE(r.outcome.steps, 16);  // ~10 cycles of two steps in 20 s
   EXPECT_LE(r.measurements.forward_steps, 2);
@@ -87,15 +89,7 @@ INSTANTIATE_TEST_SUITE_P(
         std::make_pair("skating", "30: 128 128 96 96 128 128 96 96 128 128 128 128\n"
                                   "30: 128 96 96 128 128 128 128 96 96 128 128 128\n"),
         // real steps, no progress
-        std::make_pair("stepping_in_place",
-                       "40: 112 112 96 112 144 144 112 96 112 112 128 128\n"
-                       "20: 112 98 124 98 144 144 112 96 112 112 128 128\n"
-                       "40: 112 98 124 98 144 144 112 96 112 112 128 128\n"
-                       "20: 112 112 96 112 144 144 112 96 112 112 128 128\n"
-                       "40: 144 112 96 112 112 112 112 96 112 144 128 128\n"
-                       "20: 144 112 96 112 112 112 98 124 98 144 128 128\n"
-                       "40: 144 112 96 112 112 112 98 124 98 144 128 128\n"
-                       "20: 144 112 96 112 112 112 112 96 112 144 128 128\n")),
+        std::make_pair("stepping_in_place", kSteppingInPlace)),
     [](const auto& info) { return std::string(info.param.first); });
 
 }  // namespace
