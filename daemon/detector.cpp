@@ -53,8 +53,14 @@ Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConf
   noise_verdicts_.resize(hal::kJointCount);
 }
 
+void Detector::forget_all() noexcept { forget_requested_.store(true, std::memory_order_release); }
+
 void Detector::observe(const hal::Frame& frame, const hal::Command& last_command) noexcept {
   const int w = config_.window_ticks;
+  if (forget_requested_.exchange(false, std::memory_order_acq_rel)) {
+    for (auto* list : {&joint_verdicts_, &dead_verdicts_, &noise_verdicts_})
+      for (Verdict& v : *list) v = Verdict{};
+  }
   for (int j = 0; j < hal::kJointCount; ++j) {
     JointWindow& win = windows_[j];
     win.reading[head_] = frame.joints[j].position_units;
@@ -187,7 +193,9 @@ void Detector::judge(std::uint64_t sequence) noexcept {
     // a torque sensor the factor is a coarse estimate (docs/daemon.md).
     const double weak_factor = std::clamp(std::round(10 * (1.0 - e.saturated_fraction)) / 10, 0.1, 0.9);
     const bool keep = !limp && !locked && !weak;  // an earlier joint diagnosis needs health to clear
-    const bool healthy = e.tracking_error_units < 0.5 * config_.tracking_error_units &&
+    // Health is shown only by following a command that moves: a controller that leaves
+    // a broken joint alone proves nothing, and the diagnosis stays.
+    const bool healthy = judged && e.tracking_error_units < 0.5 * config_.tracking_error_units &&
                          e.saturated_fraction < 0.5 * config_.weak_saturated_fraction;
     for (int k = 0; k < kJointKinds; ++k) {
       Verdict& v = joint_verdicts_[j * kJointKinds + k];

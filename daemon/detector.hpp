@@ -87,6 +87,9 @@ class Detector final : public FrameObserver {
 
   void observe(const hal::Frame& frame, const hal::Command& last_command) noexcept override;
 
+  // Any thread: from the next frame on, every diagnosis is forgotten without a clearing
+  // event (a fault the operator cleared); faults still there are diagnosed afresh.
+  void forget_all() noexcept;
   // The consumer's side: events since the last call, oldest first.
   std::vector<DetectorEvent> take_events();
   // The fault a detector event names, with its estimated parameters.
@@ -152,6 +155,7 @@ class Detector final : public FrameObserver {
   std::atomic<std::size_t> ring_tail_{0};
   std::atomic<std::uint64_t> dropped_{0};
   std::atomic<std::uint64_t> judgements_{0};
+  std::atomic<bool> forget_requested_{false};
 };
 
 }  // namespace regait::daemon

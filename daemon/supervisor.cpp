@@ -199,6 +199,10 @@ void Supervisor::clear_injected(const models::FaultSet& faults) {
     if (id) archive_.clear_fault_event(*id);
   }
   log::info("fault.injection_cleared", {{"faults", faults.to_string()}});
+  // The operator says the body is repaired: the detector starts afresh, and the
+  // supervisor thread returns to the intact body (a fault still there is found again).
+  detector_.forget_all();
+  forget_requested_ = true;
 }
 
 SupervisorCounters Supervisor::counters() const {
@@ -221,6 +225,21 @@ void Supervisor::run() {
 
 void Supervisor::on_detector_events() {
   bool changed = false;
+  if (forget_requested_.exchange(false)) {
+    for (const models::Fault& f : diagnosed_) {
+      std::optional<std::int64_t> id;
+      {
+        std::lock_guard lock(mutex_);
+        const std::pair<std::string, std::string> key{f.target, std::string(models::fault_kind_name(f.kind))};
+        if (auto it = open_events_.find(key); it != open_events_.end()) id = it->second, open_events_.erase(it);
+        ++counters_.clearings;
+      }
+      if (id) archive_.clear_fault_event(*id);
+      log::info("fault.cleared", {{"fault", models::to_string(f)}, {"by", "operator"}});
+    }
+    diagnosed_.clear();
+    changed = true;
+  }
   for (const DetectorEvent& event : detector_.take_events()) {
     const models::Fault fault = detector_.fault_of(event);
     const std::pair<std::string, std::string> key{fault.target, std::string(models::fault_kind_name(fault.kind))};

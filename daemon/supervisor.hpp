@@ -127,6 +127,7 @@ class Supervisor {
   std::string child_dir_;
 
   std::atomic<bool> stop_{false};
+  std::atomic<bool> forget_requested_{false};  // clear_injected: drop every diagnosis
   std::thread thread_;
 };
 

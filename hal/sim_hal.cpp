@@ -18,20 +18,27 @@ SimHal::SimHal(std::shared_ptr<const models::RobotModel> model, SimHalOptions op
 
 SimHal::~SimHal() = default;
 
-bool SimHal::on_configure() {
+// The ODE world lives from activate to deactivate, on the thread that ticks it (ODE's
+// stepping data is per thread: a world must not outlive the thread that stepped it).
+bool SimHal::on_configure() { return model_ != nullptr; }
+
+bool SimHal::on_activate() {
   state_ = std::make_unique<sim::SimState>(model_);
   head_start_m_ = state_->head_position().z();
   torso_y_start_ = state_->body_position(model_->torso_body).y();
-  return true;
-}
-
-bool SimHal::on_activate() {
-  if (!state_) return false;
+  forward_before_m_ = 0;
+  fallen_ticks_ = 0;
   sequence_ = 0;
+  ticks_ = 0;
+  std::lock_guard lock(faults_mutex_);
+  faults_changed_ = !wanted_.empty();
   return true;
 }
 
-bool SimHal::on_deactivate() { return true; }
+bool SimHal::on_deactivate() {
+  state_.reset();
+  return true;
+}
 
 bool SimHal::on_error() {
   state_.reset();

@@ -4,7 +4,9 @@
 // dead channels applied by sim::SimState). The pace is the caller's: the control loop
 // ticks it in real time, or faster with a time scale.
 //
-// Faults can be injected and cleared from any thread while it runs; they take effect
+// The simulated world is created by activate() and dropped by deactivate(), on the
+// ticking thread: a re-activated SimHal starts again from the start pose, with the
+// injected faults. Faults can be injected and cleared from any thread while it runs; they take effect
 // between two ticks. Nothing in a Frame says which faults are active: the daemon has
 // to detect them from the readings, as on hardware. The ground truth (injected faults,
 // distance walked) is available to tests and the summary line through truth().

@@ -1,0 +1,51 @@
+#include "daemon/daemon_config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+namespace {
+
+using regait::daemon::daemon_config_from_json;
+using regait::daemon::DaemonConfigError;
+using nlohmann::json;
+
+std::string refusal(const char* text) {
+  try {
+    daemon_config_from_json(json::parse(text));
+  } catch (const DaemonConfigError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+TEST(DaemonConfig, DefaultsAndValues) {
+  const auto c = daemon_config_from_json(json::object());
+  EXPECT_EQ(c.loop.rate_hz, 125);
+  EXPECT_EQ(c.hal_backend, "sim");
+  EXPECT_EQ(c.loop.fallback, regait::daemon::FallbackPolicy::hold_stand);
+  const auto d = daemon_config_from_json(json::parse(
+      R"({"rate_hz": 100, "fallback": "torque_off", "recovery": {"budget_minutes": 2, "margin": 0.1}, "log_level": "debug"})"));
+  EXPECT_EQ(d.loop.rate_hz, 100);
+  EXPECT_EQ(d.loop.fallback, regait::daemon::FallbackPolicy::torque_off);
+  EXPECT_EQ(d.recovery.budget_minutes, 2);
+  EXPECT_EQ(d.recovery.margin, 0.1);
+  // round trip
+  const auto e = daemon_config_from_json(to_json(d));
+  EXPECT_EQ(to_json(e), to_json(d));
+}
+
+TEST(DaemonConfig, BadValuesAreRefusedNamingTheField) {
+  EXPECT_EQ(refusal(R"({"rate_hz": 0})"), "daemon config: rate_hz: expected a number in 1..2000, got 0");
+  EXPECT_EQ(refusal(R"({"rate": 1})"), "daemon config: rate: unknown key");
+  EXPECT_EQ(refusal(R"({"recovery": {"margin": -1}})"),
+            "daemon config: recovery.margin: expected a number in 0..1e+06, got -1");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel"}})"),
+            "daemon config: hal.backend: expected \"sim\" (the only backend so far), got \"dynamixel\"");
+  EXPECT_EQ(refusal(R"({"fallback": "sit"})"),
+            "daemon config: fallback: expected \"hold_stand\" or \"torque_off\", got \"sit\"");
+  EXPECT_NE(refusal(R"({"log_level": "loud"})").find("daemon config: log_level:"), std::string::npos);
+  EXPECT_EQ(refusal(R"({"recovery": {"threads": "two"}})"), "daemon config: recovery.threads: expected an integer, got \"two\"");
+}
+
+}  // namespace

@@ -1,0 +1,186 @@
+// Recovery end to end: the daemon's machinery in process (SimHal, loop, detector,
+// supervisor, a real archive), the evolution child a real `regait evolve` process, at
+// 8x robot time. And the binary: `regait daemon` stops cleanly on SIGTERM.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <thread>
+
+#include "daemon/supervisor.hpp"
+#include "models/faults.hpp"
+#include "tests/daemon/walk_harness.hpp"
+
+namespace {
+
+using namespace regait;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("regait-daemon-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// Knee_l swings 16 units to and fro every transition; the left shoulder stays raised by
+// 16 units (r22 = r10 / r10 = 1 is the constant the swing needs).
+evolution::Genome knee_swinger() { return evolution::parse_genome("10, 10, 4, 22,\n22, 2, 2, 14,\n"); }
+
+template <typename F>
+bool wait_for(F&& condition, std::chrono::seconds timeout) {
+  const auto end = Clock::now() + timeout;
+  while (Clock::now() < end) {
+    if (condition()) return true;
+    std::this_thread::sleep_for(20ms);
+  }
+  return condition();
+}
+
+TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
+  const fs::path dir = scratch("recovery");
+  const auto model = daemon_test::elvina();
+  storage::Archive archive((dir / "archive.db").string());
+  auto backend = std::make_unique<hal::SimHal>(model);
+  hal::SimHal* sim = backend.get();
+  hal::HardwareComponent hw(std::move(backend));
+  daemon::Detector detector(model);
+  daemon::LoopConfig loop_config;
+  loop_config.time_scale = 8;
+  loop_config.realtime = false;
+  evolution::JointUnits stand{};
+  for (int j = 0; j < 12; ++j) stand[j] = model->joints[j].start_units;
+  daemon::ControlLoop loop(hw, &detector, loop_config, stand);
+  daemon::RecoveryConfig rc;
+  rc.budget_minutes = 0.4;
+  rc.margin = 0.0;
+  rc.population = 32;
+  rc.restart_backoff_s = 0.2;
+  rc.hang_timeout_s = 30;
+  rc.regait_binary = REGAIT_BINARY;
+  rc.work_dir = (dir / "recovery").string();
+  const sim::EvaluationConfig evaluation;
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, rc);
+
+  supervisor.deploy_intact(knee_swinger());
+  ASSERT_EQ(supervisor.counters().running_genome, evolution::content_hash(knee_swinger()));
+  loop.start();
+  supervisor.start();
+  ASSERT_TRUE(wait_for([&] { return loop.status().ticks > 125 * 4; }, 10s));
+
+  const auto locked = models::FaultSet::parse("knee_l:locked");
+  supervisor.inject(locked);
+  ASSERT_TRUE(wait_for([&] { return supervisor.counters().child_pid.has_value(); }, 30s))
+      << "no diagnosis / no recovery child";
+  const auto before = supervisor.counters();
+  EXPECT_NE(before.condition.find("knee_l:locked"), std::string::npos) << before.condition;
+
+  // the child dies mid-run: noticed, logged, restarted; the loop goes on
+  std::this_thread::sleep_for(1500ms);
+  const pid_t first_child = *supervisor.counters().child_pid;
+  const auto ticks_at_kill = loop.status().ticks;
+  ASSERT_EQ(::kill(first_child, SIGKILL), 0);
+  ASSERT_TRUE(wait_for([&] { return supervisor.counters().child_restarts >= 1; }, 20s)) << "child not restarted";
+  EXPECT_EQ(supervisor.counters().child_failures, 1);
+  EXPECT_NE(*supervisor.counters().child_pid, first_child);
+
+  // the recovery runs out its budget (0.4 min for all attempts)
+  ASSERT_TRUE(wait_for([&] { return !supervisor.counters().recover_run.has_value(); }, 90s)) << "recovery did not end";
+  EXPECT_GT(loop.status().ticks, ticks_at_kill + 125 * 8 * 5) << "the loop kept ticking";
+  const auto after = supervisor.counters();
+  supervisor.stop();
+  loop.stop();
+  EXPECT_EQ(loop.status().mode, daemon::LoopMode::stopped);
+  EXPECT_EQ(loop.last_command().targets[2], evolution::to_servo_units(stand[2])) << "ends in the fallback pose";
+
+  // the archive: the diagnosis and the injection in fault_events, a recover run
+  bool detected = false, injected = false;
+  for (const auto& e : archive.fault_events()) {
+    if (e.joint_or_sensor == "knee_l" && e.kind == "locked") (e.source == "detected" ? detected : injected) = true;
+  }
+  EXPECT_TRUE(detected);
+  EXPECT_TRUE(injected);
+  bool recover_run = false;
+  for (const auto& r : archive.runs()) recover_run |= r.kind == storage::RunKind::recover;
+  EXPECT_TRUE(recover_run);
+
+  // Deployments after the fault. The machinery guarantees: only a genome that beat the
+  // running one on the damaged model (by the margin) is deployed. Whether a 0.4-minute,
+  // 32-member evolution finds one is up to evolution; the distances are printed.
+  const models::FaultSet condition = models::FaultSet::parse(after.condition);
+  const auto swinger = supervisor.evaluate(knee_swinger(), condition);
+  int recovery_deployments = 0;
+  for (const auto& d : archive.deployments()) {
+    if (d.reason.find("fault") == std::string::npos) continue;
+    ++recovery_deployments;
+    ASSERT_TRUE(d.fitness_before && d.fitness_after);
+    EXPECT_GT(*d.fitness_after, *d.fitness_before + rc.margin) << d.reason;
+    const auto g = evolution::parse_genome(archive.genome(d.genome_hash).text);
+    const auto o = supervisor.evaluate(g, condition);
+    std::cerr << "deployment " << d.genome_hash.substr(0, 12) << " (" << d.reason << "): fitness "
+              << *d.fitness_before << " -> " << *d.fitness_after << ", distance on " << after.condition << " "
+              << swinger.distance_m << " m -> " << o.distance_m << " m\n";
+  }
+  std::cerr << "recovery deployments: " << recovery_deployments << ", verified improvements " << after.verified
+            << ", child starts " << after.child_starts << "\n";
+  EXPECT_GT(after.verified, 0) << "the child reported no improvement to check";
+  EXPECT_EQ(archive.check(), "ok");
+}
+
+TEST(DaemonBinary, SigtermStopsCleanly) {
+  const fs::path dir = scratch("sigterm");
+  evolution::save_genome_file(knee_swinger(), (dir / "swing.genome").string());
+  std::ofstream(dir / "config.json") << R"({"time_scale": 8, "archive": ")" << (dir / "archive.db").string()
+                                     << R"(", "genome": ")" << (dir / "swing.genome").string()
+                                     << R"(", "realtime": false, "summary_interval_s": 1,
+    "recovery": {"budget_minutes": 5, "population": 32, "work_dir": ")"
+                                     << (dir / "recovery").string() << R"("}})";
+  const fs::path log = dir / "daemon.log";
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 2);
+    ::execl(REGAIT_BINARY, REGAIT_BINARY, "daemon", "--config", (dir / "config.json").c_str(), "--inject",
+            "knee_l:locked", "--inject-after", "4", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto read_log = [&] {
+    std::ifstream in(log);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  ASSERT_TRUE(wait_for([&] { return read_log().find("recovery.child_started") != std::string::npos; }, 40s))
+      << read_log();
+  const std::string started = read_log();
+  const auto at = started.find("recovery.child_started pid=");
+  const pid_t child = std::stoi(started.substr(at + 27));
+  ASSERT_EQ(::kill(child, 0), 0) << "the evolution child runs";
+  ASSERT_EQ(::kill(pid, SIGTERM), 0);
+  int status = 0;
+  ASSERT_TRUE(wait_for([&] { return ::waitpid(pid, &status, WNOHANG) == pid; }, 20s)) << read_log();
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  const std::string text = read_log();
+  EXPECT_NE(text.find("event=daemon.stop "), std::string::npos) << text;
+  EXPECT_NE(text.find("last_command=stand"), std::string::npos) << "ends in the fallback pose";
+  EXPECT_NE(text.find("mode=stopped hal=inactive"), std::string::npos);
+  EXPECT_NE(text.find("recovery.child_stopped"), std::string::npos);
+  EXPECT_NE(::kill(child, 0), 0) << "the child is gone";
+  storage::Archive::Options read_only;
+  read_only.mode = storage::Archive::Mode::read_only;
+  storage::Archive archive((dir / "archive.db").string(), read_only);
+  EXPECT_EQ(archive.check(), "ok");
+  for (const auto& r : archive.runs()) {
+    if (r.kind == storage::RunKind::recover) {
+      EXPECT_EQ(r.status, storage::RunStatus::stopped);
+    }
+  }
+}
+
+}  // namespace
