@@ -38,12 +38,17 @@ build: configure
 # replayed, next to the hand-made gait it has to beat.
 DEMO_DIR ?= runs/demo
 DEMO_MINUTES ?= 3
+DAEMON_RUN_FOR ?= 120
 run: build
 	$(REGAIT) evolve --seed 1 --minutes $(DEMO_MINUTES) --out $(DEMO_DIR) --archive $(DEMO_DIR)/archive.db
 	@echo "--- the best evolved genome ($(DEMO_DIR)/best.genome), replayed for 20 s:"
 	$(REGAIT) replay $(DEMO_DIR)/best.genome
 	@echo "--- the hand-made static gait (models/gaits/elvina-static.gait), for comparison:"
 	$(REGAIT) replay --gait models/gaits/elvina-static.gait
+	@echo "--- the daemon on the simulated robot (SimHal), best archived genome or models/genomes/start.genome;"
+	@echo "    knee_l:locked injected after 20 s (found only if the genome moves that knee: docs/daemon.md);"
+	@echo "    stops after $(DAEMON_RUN_FOR) s, Ctrl-C stops it too:"
+	$(REGAIT) daemon --archive $(DEMO_DIR)/archive.db --inject knee_l:locked --inject-after 20 --run-for $(DAEMON_RUN_FOR)
 
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
