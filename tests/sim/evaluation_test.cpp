@@ -66,6 +66,20 @@ TEST(Evaluation, SteppingInPlaceCountsStepsButNoForwardSteps) {
   EXPECT_LT(std::abs(r.outcome.distance_m), 0.05);
 }
 
+TEST(Evaluation, NoStepInFourSecondsEndsTheEvaluationAsIfTheRobotStood) {
+  // chatter that never lifts a foot: a non-stepper that neither falls nor rests
+  const std::string chatter =
+      "1: 128 116 96 108 128 128 108 96 116 128 128 128\n"
+      "1: 128 108 96 116 128 128 116 96 108 128 128 128\n";
+  const EvaluationResult stopped = run_gait(chatter, 2500);
+  const EvaluationResult full = run_gait(chatter, 2500, elvina(), without_early_stops(EvaluationConfig{}));
+  EXPECT_EQ(stopped.outcome.survived_ticks, 2500);
+  EXPECT_EQ(stopped.outcome.steps, 0);
+  EXPECT_FALSE(full.outcome.fell);
+  // simulated for 500 of 2500 ticks: about a fifth of the servo work
+  EXPECT_LT(stopped.outcome.energy_j, full.outcome.energy_j / 3);
+}
+
 // Each exploit of EVOLUTION-FACTS.md, simulated, scores below the honest slow walk.
 class Exploit : public ::testing::TestWithParam<std::pair<const char*, const char*>> {};
 
