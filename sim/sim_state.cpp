@@ -319,31 +319,25 @@ void SimState::collide() noexcept {
   constexpr int kMaxContactBuffer = 16;
   dContact contact[kMaxContactBuffer];
   const int max_contacts = std::min(w.max_contacts, kMaxContactBuffer);
+  // Contact joints between body `b` and whatever its geom `g` touches in `other`;
+  // returns how many.
+  auto touch = [&](std::size_t b, dGeomID g, dGeomID other) {
+    const int count = dCollide(g, other, max_contacts, &contact[0].geom, sizeof(dContact));
+    for (int c = 0; c < count; ++c) {
+      dSurfaceParameters& s = contact[c].surface;
+      s.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
+      s.mu = w.friction;
+      s.soft_erp = w.contact_erp;
+      s.soft_cfm = w.contact_cfm;
+      dJointID j = dJointCreateContact(world_, contacts_, &contact[c]);
+      dJointAttach(j, bodies_[b], nullptr);
+    }
+    return count;
+  };
   for (std::size_t b = 0; b < geoms_.size(); ++b) {
     for (dGeomID g : geoms_[b]) {
-      const int count = dCollide(g, ground_, max_contacts, &contact[0].geom, sizeof(dContact));
-      for (int c = 0; c < count; ++c) {
-        dSurfaceParameters& s = contact[c].surface;
-        s.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
-        s.mu = w.friction;
-        s.soft_erp = w.contact_erp;
-        s.soft_cfm = w.contact_cfm;
-        dJointID j = dJointCreateContact(world_, contacts_, &contact[c]);
-        dJointAttach(j, bodies_[b], nullptr);
-      }
-      if (count > 0 && foot_of_body_[b] >= 0) foot_contact_[foot_of_body_[b]] = 1;
-      for (dGeomID obstacle : obstacles_) {
-        const int hits = dCollide(g, obstacle, max_contacts, &contact[0].geom, sizeof(dContact));
-        for (int c = 0; c < hits; ++c) {
-          dSurfaceParameters& s = contact[c].surface;
-          s.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
-          s.mu = w.friction;
-          s.soft_erp = w.contact_erp;
-          s.soft_cfm = w.contact_cfm;
-          dJointID j = dJointCreateContact(world_, contacts_, &contact[c]);
-          dJointAttach(j, bodies_[b], nullptr);
-        }
-      }
+      if (touch(b, g, ground_) > 0 && foot_of_body_[b] >= 0) foot_contact_[foot_of_body_[b]] = 1;
+      for (dGeomID obstacle : obstacles_) touch(b, g, obstacle);
     }
   }
 }
