@@ -17,22 +17,12 @@ namespace {
 using testing::genome_of;
 using testing::hash_of;
 using testing::numbers_of;
+using testing::error_of;
 using testing::TempDir;
 using Kind = StorageError::Kind;
 
 constexpr const char* kSim = "regait-0.1.0/ode-0.16";
 constexpr const char* kModel = "m0de1hash";
-
-template <typename F>
-StorageError error_of(F&& f) {
-  try {
-    f();
-  } catch (const StorageError& e) {
-    return e;
-  }
-  ADD_FAILURE() << "no StorageError thrown";
-  return StorageError(Kind::internal, "none");
-}
 
 class ArchiveTest : public ::testing::Test {
  protected:

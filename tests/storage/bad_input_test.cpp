@@ -20,19 +20,9 @@ namespace {
 
 using testing::genome_of;
 using testing::numbers_of;
+using testing::error_of;
 using testing::TempDir;
 using Kind = StorageError::Kind;
-
-template <typename F>
-StorageError error_of(F&& f) {
-  try {
-    f();
-  } catch (const StorageError& e) {
-    return e;
-  }
-  ADD_FAILURE() << "no StorageError thrown";
-  return StorageError(Kind::internal, "none");
-}
 
 std::string contents(const std::string& path) {
   std::ifstream file(path, std::ios::binary);

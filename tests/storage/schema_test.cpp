@@ -12,20 +12,9 @@ namespace regait::storage {
 namespace {
 
 using testing::RawDb;
+using testing::error_of;
 using testing::TempDir;
 using Kind = StorageError::Kind;
-
-// Runs `f` and returns the StorageError it throws (fails the test if none).
-template <typename F>
-StorageError error_of(F&& f) {
-  try {
-    f();
-  } catch (const StorageError& e) {
-    return e;
-  }
-  ADD_FAILURE() << "no StorageError thrown";
-  return StorageError(Kind::internal, "none");
-}
 
 TEST(Schema, NewFileGetsTheLatestSchemaInWalMode) {
   TempDir dir;

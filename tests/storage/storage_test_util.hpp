@@ -8,6 +8,8 @@
 #include <string>
 #include <unistd.h>
 
+#include <gtest/gtest.h>
+
 #include "storage/archive.hpp"
 
 namespace regait::storage::testing {
@@ -67,6 +69,18 @@ inline EvaluationNumbers numbers_of(double fitness, double distance = 0.0) {
   n.slip_m = 0.02;
   n.energy_j = 40.0;
   return n;
+}
+
+// Runs `f` and returns the StorageError it throws (fails the test if none).
+template <typename F>
+StorageError error_of(F&& f) {
+  try {
+    f();
+  } catch (const StorageError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no StorageError thrown";
+  return StorageError(StorageError::Kind::internal, "none");
 }
 
 }  // namespace regait::storage::testing
