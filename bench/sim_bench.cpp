@@ -111,8 +111,7 @@ struct Counted {
 // run to its end is followed by settle_ticks of the fall test (counted in full; they end
 // early only if the robot falls in them).
 Counted evaluate_counted(const ModelPtr& model, const Genome& genome, const sim::EvaluationConfig& config) {
-  evolution::VrmController vrm(std::make_shared<const evolution::Program>(genome), config.transition_ticks,
-                               config.inputs);
+  evolution::VrmController vrm = sim::make_vrm_controller(genome, config, *model);
   CountingController counting(vrm);
   Counted c;
   c.outcome = sim::run_evaluation(model, counting, config).outcome;

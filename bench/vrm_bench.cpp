@@ -3,8 +3,9 @@
 //   BM_Vrm30_OneProgram     one fixed random valid genome (seed 1), run over and over
 //   BM_Vrm30_RotatingSet    64 random 30-instruction genomes taken in turn, so that the
 //                           branch predictor cannot learn one program's op sequence
-//   BM_VrmControllerTick    VrmController::step, one control tick (program run once per
-//                           transition of 16 ticks + interpolation + rounding each tick)
+//   BM_VrmControllerTick    VrmController::step, one control tick of the default controller
+//                           (clock and mirror: two program runs per transition of 16 ticks,
+//                           + interpolation + rounding each tick)
 #include <benchmark/benchmark.h>
 
 #include <memory>
@@ -78,7 +79,10 @@ BENCHMARK(BM_Vrm30_RotatingSet);
 void BM_VrmControllerTick(benchmark::State& state) {
   Rng rng(kSeed);
   auto program = std::make_shared<const Program>(random_program(rng, kLength));
-  VrmController controller(program, 16);
+  // the default controller (clock, mirror: two program runs per transition), 16-tick transitions
+  VrmSettings settings;
+  settings.transition_ticks = 16;
+  VrmController controller(program, settings);
   JointUnits start{};
   start.fill(128.0);
   controller.reset(start);

@@ -74,7 +74,7 @@ int cmd_replay(int argc, char** argv) {
     controller = std::make_unique<evolution::GaitController>(evolution::load_gait_file(*args.get("gait")));
   } else {
     const evolution::Genome genome = evolution::load_genome_file(genome_path);
-    controller = std::make_unique<evolution::VrmController>(sim::make_vrm_controller(genome, config.evaluation));
+    controller = std::make_unique<evolution::VrmController>(sim::make_vrm_controller(genome, config.evaluation, *model));
   }
 
   std::optional<TrajectoryWriter> trajectory;

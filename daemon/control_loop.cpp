@@ -32,15 +32,15 @@ void atomic_max(std::atomic<double>& a, double v) noexcept {
 
 }  // namespace
 
-DeployedController::DeployedController(evolution::Genome g, const sim::EvaluationConfig& config)
+DeployedController::DeployedController(evolution::Genome g, const sim::EvaluationConfig& config,
+                                       const evolution::JointMirror& joint_mirror)
     : genome(std::move(g)),
       hash(evolution::content_hash(genome)),
       program(std::make_shared<const evolution::Program>(genome)),
-      transition_ticks(config.transition_ticks),
-      inputs(config.inputs),
-      origin(config.state_origin),
-      units_per_register(config.units_per_register) {
-  if (transition_ticks < 1) throw std::invalid_argument("transition_ticks must be >= 1");
+      settings(config.controller),
+      mirror(joint_mirror) {
+  // the loop builds its controller from these on the tick, where it must not throw
+  evolution::VrmController check(program, settings, mirror);
 }
 
 const char* to_string(FallbackPolicy policy) noexcept {
@@ -179,7 +179,7 @@ void ControlLoop::take_pending() noexcept {
   if (next->controller) {
     const DeployedController& d = *next->controller;
     // No allocation: the controller shares the program the slot keeps alive.
-    controller_.emplace(d.program, d.transition_ticks, d.inputs, d.origin, d.units_per_register);
+    controller_.emplace(d.program, d.settings, d.mirror);
     controller_->reset(stand_pose_);
   } else {
     controller_.reset();

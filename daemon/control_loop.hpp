@@ -33,14 +33,13 @@ namespace regait::daemon {
 // What the loop runs: a genome compiled once, with the evaluation's controller settings
 // (so the robot runs exactly what the simulator scored). Immutable once built.
 struct DeployedController {
-  DeployedController(evolution::Genome genome, const sim::EvaluationConfig& config);
+  DeployedController(evolution::Genome genome, const sim::EvaluationConfig& config,
+                     const evolution::JointMirror& mirror = evolution::JointMirror::identity());
   evolution::Genome genome;
   std::string hash;  // content hash
   std::shared_ptr<const evolution::Program> program;
-  int transition_ticks;
-  evolution::ControllerInputs inputs;
-  evolution::StateOrigin origin;
-  double units_per_register;
+  evolution::VrmSettings settings;
+  evolution::JointMirror mirror;
 };
 
 enum class FallbackPolicy { hold_stand, torque_off };

@@ -9,6 +9,18 @@ namespace regait::cli {
 using evolution::ConfigError;
 using nlohmann::json;
 
+namespace {
+
+// What the evolution engine must know of the controller: a clock gives two more
+// readable registers.
+RunConfig& derive_source_registers(RunConfig& c) {
+  c.evolution.source_registers =
+      c.evaluation.controller.clock_period > 0 ? evolution::kRegisterCount : evolution::kPaperRegisterCount;
+  return c;
+}
+
+}  // namespace
+
 RunConfig run_preset(const std::string& name) {
   if (name != "default" && name != "paper")
     throw ConfigError("unknown configuration '" + name +
@@ -17,7 +29,7 @@ RunConfig run_preset(const std::string& name) {
   c.preset = name;
   c.evolution = evolution::evolution_preset(name);
   c.evaluation = sim::evaluation_preset(name);
-  return c;
+  return derive_source_registers(c);
 }
 
 RunConfig run_config_from_json(const json& document) {
@@ -40,7 +52,7 @@ RunConfig run_config_from_json(const json& document) {
       throw ConfigError(key + ": unknown key (expected preset, evolution, evaluation)");
     }
   }
-  return c;
+  return derive_source_registers(c);
 }
 
 RunConfig load_run_config(const std::string& name_or_path) {

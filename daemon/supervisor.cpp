@@ -63,7 +63,7 @@ evolution::Outcome Supervisor::evaluate(const evolution::Genome& genome, const m
     if (auto it = outcomes_.find(key); it != outcomes_.end()) return it->second;
   }
   const auto damaged = std::make_shared<const models::RobotModel>(models::apply(*model_, faults));
-  auto controller = sim::make_vrm_controller(genome, evaluation_);
+  auto controller = sim::make_vrm_controller(genome, evaluation_, *model_);
   const evolution::Outcome outcome = sim::run_evaluation(damaged, controller, evaluation_).outcome;
   std::lock_guard lock(mutex_);
   outcomes_[key] = outcome;
@@ -104,7 +104,7 @@ std::vector<evolution::Genome> Supervisor::archived_candidates(const models::Fau
 void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason) {
   const double before = running_ ? running_outcome_.fitness : 0.0;
   const bool had = running_.has_value();
-  loop_.deploy(std::make_shared<const DeployedController>(genome, evaluation_));
+  loop_.deploy(std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_mirror(*model_)));
   running_ = genome;
   running_outcome_ = outcome;
   const std::string hash = evolution::content_hash(genome);

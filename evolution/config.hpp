@@ -31,6 +31,9 @@ struct EvolutionConfig {
   int max_length = 256;               // instructions, 1..256
   int batch_tournaments = 4;          // tournaments evaluated together in parallel, 1..64
   int cache_capacity = 200000;        // outcomes kept for re-born genomes; 0 disables
+  // Registers a source gene may name: 26 with the controller's clock, 24 without (the
+  // paper's). Not a JSON key: derived from the controller (RunConfig, run_config.hpp).
+  int source_registers = 26;
 
   friend bool operator==(const EvolutionConfig&, const EvolutionConfig&) = default;
 };

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 
@@ -106,58 +107,108 @@ std::uint8_t to_servo_units(double units) noexcept {
 
 // ---------------------------------------------------------------- VrmController
 
-VrmController::VrmController(std::shared_ptr<const Program> program, int transition_ticks,
-                             ControllerInputs inputs, StateOrigin origin, double units_per_register)
-    : program_(std::move(program)),
-      transition_ticks_(transition_ticks),
-      inputs_(inputs),
-      origin_kind_(origin),
-      units_per_register_(units_per_register) {
-  if (!(units_per_register_ > 0) || !std::isfinite(units_per_register_)) {
-    throw std::invalid_argument("VrmController: units_per_register must be > 0, got " +
-                                std::to_string(units_per_register_));
+void validate(const VrmSettings& settings) {
+  if (settings.transition_ticks < 1) {
+    throw std::invalid_argument("transition_ticks must be >= 1, got " + std::to_string(settings.transition_ticks));
   }
+  if (!(settings.units_per_register > 0) || !std::isfinite(settings.units_per_register)) {
+    throw std::invalid_argument("units_per_register must be > 0, got " + std::to_string(settings.units_per_register));
+  }
+  if (settings.clock_period < 0) {
+    throw std::invalid_argument("clock_period must be >= 0, got " + std::to_string(settings.clock_period));
+  }
+}
+
+JointMirror JointMirror::identity() noexcept {
+  JointMirror m;
+  for (int j = 0; j < kJointCount; ++j) m.partner[j] = static_cast<std::uint8_t>(j);
+  m.primary.fill(true);
+  return m;
+}
+
+VrmController::VrmController(std::shared_ptr<const Program> program, const VrmSettings& settings,
+                             const JointMirror& mirror)
+    : program_(std::move(program)), settings_(settings), mirror_(settings.mirror ? mirror : JointMirror::identity()) {
   if (!program_) throw std::invalid_argument("VrmController: program is null");
-  if (transition_ticks_ < 1) {
-    throw std::invalid_argument("VrmController: transition_ticks must be >= 1, got " +
-                                std::to_string(transition_ticks_));
+  for (int j = 0; j < kJointCount; ++j) {
+    const int partner = mirror_.partner[j];
+    const bool paired = partner != j;
+    if (partner >= kJointCount || mirror_.partner[partner] != j ||
+        (paired && mirror_.primary[j] == mirror_.primary[partner]) || (!paired && !mirror_.primary[j])) {
+      throw std::invalid_argument("VrmController: joint mirror is not a pairing with one primary side (joint " +
+                                  std::to_string(j) + ")");
+    }
+  }
+  try {
+    validate(settings_);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("VrmController: ") + e.what());
   }
 }
 
 void VrmController::reset(const JointUnits& start) noexcept {
-  origin_ = origin_kind_ == StateOrigin::start_pose ? start : JointUnits{};
+  origin_ = settings_.origin == StateOrigin::start_pose ? start : JointUnits{};
   from_ = start;
   next_ = start;
   tick_in_transition_ = 0;
-  ran_ = false;
+  phase_ = 0;
+  unchanged_runs_ = 0;
+  regs_ = Registers{};
+}
+
+void VrmController::run_program(const JointUnits& inputs, double phase) noexcept {
+  // r0..r11 hold the inputs and r12..r23 a copy of them (paper section 3.4)
+  for (int j = 0; j < kJointCount; ++j) {
+    regs_[j] = inputs[j];
+    regs_[kFirstWorkRegister + j] = inputs[j];
+  }
+  if (settings_.clock_period > 0) {
+    regs_[kClockSinRegister] = std::sin(phase);
+    regs_[kClockCosRegister] = std::cos(phase);
+  }
+  program_->run(regs_);
 }
 
 void VrmController::step(const JointUnits& measured, ServoTargets& targets) noexcept {
   if (tick_in_transition_ == 0) {
-    // load r0..r11 with the inputs and r12..r23 with a copy of them (paper section 3.4)
+    JointUnits inputs;
     for (int j = 0; j < kJointCount; ++j) {
-      const bool use_measured = inputs_ == ControllerInputs::measured && std::isfinite(measured[j]);
-      const double input = ((use_measured ? measured[j] : next_[j]) - origin_[j]) / units_per_register_;
-      regs_[j] = input;
-      regs_[kFirstWorkRegister + j] = input;
+      const bool use_measured = settings_.inputs == ControllerInputs::measured && std::isfinite(measured[j]);
+      inputs[j] = ((use_measured ? measured[j] : next_[j]) - origin_[j]) / settings_.units_per_register;
     }
-    program_->run(regs_);
-    ran_ = true;
-    // the outputs r12..r23 become the next internal state, kept continuous
+    const double phase =
+        settings_.clock_period > 0 ? 2.0 * std::numbers::pi * phase_ / settings_.clock_period : 0.0;
+    if (settings_.clock_period > 0) phase_ = (phase_ + 1) % settings_.clock_period;
+    run_program(inputs, phase);
+    for (int j = 0; j < kJointCount; ++j) outputs_[j] = regs_[kFirstWorkRegister + j];
+    if (settings_.mirror) {
+      // The other side: the same program on the mirrored state, half a cycle later; a
+      // right joint takes what it computes for the left partner.
+      JointUnits mirrored;
+      for (int j = 0; j < kJointCount; ++j) mirrored[j] = inputs[mirror_.partner[j]];
+      run_program(mirrored, phase + std::numbers::pi);
+      for (int j = 0; j < kJointCount; ++j) {
+        if (!mirror_.primary[j]) outputs_[j] = regs_[kFirstWorkRegister + mirror_.partner[j]];
+      }
+    }
+    // the outputs become the next internal state, kept continuous
     from_ = next_;
     for (int j = 0; j < kJointCount; ++j) {
-      const double output = regs_[kFirstWorkRegister + j];
-      const double units = origin_[j] + output * units_per_register_;
+      const double units = origin_[j] + outputs_[j] * settings_.units_per_register;
       if (std::isfinite(units)) next_[j] = std::clamp(units, 0.0, kMaxUnits);
     }
+    unchanged_runs_ = from_ == next_ ? unchanged_runs_ + 1 : 0;
   }
   ++tick_in_transition_;
-  interpolate(from_, next_, tick_in_transition_, transition_ticks_, targets);
-  if (tick_in_transition_ == transition_ticks_) tick_in_transition_ = 0;
+  interpolate(from_, next_, tick_in_transition_, settings_.transition_ticks, targets);
+  if (tick_in_transition_ == settings_.transition_ticks) tick_in_transition_ = 0;
 }
 
 bool VrmController::holds_posture() const noexcept {
-  return inputs_ == ControllerInputs::commanded && ran_ && from_ == next_;
+  // Without a clock, one run that maps the state onto itself is a fixed point; with a
+  // clock, the posture must have stood through every phase of a cycle.
+  const int runs_needed = settings_.clock_period > 0 ? settings_.clock_period : 1;
+  return settings_.inputs == ControllerInputs::commanded && unchanged_runs_ >= runs_needed;
 }
 
 // ---------------------------------------------------------------- gait tables

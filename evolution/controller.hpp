@@ -47,37 +47,77 @@ enum class ControllerInputs { commanded, measured };
 // numbers are small motions around standing; docs/decisions.md).
 enum class StateOrigin { zero, start_pose };
 
+// How a VRM controller runs its program (the "evaluation" section's controller keys,
+// docs/configuration.md). The defaults are regait's; the paper preset is
+// {1, commanded, zero, 1.0, 0}.
+struct VrmSettings {
+  int transition_ticks = 24;  // ticks per posture transition: the program runs once per transition
+  ControllerInputs inputs = ControllerInputs::commanded;
+  StateOrigin origin = StateOrigin::start_pose;
+  // Servo units per register unit: a register value of 1 is that many units of posture
+  // (1: the paper's registers in units).
+  double units_per_register = 24.0;
+  // Transitions per cycle of the clock inputs r24 = sin(phase), r25 = cos(phase), with
+  // phase = 2 pi k / clock_period at the k-th run of the program; 0: no clock (r24 = r25
+  // = 0, the paper's VRM). docs/decisions.md, "A clock".
+  int clock_period = 8;
+  // Left-right symmetry (docs/decisions.md, "Mirror"): the program computes the left
+  // side's joints; each right joint takes what the program computes for its left partner
+  // from the mirrored state half a clock cycle later. false: all 12 outputs are used.
+  bool mirror = true;
+
+  friend bool operator==(const VrmSettings&, const VrmSettings&) = default;
+};
+
+// Which joint mirrors which: partner[j] is joint j's counterpart on the other side (j
+// itself for a joint without one); a primary joint takes the program's own output, the
+// others their partner's output of the mirrored run. sim::joint_mirror builds it from a
+// model's joint names.
+struct JointMirror {
+  std::array<std::uint8_t, kJointCount> partner{};
+  std::array<bool, kJointCount> primary{};
+  static JointMirror identity() noexcept;  // every joint its own partner, all primary
+};
+
+// Throws std::invalid_argument naming the bad field (transition_ticks < 1,
+// units_per_register not > 0, clock_period < 0).
+void validate(const VrmSettings& settings);
+
 // The VRM controller (DESIGN.md section 3): every `transition_ticks` ticks, the program
-// maps the internal state (the last commanded posture, or the measured one) to the next
-// posture; the internal state is continuous and clamped to 0..255, never rounded.
+// maps the internal state (the last commanded posture, or the measured one) and the
+// clock to the next posture; the internal state is continuous and clamped to 0..255,
+// never rounded.
 class VrmController final : public Controller {
  public:
-  // Throws std::invalid_argument for a null program or transition_ticks < 1.
-  // With measured inputs, a non-finite measurement is replaced by the internal state.
-  // `units_per_register` scales registers to servo units: a register value of 1 is that
-  // many units of posture (1: the paper's registers in units).
-  VrmController(std::shared_ptr<const Program> program, int transition_ticks,
-                ControllerInputs inputs = ControllerInputs::commanded,
-                StateOrigin origin = StateOrigin::zero, double units_per_register = 1.0);
+  // Throws std::invalid_argument for a null program or invalid settings. With measured
+  // inputs, a non-finite measurement is replaced by the internal state. `mirror` is used
+  // only with settings.mirror.
+  VrmController(std::shared_ptr<const Program> program, const VrmSettings& settings,
+                const JointMirror& mirror = JointMirror::identity());
   void reset(const JointUnits& start) noexcept override;
   void step(const JointUnits& measured, ServoTargets& targets) noexcept override;
-  // Commanded inputs and the program mapped the state onto itself.
+  // Commanded inputs and the program mapped the state onto itself (with the clock: for
+  // a whole clock cycle, after which everything repeats).
   bool holds_posture() const noexcept override;
 
   const JointUnits& state() const noexcept { return next_; }
 
  private:
+  // Loads the registers from `inputs` (offsets in register units) and the clock at
+  // `phase` (radians; no clock: 0), runs the program once.
+  void run_program(const JointUnits& inputs, double phase) noexcept;
+
   std::shared_ptr<const Program> program_;
-  int transition_ticks_;
-  ControllerInputs inputs_;
-  StateOrigin origin_kind_;
-  double units_per_register_;
+  VrmSettings settings_;
+  JointMirror mirror_;
   JointUnits origin_{};  // units subtracted from the state before a run, added back after
   JointUnits from_{};   // posture at the start of the current transition
   JointUnits next_{};   // posture at its end: the internal state
   int tick_in_transition_ = 0;
-  bool ran_ = false;  // the program has run at least once since reset
+  int phase_ = 0;        // program runs since reset, modulo clock_period
+  int unchanged_runs_ = 0;  // consecutive runs that left the posture as it was
   Registers regs_{};
+  JointUnits outputs_{};  // the next posture's offsets, register units
 };
 
 // A gait table (the paper's section 2 controller): m postures J_1..J_m, looped.

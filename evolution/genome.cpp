@@ -27,7 +27,7 @@ constexpr GeneRange kGeneRanges[4] = {
     {"src1", 0, kRegisterCount - 1},
     {"src2", 0, kRegisterCount - 1},
     {"op", 1, kOpCount},
-    {"dst", kFirstWorkRegister, kRegisterCount - 1},
+    {"dst", kFirstWorkRegister, kLastWorkRegister},
 };
 
 int gene_value(const Instruction& instruction, int gene) noexcept {

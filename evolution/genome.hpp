@@ -1,7 +1,10 @@
 // Genome: the linear genome of the paper's Virtual Register Machine (section 3.5).
 //
 // A genome is a list of instructions of four integers (src1, src2, op, dst).
-// Ranges (DESIGN.md section 3): src1, src2 in 0..23; op in 1..5; dst in 12..23.
+// Ranges (DESIGN.md section 3): src1, src2 in 0..25; op in 1..5; dst in 12..23.
+// r24 and r25 are the clock inputs (sin and cos of the gait phase, docs/decisions.md
+// "A clock"): readable, never written; 0 when the controller has no clock, and a
+// configuration without the clock (the paper's) draws sources from 0..23 only.
 // A genome with no instructions is valid: it holds the start pose.
 #pragma once
 
@@ -13,9 +16,13 @@
 
 namespace regait::evolution {
 
-inline constexpr int kRegisterCount = 24;    // r0..r23
+inline constexpr int kRegisterCount = 26;    // r0..r25
 inline constexpr int kIoRegisterCount = 12;  // r0..r11: the robot's state, write-protected
 inline constexpr int kFirstWorkRegister = 12;  // r12..r23: written by instructions
+inline constexpr int kLastWorkRegister = 23;
+inline constexpr int kClockSinRegister = 24;   // r24 = sin(phase), read-only
+inline constexpr int kClockCosRegister = 25;   // r25 = cos(phase), read-only
+inline constexpr int kPaperRegisterCount = 24; // r0..r23: the paper's VRM, without a clock
 inline constexpr int kMaxGenomeLength = 256;   // instructions (Table 2)
 
 enum class Op : std::uint8_t { add = 1, sub = 2, mul = 3, div = 4, sine = 5 };

@@ -46,12 +46,12 @@ Children swap_segments(const Genome& a, Segment in_a, const Genome& b, Segment i
 
 }  // namespace
 
-Instruction random_instruction(Rng& rng) {
+Instruction random_instruction(Rng& rng, int source_registers) {
   Instruction instruction;
-  instruction.src1 = draw_gene(rng, 0, kRegisterCount - 1);
-  instruction.src2 = draw_gene(rng, 0, kRegisterCount - 1);
+  instruction.src1 = draw_gene(rng, 0, source_registers - 1);
+  instruction.src2 = draw_gene(rng, 0, source_registers - 1);
   instruction.op = draw_gene(rng, 1, kOpCount);
-  instruction.dst = draw_gene(rng, kFirstWorkRegister, kRegisterCount - 1);
+  instruction.dst = draw_gene(rng, kFirstWorkRegister, kLastWorkRegister);
   return instruction;
 }
 
@@ -59,7 +59,7 @@ Genome random_genome(Rng& rng, const EvolutionConfig& config) {
   const double drawn = std::round(rng.normal(config.initial_length_mean, config.initial_length_sd));
   const double length = std::clamp(drawn, 1.0, static_cast<double>(config.max_length));
   Code code(static_cast<std::size_t>(length));
-  for (Instruction& instruction : code) instruction = random_instruction(rng);
+  for (Instruction& instruction : code) instruction = random_instruction(rng, config.source_registers);
   return Genome(std::move(code));
 }
 
@@ -89,15 +89,15 @@ Children crossover(const Genome& a, const Genome& b, Rng& rng, const EvolutionCo
   return nonhomologous_crossover(a, b, rng, config.max_length);
 }
 
-Genome mutate(const Genome& genome, Rng& rng) {
+Genome mutate(const Genome& genome, Rng& rng, int source_registers) {
   if (genome.empty()) return genome;
   Code code = genome.code();
   Instruction& instruction = code[rng.index(code.size())];
   switch (rng.uniform_int(0, 3)) {
-    case 0: instruction.src1 = draw_gene(rng, 0, kRegisterCount - 1); break;
-    case 1: instruction.src2 = draw_gene(rng, 0, kRegisterCount - 1); break;
+    case 0: instruction.src1 = draw_gene(rng, 0, source_registers - 1); break;
+    case 1: instruction.src2 = draw_gene(rng, 0, source_registers - 1); break;
     case 2: instruction.op = draw_gene(rng, 1, kOpCount); break;
-    default: instruction.dst = draw_gene(rng, kFirstWorkRegister, kRegisterCount - 1); break;
+    default: instruction.dst = draw_gene(rng, kFirstWorkRegister, kLastWorkRegister); break;
   }
   return Genome(std::move(code));
 }
@@ -105,8 +105,8 @@ Genome mutate(const Genome& genome, Rng& rng) {
 Children breed(const Genome& a, const Genome& b, Rng& rng, const EvolutionConfig& config) {
   Children children =
       rng.bernoulli(config.crossover_rate) ? crossover(a, b, rng, config) : Children{a, b};
-  if (rng.bernoulli(config.mutation_rate)) children.first = mutate(children.first, rng);
-  if (rng.bernoulli(config.mutation_rate)) children.second = mutate(children.second, rng);
+  if (rng.bernoulli(config.mutation_rate)) children.first = mutate(children.first, rng, config.source_registers);
+  if (rng.bernoulli(config.mutation_rate)) children.second = mutate(children.second, rng, config.source_registers);
   return children;
 }
 

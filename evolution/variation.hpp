@@ -17,9 +17,9 @@ namespace regait::evolution {
 
 using Children = std::pair<Genome, Genome>;
 
-// Genes uniform over their ranges (src1, src2 0..23; op 1..5; dst 12..23), drawn in
-// that order.
-Instruction random_instruction(Rng& rng);
+// Genes uniform over their ranges (src1, src2 0..source_registers-1; op 1..5; dst
+// 12..23), drawn in that order. source_registers: 24 (the paper) or 26 (with the clock).
+Instruction random_instruction(Rng& rng, int source_registers = kRegisterCount);
 
 // Length = round(Normal(initial_length_mean, initial_length_sd)) clamped to
 // 1..max_length (one normal() draw), then that many random instructions.
@@ -42,8 +42,8 @@ Children crossover(const Genome& a, const Genome& b, Rng& rng, const EvolutionCo
 
 // One random instruction, one of its 4 genes re-drawn uniformly over its whole range
 // (the same value may come back). Draws instruction, gene, value; an empty genome is
-// returned unchanged with no draws.
-Genome mutate(const Genome& genome, Rng& rng);
+// returned unchanged with no draws. Sources are drawn from 0..source_registers-1.
+Genome mutate(const Genome& genome, Rng& rng, int source_registers = kRegisterCount);
 
 // The breeding of two tournament winners: crossover with probability crossover_rate
 // (else copies), then each child mutated with probability mutation_rate. Draw order:

@@ -223,13 +223,37 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
 SimEvaluator::SimEvaluator(std::shared_ptr<const models::RobotModel> model, EvaluationConfig config)
     : model_(std::move(model)), config_(std::move(config)) {}
 
-evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config) {
-  return evolution::VrmController(std::make_shared<const evolution::Program>(genome), config.transition_ticks,
-                                  config.inputs, config.state_origin, config.units_per_register);
+evolution::JointMirror joint_mirror(const models::RobotModel& model) {
+  if (model.joints.size() != static_cast<std::size_t>(evolution::kJointCount)) {
+    throw std::invalid_argument("joint_mirror: the model has " + std::to_string(model.joints.size()) +
+                                " joints, the VRM drives " + std::to_string(evolution::kJointCount));
+  }
+  evolution::JointMirror mirror = evolution::JointMirror::identity();
+  const auto stem_of = [](const std::string& name, char side) -> std::string {
+    const bool has_side = name.size() > 2 && name[name.size() - 2] == '_' && name.back() == side;
+    return has_side ? name.substr(0, name.size() - 2) : std::string();
+  };
+  for (int l = 0; l < evolution::kJointCount; ++l) {
+    const std::string stem = stem_of(model.joints[l].name, 'l');
+    if (stem.empty()) continue;
+    for (int r = 0; r < evolution::kJointCount; ++r) {
+      if (stem_of(model.joints[r].name, 'r') != stem) continue;
+      mirror.partner[l] = static_cast<std::uint8_t>(r);
+      mirror.partner[r] = static_cast<std::uint8_t>(l);
+      mirror.primary[r] = false;
+    }
+  }
+  return mirror;
+}
+
+evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config,
+                                             const models::RobotModel& model) {
+  return evolution::VrmController(std::make_shared<const evolution::Program>(genome), config.controller,
+                                  joint_mirror(model));
 }
 
 evolution::Outcome SimEvaluator::evaluate(const evolution::Genome& genome) const {
-  evolution::VrmController controller = make_vrm_controller(genome, config_);
+  evolution::VrmController controller = make_vrm_controller(genome, config_, *model_);
   return run_evaluation(model_, controller, config_).outcome;
 }
 

@@ -15,10 +15,7 @@ namespace regait::sim {
 struct EvaluationConfig {
   int ticks = 2500;             // control ticks of the evaluation window (20 s at 125 Hz)
   int settle_ticks = 125;       // ticks after the window with the last targets held, fall test only
-  int transition_ticks = 24;    // VRM controller: ticks per posture transition
-  evolution::ControllerInputs inputs = evolution::ControllerInputs::commanded;
-  evolution::StateOrigin state_origin = evolution::StateOrigin::start_pose;
-  double units_per_register = 24.0;  // servo units per register unit (paper: 1)
+  evolution::VrmSettings controller;  // how a genome runs: transitions, inputs, registers, clock
   double fall_height_fraction = 0.5;  // fall: head below this fraction of its start height
   double fall_tilt_rad = 1.0471975511965976;  // fall: torso tilt over 60 degrees
   // A foot counts as lifted after this many ticks without contact and this clearance;
@@ -64,7 +61,13 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
                                 TickObserver* observer = nullptr, int ticks_override = -1);
 
 // The VRM controller an evaluation with `config` runs for `genome`.
-evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config);
+// Pairs the joints named <stem>_l and <stem>_r (the _l one primary); any other joint is
+// its own partner. Throws std::invalid_argument for a model without exactly 12 joints.
+evolution::JointMirror joint_mirror(const models::RobotModel& model);
+
+// The VRM controller of `genome` with the configuration's settings on `model`'s joints.
+evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config,
+                                             const models::RobotModel& model);
 
 // The Evaluator evolution calls: compiles the genome into a VRM controller.
 class SimEvaluator final : public evolution::Evaluator {

@@ -84,11 +84,14 @@ EvaluationConfig evaluation_preset(std::string_view name) {
   EvaluationConfig c;
   if (name == "default") return c;
   if (name == "paper") {
-    c.transition_ticks = 1;
+    c.controller = {.transition_ticks = 1,
+                    .inputs = evolution::ControllerInputs::commanded,
+                    .origin = evolution::StateOrigin::zero,
+                    .units_per_register = 1.0,
+                    .clock_period = 0,
+                    .mirror = false};
     c.settle_ticks = 0;
-    c.state_origin = evolution::StateOrigin::zero;
     c.stall_ticks = 0;
-    c.units_per_register = 1.0;
     c.fitness.kind = FitnessKind::paper;
     return c;
   }
@@ -104,17 +107,22 @@ EvaluationConfig evaluation_config_from_json(const json& section, const Evaluati
     } else if (key == "settle_ticks") {
       c.settle_ticks = read_int(v, key, 0, 100'000);
     } else if (key == "transition_ticks") {
-      c.transition_ticks = read_int(v, key, 1, 10'000);
+      c.controller.transition_ticks = read_int(v, key, 1, 10'000);
     } else if (key == "inputs") {
-      if (v == "commanded") c.inputs = evolution::ControllerInputs::commanded;
-      else if (v == "measured") c.inputs = evolution::ControllerInputs::measured;
+      if (v == "commanded") c.controller.inputs = evolution::ControllerInputs::commanded;
+      else if (v == "measured") c.controller.inputs = evolution::ControllerInputs::measured;
       else fail(key, "expected \"commanded\" or \"measured\", got " + shown(v));
     } else if (key == "state_origin") {
-      if (v == "zero") c.state_origin = evolution::StateOrigin::zero;
-      else if (v == "start_pose") c.state_origin = evolution::StateOrigin::start_pose;
+      if (v == "zero") c.controller.origin = evolution::StateOrigin::zero;
+      else if (v == "start_pose") c.controller.origin = evolution::StateOrigin::start_pose;
       else fail(key, "expected \"zero\" or \"start_pose\", got " + shown(v));
     } else if (key == "units_per_register") {
-      c.units_per_register = read_number(v, key, 1e-3, 255);
+      c.controller.units_per_register = read_number(v, key, 1e-3, 255);
+    } else if (key == "clock_period") {
+      c.controller.clock_period = read_int(v, key, 0, 10'000);
+    } else if (key == "mirror") {
+      if (!v.is_boolean()) fail(key, "expected true or false, got " + shown(v));
+      c.controller.mirror = v.get<bool>();
     } else if (key == "fall_height_fraction") {
       c.fall_height_fraction = read_number(v, key, 0, 1);
     } else if (key == "fall_tilt_deg") {
@@ -149,10 +157,12 @@ json to_json(const EvaluationConfig& c) {
   return json{
       {"ticks", c.ticks},
       {"settle_ticks", c.settle_ticks},
-      {"transition_ticks", c.transition_ticks},
-      {"inputs", c.inputs == evolution::ControllerInputs::measured ? "measured" : "commanded"},
-      {"state_origin", c.state_origin == evolution::StateOrigin::zero ? "zero" : "start_pose"},
-      {"units_per_register", c.units_per_register},
+      {"transition_ticks", c.controller.transition_ticks},
+      {"inputs", c.controller.inputs == evolution::ControllerInputs::measured ? "measured" : "commanded"},
+      {"state_origin", c.controller.origin == evolution::StateOrigin::zero ? "zero" : "start_pose"},
+      {"units_per_register", c.controller.units_per_register},
+      {"clock_period", c.controller.clock_period},
+      {"mirror", c.controller.mirror},
       {"fall_height_fraction", c.fall_height_fraction},
       {"fall_tilt_deg", c.fall_tilt_rad / kDegree},
       {"step_min_air_ticks", c.step_min_air_ticks},

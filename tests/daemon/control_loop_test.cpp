@@ -29,9 +29,12 @@ evolution::Genome constant_genome(int value) {
 
 sim::EvaluationConfig literal_config() {
   sim::EvaluationConfig c;
-  c.transition_ticks = 1;
-  c.state_origin = evolution::StateOrigin::zero;
-  c.units_per_register = 1;
+  c.controller = {.transition_ticks = 1,
+                  .inputs = evolution::ControllerInputs::commanded,
+                  .origin = evolution::StateOrigin::zero,
+                  .units_per_register = 1,
+                  .clock_period = 0,
+                  .mirror = false};
   return c;
 }
 

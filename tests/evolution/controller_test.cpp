@@ -28,6 +28,13 @@ ServoTargets servo_filled(std::uint8_t units) {
   return targets;
 }
 
+// The paper's controller (registers in units from 0, no clock) with T ticks per transition.
+VrmSettings paper_vrm(int transition_ticks, ControllerInputs inputs = ControllerInputs::commanded,
+                      StateOrigin origin = StateOrigin::zero) {
+  return {.transition_ticks = transition_ticks, .inputs = inputs, .origin = origin, .units_per_register = 1.0,
+          .clock_period = 0, .mirror = false};
+}
+
 std::shared_ptr<const Program> program_of(std::string_view text) {
   return std::make_shared<const Program>(parse_genome(text));
 }
@@ -62,7 +69,7 @@ TEST(ServoUnits, RoundsAndClamps) {
 
 TEST(VrmController, RunsOncePerTransitionAndInterpolatesInEqualIncrements) {
   // Reg12 = Reg0 + Reg1: joint 0 moves by joint 1's units every transition
-  VrmController controller(program_of("0, 1, 1, 12,"), 4);
+  VrmController controller(program_of("0, 1, 1, 12,"), paper_vrm(4));
   JointUnits start = filled(100.0);
   start[1] = 8.0;
   controller.reset(start);
@@ -81,7 +88,7 @@ TEST(VrmController, RunsOncePerTransitionAndInterpolatesInEqualIncrements) {
 }
 
 TEST(VrmController, OneTickTransitionIsTheLiteralPaperReading) {
-  VrmController controller(program_of("0, 1, 1, 12,"), 1);
+  VrmController controller(program_of("0, 1, 1, 12,"), paper_vrm(1));
   JointUnits start = filled(0.0);
   start[1] = 5.0;
   controller.reset(start);
@@ -90,7 +97,7 @@ TEST(VrmController, OneTickTransitionIsTheLiteralPaperReading) {
 
 TEST(VrmController, KeepsTheStateContinuousAndRoundsOnlyTheTargets) {
   // Reg12 = Reg0 + Reg1 with r1 = 0.3: the state creeps by 0.3 units per transition
-  VrmController controller(program_of("0, 1, 1, 12,"), 1);
+  VrmController controller(program_of("0, 1, 1, 12,"), paper_vrm(1));
   JointUnits start = filled(10.0);
   start[1] = 0.3;
   controller.reset(start);
@@ -102,7 +109,7 @@ TEST(VrmController, FractionalIncrementsAreRoundedPerTick) {
   // Reg12 = Reg1: joint 0 jumps from 0 to 10 in one transition of 4 ticks
   VrmController controller(program_of("1, 0, 1, 12,\n"
                                       "12, 0, 2, 12,"),  // (r1 + r0) - r0 = r1
-                           4);
+                           paper_vrm(4));
   JointUnits start = filled(0.0);
   start[1] = 10.0;
   controller.reset(start);
@@ -111,7 +118,7 @@ TEST(VrmController, FractionalIncrementsAreRoundedPerTick) {
 
 TEST(VrmController, StateIsClampedTo0And255) {
   // Reg12 = Reg0 * Reg1 (doubling) and Reg13 = Reg1 - Reg0 (falls below 0)
-  VrmController controller(program_of("0, 1, 3, 12,\n1, 0, 2, 13,"), 1);
+  VrmController controller(program_of("0, 1, 3, 12,\n1, 0, 2, 13,"), paper_vrm(1));
   JointUnits start = filled(0.0);
   start[0] = 100.0;
   start[1] = 2.0;
@@ -132,7 +139,7 @@ TEST(VrmController, StateIsClampedTo0And255) {
 
 TEST(VrmController, EmptyProgramHoldsTheStartPoseForever) {
   for (int transition_ticks : {1, 4, 16}) {
-    VrmController controller(std::make_shared<const Program>(), transition_ticks);
+    VrmController controller(std::make_shared<const Program>(), paper_vrm(transition_ticks));
     JointUnits start{};
     for (int j = 0; j < kJointCount; ++j) start[j] = 10.0 * j + 0.4;
     controller.reset(start);
@@ -147,7 +154,7 @@ TEST(VrmController, EmptyProgramHoldsTheStartPoseForever) {
 
 TEST(VrmController, MeasuredInputsFeedTheProgram) {
   // empty program: the next state is the measured posture
-  VrmController controller(std::make_shared<const Program>(), 2, ControllerInputs::measured);
+  VrmController controller(std::make_shared<const Program>(), paper_vrm(2, ControllerInputs::measured));
   controller.reset(filled(100.0));
   JointUnits measured = filled(40.0);
   measured[3] = std::nan("");  // a dead sensor: the internal state stands in for it
@@ -158,22 +165,22 @@ TEST(VrmController, MeasuredInputsFeedTheProgram) {
 
 TEST(VrmController, StartPoseOriginMakesRegistersOffsetsFromTheStartPose) {
   // r12 = r0 + r0: doubles joint 0's register
-  VrmController absolute(program_of("0, 0, 1, 12,"), 1, ControllerInputs::commanded, StateOrigin::zero);
+  VrmController absolute(program_of("0, 0, 1, 12,"), paper_vrm(1, ControllerInputs::commanded, StateOrigin::zero));
   absolute.reset(filled(100.0));
   EXPECT_EQ(joint_track(absolute, 0, 2), (std::vector<int>{200, 255}));
   // offset 0 doubles to 0: the start pose is a fixed point
-  VrmController centred(program_of("0, 0, 1, 12,"), 1, ControllerInputs::commanded, StateOrigin::start_pose);
+  VrmController centred(program_of("0, 0, 1, 12,"), paper_vrm(1, ControllerInputs::commanded, StateOrigin::start_pose));
   centred.reset(filled(100.0));
   EXPECT_EQ(joint_track(centred, 0, 3), (std::vector<int>{100, 100, 100}));
   EXPECT_TRUE(centred.holds_posture());
   // r12 = r0 / r0 (protected: 0/0 gives 1): one unit above the start pose, then stays
-  VrmController one(program_of("0, 0, 4, 12,"), 1, ControllerInputs::commanded, StateOrigin::start_pose);
+  VrmController one(program_of("0, 0, 4, 12,"), paper_vrm(1, ControllerInputs::commanded, StateOrigin::start_pose));
   one.reset(filled(100.0));
   EXPECT_EQ(joint_track(one, 0, 3), (std::vector<int>{101, 101, 101}));
 }
 
 TEST(VrmController, HoldsPostureOnlyAtAFixedPointOfCommandedInputs) {
-  VrmController moving(program_of("0, 0, 4, 12,"), 2);  // r12 = 1: moves once, then holds
+  VrmController moving(program_of("0, 0, 4, 12,"), paper_vrm(2));  // r12 = 1: moves once, then holds
   moving.reset(filled(100.0));
   ServoTargets targets{};
   EXPECT_FALSE(moving.holds_posture());
@@ -182,14 +189,14 @@ TEST(VrmController, HoldsPostureOnlyAtAFixedPointOfCommandedInputs) {
   moving.step(kUnused, targets);
   moving.step(kUnused, targets);
   EXPECT_TRUE(moving.holds_posture());   // 1 -> 1
-  VrmController measured(std::make_shared<const Program>(), 2, ControllerInputs::measured);
+  VrmController measured(std::make_shared<const Program>(), paper_vrm(2, ControllerInputs::measured));
   measured.reset(filled(100.0));
   measured.step(filled(100.0), targets);
   EXPECT_FALSE(measured.holds_posture());  // what it measures may change
 }
 
 TEST(VrmController, ResetStartsANewTransition) {
-  VrmController controller(program_of("0, 1, 1, 12,"), 4);
+  VrmController controller(program_of("0, 1, 1, 12,"), paper_vrm(4));
   JointUnits start = filled(0.0);
   start[1] = 4.0;
   controller.reset(start);
@@ -199,7 +206,7 @@ TEST(VrmController, ResetStartsANewTransition) {
 }
 
 TEST(VrmController, PaperExampleGivesTargetsWithoutAllocating) {
-  VrmController controller(program_of(testing::kPaperGenomeText), 3);
+  VrmController controller(program_of(testing::kPaperGenomeText), paper_vrm(3));
   controller.reset(filled(128.0));
   ServoTargets targets{};
   const long before = testing::allocation_count.load();
@@ -212,8 +219,159 @@ TEST(VrmController, PaperExampleGivesTargetsWithoutAllocating) {
 }
 
 TEST(VrmController, RejectsBadArguments) {
-  EXPECT_THROW(VrmController(nullptr, 4), std::invalid_argument);
-  EXPECT_THROW(VrmController(std::make_shared<const Program>(), 0), std::invalid_argument);
+  EXPECT_THROW(VrmController(nullptr, paper_vrm(4)), std::invalid_argument);
+  EXPECT_THROW(VrmController(std::make_shared<const Program>(), paper_vrm(0)), std::invalid_argument);
+  VrmSettings no_scale = paper_vrm(1);
+  no_scale.units_per_register = 0;
+  EXPECT_THROW(VrmController(std::make_shared<const Program>(), no_scale), std::invalid_argument);
+  VrmSettings negative_clock = paper_vrm(1);
+  negative_clock.clock_period = -1;
+  EXPECT_THROW(VrmController(std::make_shared<const Program>(), negative_clock), std::invalid_argument);
+}
+
+// ---------------------------------------------------------------- the clock
+
+// Joint 0's internal state after each of `runs` program runs (one tick per transition).
+std::vector<double> joint0_states(VrmController& controller, int runs) {
+  std::vector<double> states;
+  ServoTargets targets{};
+  for (int i = 0; i < runs; ++i) {
+    controller.step(kUnused, targets);
+    states.push_back(controller.state()[0]);
+  }
+  return states;
+}
+
+TEST(VrmClock, R24AndR25AreSineAndCosineOfThePhase) {
+  VrmSettings clocked = paper_vrm(1, ControllerInputs::commanded, StateOrigin::start_pose);
+  clocked.clock_period = 4;
+  // r12 = (r0 - r0) + r24 = sin(phase), r13 = (r1 - r1) + r25 = cos(phase)
+  VrmController controller(program_of("0, 0, 2, 12,\n24, 12, 1, 12,\n1, 1, 2, 13,\n25, 13, 1, 13,"), clocked);
+  controller.reset(filled(128.0));
+  ServoTargets targets{};
+  const double expected_sin[] = {0, 1, 0, -1, 0, 1};
+  const double expected_cos[] = {1, 0, -1, 0, 1, 0};
+  for (int run = 0; run < 6; ++run) {
+    controller.step(kUnused, targets);
+    EXPECT_NEAR(controller.state()[0], 128.0 + expected_sin[run], 1e-12) << "run " << run;
+    EXPECT_NEAR(controller.state()[1], 128.0 + expected_cos[run], 1e-12) << "run " << run;
+  }
+}
+
+TEST(VrmClock, ScalesWithUnitsPerRegisterAroundTheStartPose) {
+  VrmSettings clocked = paper_vrm(1, ControllerInputs::commanded, StateOrigin::start_pose);
+  clocked.clock_period = 4;
+  clocked.units_per_register = 24;
+  VrmController controller(program_of("24, 0, 1, 12,"), clocked);  // r12 = sin(phase) + r0
+  controller.reset(filled(128.0));
+  // r0 is the offset of the previous state: the program integrates the sine
+  const std::vector<double> states = joint0_states(controller, 5);
+  const double expected[] = {128, 152, 152, 128, 128};
+  for (int run = 0; run < 5; ++run) EXPECT_NEAR(states[run], expected[run], 1e-9) << "run " << run;
+}
+
+TEST(VrmClock, WithoutAClockR24AndR25ReadZero) {
+  VrmController controller(program_of("25, 24, 1, 12,"), paper_vrm(1));  // r12 = cos + sin
+  controller.reset(filled(50.0));
+  EXPECT_EQ(joint0_states(controller, 2), (std::vector<double>{0, 0}));
+}
+
+TEST(VrmClock, ResetRestartsThePhase) {
+  VrmSettings clocked = paper_vrm(1);
+  clocked.clock_period = 4;
+  VrmController controller(program_of("24, 0, 1, 12,"), clocked);
+  controller.reset(filled(0.0));
+  const std::vector<double> first = joint0_states(controller, 3);
+  controller.reset(filled(0.0));
+  EXPECT_EQ(joint0_states(controller, 3), first);
+}
+
+TEST(VrmClock, HoldsPostureOnlyAfterAWholeCycleUnchanged) {
+  VrmSettings clocked = paper_vrm(1);
+  clocked.clock_period = 4;
+  // A program that ignores the clock is at its fixed point after one run, but the
+  // controller cannot know: it waits a whole cycle.
+  VrmController still(std::make_shared<const Program>(), clocked);
+  still.reset(filled(100.0));
+  ServoTargets targets{};
+  for (int run = 0; run < 3; ++run) {
+    still.step(kUnused, targets);
+    EXPECT_FALSE(still.holds_posture()) << "run " << run;
+  }
+  still.step(kUnused, targets);
+  EXPECT_TRUE(still.holds_posture());
+  // r12 = sin(phase) + r0 leaves the posture unchanged at the runs where the sine is 0,
+  // but never for a whole cycle.
+  VrmController moving(program_of("24, 0, 1, 12,"), clocked);
+  moving.reset(filled(0.0));
+  for (int run = 0; run < 8; ++run) {
+    moving.step(kUnused, targets);
+    EXPECT_FALSE(moving.holds_posture()) << "run " << run;
+  }
+}
+
+// ---------------------------------------------------------------- mirror
+
+// elvina's layout: 5 left leg joints, 5 right, shoulder_l, shoulder_r.
+JointMirror legs_mirror() {
+  JointMirror m = JointMirror::identity();
+  const int pairs[6][2] = {{0, 5}, {1, 6}, {2, 7}, {3, 8}, {4, 9}, {10, 11}};
+  for (const auto& [l, r] : pairs) {
+    m.partner[l] = static_cast<std::uint8_t>(r);
+    m.partner[r] = static_cast<std::uint8_t>(l);
+    m.primary[r] = false;
+  }
+  return m;
+}
+
+TEST(VrmMirror, RightJointsRunHalfACycleLaterOnTheMirroredState) {
+  VrmSettings settings = paper_vrm(1, ControllerInputs::commanded, StateOrigin::start_pose);
+  settings.clock_period = 4;
+  settings.mirror = true;
+  // r12 = (r0 - r0) + r24 = sin(phase); r13 = r5 + (r1 - r1): hip_pitch_l follows hip_roll_r's state
+  VrmController controller(program_of("0, 0, 2, 12,\n24, 12, 1, 12,\n1, 1, 2, 13,\n5, 13, 1, 13,"), settings,
+                           legs_mirror());
+  controller.reset(filled(128.0));
+  ServoTargets targets{};
+  const auto expect_state = [&](int joint, double units) {
+    EXPECT_NEAR(controller.state()[joint], units, 1e-9) << "joint " << joint;
+  };
+  controller.step(kUnused, targets);  // left at phase 0, right at phase pi
+  expect_state(0, 128.0);
+  expect_state(5, 128.0);
+  controller.step(kUnused, targets);  // phase pi/2: left +sin, right sin(3 pi / 2) = -1
+  expect_state(0, 129.0);
+  expect_state(5, 127.0);
+  controller.step(kUnused, targets);
+  // hip_pitch_l = hip_roll_r's offset (-1); on the mirrored state, hip_pitch_r = hip_roll_l's (+1)
+  expect_state(1, 127.0);
+  expect_state(6, 129.0);
+  // joints the program does not write keep their state on both sides
+  expect_state(2, 128.0);
+  expect_state(7, 128.0);
+}
+
+TEST(VrmMirror, WithoutMirrorEveryOutputIsTheProgramsOwn) {
+  VrmSettings settings = paper_vrm(1, ControllerInputs::commanded, StateOrigin::start_pose);
+  settings.clock_period = 4;
+  VrmController controller(program_of("0, 0, 2, 17,\n25, 17, 1, 17,"), settings, legs_mirror());  // r17 = cos
+  controller.reset(filled(128.0));
+  ServoTargets targets{};
+  controller.step(kUnused, targets);
+  EXPECT_NEAR(controller.state()[5], 129.0, 1e-12);  // the program's r17, not the mirror's
+  EXPECT_NEAR(controller.state()[0], 128.0, 1e-12);
+}
+
+TEST(VrmMirror, RejectsAMapThatIsNotAPairing) {
+  VrmSettings settings = paper_vrm(1);
+  settings.mirror = true;
+  JointMirror one_way = JointMirror::identity();
+  one_way.partner[0] = 5;  // 5 does not point back
+  EXPECT_THROW(VrmController(std::make_shared<const Program>(), settings, one_way), std::invalid_argument);
+  JointMirror both_primary = legs_mirror();
+  both_primary.primary[5] = true;
+  EXPECT_THROW(VrmController(std::make_shared<const Program>(), settings, both_primary), std::invalid_argument);
+  EXPECT_NO_THROW(VrmController(std::make_shared<const Program>(), settings, legs_mirror()));
 }
 
 // ---------------------------------------------------------------- gait tables

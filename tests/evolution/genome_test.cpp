@@ -123,9 +123,10 @@ TEST(Genome, ConstructorNamesTheFirstBadInstruction) {
   const Instruction good{8, 22, 3, 12};
   EXPECT_EQ(construction_error({good, good, {1, 2, 3, 7}}),
             "instruction 3: dst 7 out of range 12..23");
-  EXPECT_EQ(construction_error({{24, 2, 3, 12}}), "instruction 1: src1 24 out of range 0..23");
+  EXPECT_EQ(construction_error({{26, 2, 3, 12}}), "instruction 1: src1 26 out of range 0..25");
   EXPECT_EQ(construction_error({good, {1, 30, 3, 12}}),
-            "instruction 2: src2 30 out of range 0..23");
+            "instruction 2: src2 30 out of range 0..25");
+  EXPECT_EQ(construction_error({{24, 25, 1, 12}}), "");  // the clock registers are readable
   EXPECT_EQ(construction_error({{1, 2, 0, 12}}), "instruction 1: op 0 out of range 1..5");
   EXPECT_EQ(construction_error({{1, 2, 6, 12}}), "instruction 1: op 6 out of range 1..5");
   EXPECT_EQ(construction_error({{1, 2, 3, 24}}), "instruction 1: dst 24 out of range 12..23");
@@ -145,7 +146,7 @@ TEST(Genome, MalformedTextsNameTheLine) {
   EXPECT_EQ(parse_error(header + "8, 2.5, 3, 12,\n"), "line 4: src2: '2.5' is not an integer");
   EXPECT_EQ(parse_error(header + "8 22 3 12\n"), "line 4: expected 4 integers, got 1");
   EXPECT_EQ(parse_error(header + "8, 22, 3, 7,\n"), "line 4: dst 7 out of range 12..23");
-  EXPECT_EQ(parse_error(header + "-1, 22, 3, 12,\n"), "line 4: src1 -1 out of range 0..23");
+  EXPECT_EQ(parse_error(header + "-1, 22, 3, 12,\n"), "line 4: src1 -1 out of range 0..25");
   EXPECT_EQ(parse_error(header + "8, 22, 9, 12,\n"), "line 4: op 9 out of range 1..5");
   EXPECT_EQ(parse_error(header + "99999999999999999999, 22, 3, 12,\n"),
             "line 4: src1: '99999999999999999999' is not an integer");

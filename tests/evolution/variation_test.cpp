@@ -78,22 +78,40 @@ void expect_genes_in_range(const Genome& genome) {
 }
 
 TEST(Variation, RandomInstructionsCoverExactlyTheGeneRanges) {
-  Rng rng(1);
-  std::set<int> src1, src2, op, dst;
-  for (int i = 0; i < 5000; ++i) {
-    const Instruction instruction = random_instruction(rng);
-    EXPECT_NO_THROW(validate_instruction(instruction, 0));
-    src1.insert(instruction.src1);
-    src2.insert(instruction.src2);
-    op.insert(instruction.op);
-    dst.insert(instruction.dst);
+  for (const int sources : {kPaperRegisterCount, kRegisterCount}) {
+    Rng rng(1);
+    std::set<int> src1, src2, op, dst;
+    for (int i = 0; i < 5000; ++i) {
+      const Instruction instruction = random_instruction(rng, sources);
+      EXPECT_NO_THROW(validate_instruction(instruction, 0));
+      src1.insert(instruction.src1);
+      src2.insert(instruction.src2);
+      op.insert(instruction.op);
+      dst.insert(instruction.dst);
+    }
+    // DESIGN.md: sources 0..23 (the paper says 1..23), and r24, r25 with the clock
+    EXPECT_EQ(src1.size(), static_cast<std::size_t>(sources));
+    EXPECT_EQ(*src1.begin(), 0);
+    EXPECT_EQ(*src1.rbegin(), sources - 1);
+    EXPECT_EQ(src2.size(), static_cast<std::size_t>(sources));
+    EXPECT_EQ(op.size(), 5u);
+    EXPECT_EQ(dst.size(), 12u);
+    EXPECT_EQ(*dst.begin(), 12);
+    EXPECT_EQ(*dst.rbegin(), 23);
   }
-  EXPECT_EQ(src1.size(), 24u);
-  EXPECT_EQ(*src1.begin(), 0);  // DESIGN.md: sources 0..23 (the paper says 1..23)
-  EXPECT_EQ(src2.size(), 24u);
-  EXPECT_EQ(op.size(), 5u);
-  EXPECT_EQ(dst.size(), 12u);
-  EXPECT_EQ(*dst.begin(), 12);
+}
+
+TEST(Variation, WithoutTheClockNoSourceNamesIt) {
+  Rng rng(11);
+  EvolutionConfig config;
+  config.source_registers = kPaperRegisterCount;
+  for (int trial = 0; trial < 300; ++trial) {
+    const Genome genome = mutate(random_genome(rng, config), rng, config.source_registers);
+    for (const Instruction& instruction : genome.code()) {
+      EXPECT_LT(instruction.src1, kPaperRegisterCount);
+      EXPECT_LT(instruction.src2, kPaperRegisterCount);
+    }
+  }
 }
 
 TEST(Variation, RandomGenomeLengthsAreNormalRoundedAndClamped) {
@@ -233,7 +251,7 @@ TEST(Variation, MutationChangesAtMostOneGeneOfOneInstruction) {
     unchanged += changed_genes == 0;
   }
   EXPECT_EQ(mutated_genes.size(), 4u);
-  // a redraw repeats the old value with probability 1/24, 1/5 or 1/12: ~6% overall
+  // a redraw repeats the old value with probability 1/26, 1/5 or 1/12: ~6% overall
   EXPECT_GT(unchanged, 40);
   EXPECT_LT(unchanged, 250);
   EXPECT_EQ(mutate(Genome{}, rng), Genome{});

@@ -33,6 +33,21 @@ constexpr const char* kSteppingInPlace =
     "40: 144 112 96 112 112 112 98 124 98 144 128 128\n"
     "20: 144 112 96 112 112 112 112 96 112 144 128 128\n";
 
+TEST(Evaluation, JointMirrorPairsTheLeftAndRightJointsByName) {
+  const evolution::JointMirror mirror = joint_mirror(*elvina());
+  const auto& joints = elvina()->joints;
+  int pairs = 0;
+  for (int j = 0; j < evolution::kJointCount; ++j) {
+    const std::string& name = joints[j].name;
+    const std::string& partner = joints[mirror.partner[j]].name;
+    ASSERT_EQ(name.substr(0, name.size() - 2), partner.substr(0, partner.size() - 2)) << name;
+    EXPECT_NE(name, partner);
+    EXPECT_EQ(mirror.primary[j], name.back() == 'l') << name;
+    pairs += mirror.primary[j];
+  }
+  EXPECT_EQ(pairs, 6);
+}
+
 TEST(Evaluation, EmptyGenomeHoldsTheStartPoseForTheWholeEvaluation) {
   const SimEvaluator evaluator(elvina(), EvaluationConfig{});
   const evolution::Outcome o = evaluator.evaluate(evolution::Genome{});

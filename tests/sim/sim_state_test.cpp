@@ -77,7 +77,7 @@ TEST(SimState, AllServosLimpFallsAndEndsTheEvaluationEarly) {
   auto limp = std::make_shared<models::RobotModel>(*elvina());
   for (auto& j : limp->joints) j.servo.stall_torque = 0;
   EvaluationConfig config;
-  evolution::VrmController hold(std::make_shared<const evolution::Program>(), config.transition_ticks);
+  evolution::VrmController hold(std::make_shared<const evolution::Program>(), config.controller);
   const EvaluationResult r = run_evaluation(limp, hold, config);
   EXPECT_TRUE(r.outcome.fell);
   EXPECT_LT(r.outcome.survived_ticks, 500);
@@ -87,7 +87,7 @@ TEST(SimState, BlowUpIsCaughtAndScoredAsAFailedEvaluation) {
   auto wild = std::make_shared<models::RobotModel>(*elvina());
   wild->world.gravity = -1e9;  // no real robot survives this; the solver must not either
   EvaluationConfig config;
-  evolution::VrmController hold(std::make_shared<const evolution::Program>(), config.transition_ticks);
+  evolution::VrmController hold(std::make_shared<const evolution::Program>(), config.controller);
   const EvaluationResult r = run_evaluation(wild, hold, config);
   EXPECT_TRUE(r.outcome.diverged);
   EXPECT_EQ(r.outcome.fitness, kFailedFitness);
