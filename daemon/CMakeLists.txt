@@ -26,6 +26,8 @@ add_library(regait_daemon
   child_process.cpp
   supervisor.cpp
   daemon_config.cpp
+  service_notify.cpp
+  reload.cpp
   cmd_daemon.cpp
 )
 target_include_directories(regait_daemon PUBLIC ${PROJECT_SOURCE_DIR})

@@ -38,6 +38,9 @@ ChildProcess::ChildProcess(const std::vector<std::string>& argv, int nice) {
     ::prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (::getppid() != parent) ::_exit(127);
     ::setpriority(PRIO_PROCESS, 0, nice);
+    // under systemd the daemon holds CAP_SYS_NICE as an ambient capability (SCHED_FIFO);
+    // an evolution child at nice 19 needs none, so it does not inherit it through exec
+    ::prctl(PR_CAP_AMBIENT, PR_CAP_AMBIENT_CLEAR_ALL, 0, 0, 0);
     ::dup2(out[1], STDOUT_FILENO);
     ::dup2(err[1], STDERR_FILENO);
     ::execv(args[0], args.data());

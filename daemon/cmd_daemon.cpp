@@ -15,7 +15,9 @@
 #include "daemon/daemon_config.hpp"
 #include "daemon/detector.hpp"
 #include "daemon/log.hpp"
+#include "daemon/reload.hpp"
 #include "daemon/run_config.hpp"
+#include "daemon/service_notify.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
@@ -71,15 +73,19 @@ int cmd_daemon(int argc, char** argv) {
     std::cerr << "regait daemon: " << e.what() << "\n";
     return 2;
   }
-  if (args.has("time-scale")) config.loop.time_scale = args.get_double("time-scale", 1, 0, 1000);
-  if (args.has("archive")) config.archive_path = *args.get("archive");
-  const bool default_archive = config.archive_path.empty();
-  if (default_archive) config.archive_path = storage::default_archive_path();
-  if (config.recovery.work_dir.empty())
-    config.recovery.work_dir = (std::filesystem::path(config.archive_path).parent_path() / "recovery").string();
-  if (config.recovery.regait_binary.empty()) config.recovery.regait_binary = self_path();
-  if (config.genome_path.empty()) config.genome_path = default_start_genome();
-  if (config.loop.time_scale == 0) config.loop.realtime = false;  // a busy loop must not run SCHED_FIFO
+  const bool default_archive = !args.has("archive") && config.archive_path.empty();
+  // the command-line overrides and the defaults filled in; again on every SIGHUP reload
+  const auto prepare = [&args](daemon::DaemonConfig& c) {
+    if (args.has("time-scale")) c.loop.time_scale = args.get_double("time-scale", 1, 0, 1000);
+    if (args.has("archive")) c.archive_path = *args.get("archive");
+    if (c.archive_path.empty()) c.archive_path = storage::default_archive_path();
+    if (c.recovery.work_dir.empty())
+      c.recovery.work_dir = (std::filesystem::path(c.archive_path).parent_path() / "recovery").string();
+    if (c.recovery.regait_binary.empty()) c.recovery.regait_binary = self_path();
+    if (c.genome_path.empty()) c.genome_path = default_start_genome();
+    if (c.loop.time_scale == 0) c.loop.realtime = false;  // a busy loop must not run SCHED_FIFO
+  };
+  prepare(config);
   if (args.has("print-config")) {
     std::cout << daemon::to_json(config).dump(2) << "\n";
     return 0;
@@ -90,11 +96,16 @@ int cmd_daemon(int argc, char** argv) {
   std::optional<models::FaultSet> inject;
   if (args.has("inject")) inject = models::FaultSet::parse(*args.get("inject"));
 
+  // systemd's notification socket and watchdog, read (and unset, so the evolution
+  // children do not inherit them) before any thread starts
+  daemon::ServiceNotifier notifier = daemon::ServiceNotifier::from_environment();
+
   // Signals go to the main thread only, through sigwait; every thread inherits the mask.
   sigset_t stop_signals;
   sigemptyset(&stop_signals);
   sigaddset(&stop_signals, SIGTERM);
   sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGHUP);  // reload
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   const auto model = load_model_or_default(config.model_path);
@@ -121,20 +132,56 @@ int cmd_daemon(int argc, char** argv) {
                              {"time_scale", fixed(config.loop.time_scale, 2)}, {"archive", archive.path()},
                              {"fallback", daemon::to_string(config.loop.fallback)},
                              {"genome", config.genome_path.empty() ? "-" : config.genome_path}});
+  // SIGHUP: what can change at run time (docs/daemon.md, "Reload"). The API server adds
+  // its own listener here (e.g. keys {"api.token_file"}, re-reading the token).
+  daemon::ConfigReloader reloader(args.has("config") ? *args.get("config") : "", config, prepare);
+  double summary_interval_s = config.summary_interval_s;
+  reloader.add_listener({"log", {"log_level"}, [](const daemon::DaemonConfig& c) {
+                           log::set_level(log::level_from_string(c.log_level));
+                         }});
+  reloader.add_listener({"summary", {"summary_interval_s"},
+                         [&summary_interval_s](const daemon::DaemonConfig& c) { summary_interval_s = c.summary_interval_s; }});
+  reloader.add_listener({"supervisor", daemon::kReloadableRecoveryKeys,
+                         [&supervisor](const daemon::DaemonConfig& c) { supervisor.set_recovery_config(c.recovery); }});
+
   supervisor.deploy_intact(start_genome);
   loop.start();
   supervisor.start();
+  std::optional<daemon::WatchdogFeeder> watchdog;
+  if (const auto timeout = notifier.watchdog_timeout()) watchdog.emplace(notifier, *timeout / 2);
+  if (notifier.enabled())
+    log::info("service.notify", {{"socket", notifier.socket_name()},
+                                 {"watchdog_s", watchdog ? fixed(notifier.watchdog_timeout()->count() / 1e6, 3) : "-"}});
+  const auto service_status = [&] { return daemon::service_status_line(loop.status(), supervisor.counters()); };
 
   const auto started = Clock::now();
   auto last_summary = started;
   int stop_signal = 0;
+  bool ready = false;
   while (true) {
-    const timespec wait{0, 200'000'000};
+    // the wait is short enough for the watchdog's pings to stay on time
+    long wait_ns = 200'000'000;
+    if (watchdog) wait_ns = std::min<long>(wait_ns, std::chrono::nanoseconds(watchdog->period()).count() / 4);
+    const timespec wait{0, wait_ns};
     const int sig = sigtimedwait(&stop_signals, nullptr, &wait);
     if (sig == SIGTERM || sig == SIGINT) {
       stop_signal = sig;
       break;
     }
+    if (sig == SIGHUP) {
+      if (reloader.path().empty()) {
+        log::warn("config.reload_skipped", {{"note", "started without --config: nothing to re-read"}});
+      } else {
+        notifier.reloading();
+        reloader.reload();
+        notifier.ready(service_status());
+      }
+    }
+    if (!ready && loop.status().ticks > 0) {  // the loop runs: the service is up
+      ready = true;
+      notifier.ready(service_status());
+    }
+    if (watchdog && ready) watchdog->poll(Clock::now(), loop.status());
     const double wall_s = std::chrono::duration<double>(Clock::now() - started).count();
     if (run_for > 0 && wall_s >= run_for) break;
     const daemon::LoopStatus s = loop.status();
@@ -147,7 +194,7 @@ int cmd_daemon(int argc, char** argv) {
       }
       inject.reset();
     }
-    if (std::chrono::duration<double>(Clock::now() - last_summary).count() >= config.summary_interval_s) {
+    if (std::chrono::duration<double>(Clock::now() - last_summary).count() >= summary_interval_s) {
       last_summary = Clock::now();
       const auto c = supervisor.counters();
       const auto truth = sim->truth();
@@ -158,8 +205,10 @@ int cmd_daemon(int argc, char** argv) {
                             {"genome_distance_m", fixed(c.running_distance_m, 3)},
                             {"walked_m", fixed(truth.forward_m, 3)}, {"falls", std::to_string(truth.falls)},
                             {"child", c.child_pid ? std::to_string(*c.child_pid) : "-"}});
+      notifier.status(daemon::service_status_line(s, c));
     }
   }
+  notifier.stopping();
   log::info("daemon.stopping", {{"signal", stop_signal ? strsignal(stop_signal) : "run-for"}});
   supervisor.stop();
   loop.stop();

@@ -157,6 +157,11 @@ json to_json(const DaemonConfig& c) {
             {"seed", c.recovery.seed}, {"max_restarts", c.recovery.max_restarts},
             {"restart_backoff_s", c.recovery.restart_backoff_s}, {"hang_timeout_s", c.recovery.hang_timeout_s},
             {"nice", c.recovery.child_nice}, {"work_dir", c.recovery.work_dir}}},
+          {"detector",
+           {{"window_ticks", c.detector.window_ticks}, {"confirm_evaluations", c.detector.confirm_evaluations},
+            {"clear_evaluations", c.detector.clear_evaluations},
+            {"tracking_error_units", c.detector.tracking_error_units}, {"frozen_ticks", c.detector.frozen_ticks},
+            {"noise_factor", c.detector.noise_factor}}},
           {"log_level", c.log_level},
           {"summary_interval_s", c.summary_interval_s}};
 }

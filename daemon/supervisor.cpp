@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <utility>
 
 #include "daemon/log.hpp"
 #include "daemon/run_config.hpp"
@@ -211,6 +212,11 @@ SupervisorCounters Supervisor::counters() const {
   return c;
 }
 
+void Supervisor::set_recovery_config(const RecoveryConfig& next) {
+  std::lock_guard lock(mutex_);
+  next_config_ = next;
+}
+
 void Supervisor::run() {
   while (!stop_) {
     try {
@@ -315,6 +321,14 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
   }
   restart_pending_ = false;
   end_recovery(storage::RunStatus::stopped);
+  {
+    std::lock_guard lock(mutex_);  // a reloaded configuration starts with a new recovery
+    if (next_config_) {
+      next_config_->work_dir = config_.work_dir;
+      next_config_->regait_binary = config_.regait_binary;
+      config_ = *std::exchange(next_config_, std::nullopt);
+    }
+  }
   condition_ = condition;
   {
     std::lock_guard lock(mutex_);

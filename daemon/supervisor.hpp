@@ -82,6 +82,9 @@ class Supervisor {
   void clear_injected(const models::FaultSet& faults);
 
   SupervisorCounters counters() const;
+  // Any thread (SIGHUP reload): `next` is used from the next recovery on; a recovery
+  // under way keeps the settings it started with. work_dir and regait_binary are kept.
+  void set_recovery_config(const RecoveryConfig& next);
   // The outcome of `genome` on `faults` (cached; deterministic).
   evolution::Outcome evaluate(const evolution::Genome& genome, const models::FaultSet& faults);
 
@@ -114,6 +117,7 @@ class Supervisor {
   std::map<std::pair<std::string, std::string>, std::int64_t> open_events_;  // (target, kind) -> id
   std::map<std::pair<std::string, std::string>, std::int64_t> injected_events_;
   std::map<std::string, evolution::Outcome> outcomes_;  // hash + "|" + condition
+  std::optional<RecoveryConfig> next_config_;           // set_recovery_config, taken by a new recovery
 
   // supervisor thread only
   std::vector<models::Fault> diagnosed_;
