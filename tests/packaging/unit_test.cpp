@@ -1,0 +1,99 @@
+// packaging/regait.service under systemd's own checker: `systemd-analyze security
+// --offline=yes` must rate its exposure 2.5 or less, and `systemd-analyze verify` must
+// accept it. Skipped (with a message) only where systemd-analyze is missing.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ShellResult {
+  int status = -1;
+  std::string output;  // stdout and stderr
+};
+
+ShellResult run(const std::string& command) {
+  ShellResult r;
+  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
+  std::array<char, 4096> buffer{};
+  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe)) r.output.append(buffer.data(), n);
+  const int raw = ::pclose(pipe);
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  return r;
+}
+
+bool have_systemd_analyze() { return run("command -v systemd-analyze").status == 0; }
+
+std::string read(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("regait-packaging-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// "→ Overall exposure level for regait.service: 1.9 OK"
+double exposure(const std::string& output) {
+  const std::regex overall(R"(Overall exposure level for [^:]+: ([0-9]+\.[0-9]+))");
+  std::smatch m;
+  if (!std::regex_search(output, m, overall)) return -1;
+  return std::stod(m[1]);
+}
+
+TEST(Unit, SecurityExposureIsAtMost2_5) {
+  if (!have_systemd_analyze()) GTEST_SKIP() << "systemd-analyze is missing (Debian package systemd): not checked";
+  for (const char* unit : {REGAIT_PACKAGED_UNIT, REGAIT_INSTALLED_UNIT}) {
+    const ShellResult r = run(std::string("systemd-analyze security --offline=yes --no-pager ") + unit);
+    const double score = exposure(r.output);
+    ASSERT_GE(score, 0) << "no overall exposure in the output of systemd-analyze for " << unit << ":\n" << r.output;
+    EXPECT_LE(score, 2.5) << unit << ":\n" << r.output;
+    std::cerr << unit << ": exposure " << score << "\n";
+  }
+}
+
+TEST(Unit, SaysWhatTheDaemonNeeds) {
+  const std::string unit = read(REGAIT_PACKAGED_UNIT);
+  for (const char* line :
+       {"Type=notify\n", "NotifyAccess=main\n", "WatchdogSec=", "Restart=on-failure\n", "StateDirectory=regait\n",
+        "ExecReload=/bin/kill -HUP $MAINPID\n", "CapabilityBoundingSet=CAP_SYS_NICE\n",
+        "AmbientCapabilities=CAP_SYS_NICE\n", "RestrictRealtime=no\n", "DevicePolicy=closed\n",
+        "ExecStart=/usr/local/bin/regait daemon --config /etc/regait/regait.json\n"})
+    EXPECT_NE(unit.find(line), std::string::npos) << line;
+  // the installed copy names where `make install` puts the binary
+  const std::string installed = read(REGAIT_INSTALLED_UNIT);
+  EXPECT_NE(installed.find(std::string("ExecStart=") + REGAIT_INSTALL_BINDIR + "/regait daemon --config "),
+            std::string::npos)
+      << installed;
+}
+
+// verify wants the ExecStart binary to exist: a copy of the installed unit runs the built one.
+TEST(Unit, SystemdAnalyzeVerifyAcceptsIt) {
+  if (!have_systemd_analyze()) GTEST_SKIP() << "systemd-analyze is missing (Debian package systemd): not checked";
+  const fs::path dir = scratch("verify");
+  std::string unit = read(REGAIT_INSTALLED_UNIT);
+  const std::string exec = std::string(REGAIT_INSTALL_BINDIR) + "/regait daemon";
+  const auto at = unit.find(exec);
+  ASSERT_NE(at, std::string::npos);
+  unit.replace(at, exec.size(), std::string(REGAIT_BINARY) + " daemon");
+  std::ofstream(dir / "regait.service") << unit;
+  const ShellResult r = run("systemd-analyze verify --man=no " + (dir / "regait.service").string());
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(r.output.find("regait.service"), std::string::npos) << "no complaint about the unit:\n" << r.output;
+}
+
+}  // namespace
