@@ -24,6 +24,8 @@ elseif(NOT REGAIT_SANITIZE STREQUAL "")
   message(FATAL_ERROR "REGAIT_SANITIZE must be empty, address or thread, not '${REGAIT_SANITIZE}'")
 endif()
 
+include(GNUInstallDirs)  # install paths, for packaging/ and its tests
+
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -41,6 +43,7 @@ add_subdirectory(sim)
 add_subdirectory(storage)
 add_subdirectory(hal)
 add_subdirectory(daemon)
+add_subdirectory(packaging)
 
 enable_testing()
 add_subdirectory(tests)

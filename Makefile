@@ -2,9 +2,14 @@
 #   make run    install missing packages, build, run the demonstration
 #   make test   install missing packages, build, run the whole test suite
 # SANITIZE=1 builds with AddressSanitizer + UBSan, SANITIZE=thread with TSan.
+#   make install    the binary, systemd unit, default config, API token and models
+#                   (PREFIX=/usr/local, DESTDIR= for staging; README "Install on a robot")
+#   make uninstall  removes what install put there, keeps /etc/regait and /var/lib/regait
 
 SANITIZE ?=
 JOBS     ?= $(shell nproc)
+PREFIX   ?= /usr/local
+DESTDIR  ?=
 
 ifeq ($(SANITIZE),1)
   BUILD_DIR := build-asan
@@ -19,7 +24,7 @@ endif
 
 REGAIT := $(BUILD_DIR)/daemon/regait
 
-.PHONY: all deps configure build run test bench clean
+.PHONY: all deps configure build run test bench clean install uninstall
 
 all: build
 
@@ -55,6 +60,18 @@ test: build
 
 bench: build
 	./bench/run.sh $(BUILD_DIR)
+
+# The prefix is compiled in (where the installed binary finds its models), so install
+# configures the build directory with it and rebuilds what depends on it.
+install: configure
+	cmake -S . -B $(BUILD_DIR) -DCMAKE_INSTALL_PREFIX=$(PREFIX) >/dev/null
+	cmake --build $(BUILD_DIR) -j $(JOBS) --target regait
+	DESTDIR=$(DESTDIR) cmake --install $(BUILD_DIR)
+	@echo "--- installed under $(DESTDIR)$(PREFIX); next: systemctl daemon-reload && systemctl enable --now regait"
+	@echo "    logs: journalctl -u regait; API token: /etc/regait/api.token (root:regait 0640)"
+
+uninstall:
+	DESTDIR=$(DESTDIR) ./packaging/uninstall.sh $(BUILD_DIR)
 
 clean:
 	rm -rf build build-asan build-tsan
