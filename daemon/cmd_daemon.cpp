@@ -55,7 +55,9 @@ int cmd_daemon(int argc, char** argv) {
   ArgParser args("daemon",
                  "Runs the robot: the best controller through the HAL at a fixed rate, the fault\n"
                  "detector on every frame, and recovery by off-line evolution on the damaged model\n"
-                 "with hot-swapping (docs/daemon.md). SIGTERM or SIGINT stop it cleanly.");
+                 "with hot-swapping (docs/daemon.md). SIGTERM or SIGINT stop it cleanly; SIGHUP\n"
+                 "re-reads --config and applies what can change at run time. Under systemd it\n"
+                 "reports readiness and feeds the watchdog ($NOTIFY_SOCKET, $WATCHDOG_USEC).");
   args.positional("", "", 0, 0)
       .option("config", "FILE", "daemon configuration (JSON, docs/daemon.md); default: built-in defaults")
       .option("archive", "FILE", "genome archive (overrides the configuration)")
@@ -172,9 +174,9 @@ int cmd_daemon(int argc, char** argv) {
       if (reloader.path().empty()) {
         log::warn("config.reload_skipped", {{"note", "started without --config: nothing to re-read"}});
       } else {
-        notifier.reloading();
+        if (ready) notifier.reloading();  // before READY=1 systemd is still waiting for it
         reloader.reload();
-        notifier.ready(service_status());
+        if (ready) notifier.ready(service_status());
       }
     }
     if (!ready && loop.status().ticks > 0) {  // the loop runs: the service is up

@@ -35,6 +35,21 @@ TEST(DaemonConfig, DefaultsAndValues) {
   EXPECT_EQ(to_json(e), to_json(d));
 }
 
+// Every key the parser takes comes back out of to_json with its value: SIGHUP reload
+// (daemon/reload.cpp) diffs and merges configurations through to_json.
+TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
+  const json every = json::parse(R"({
+    "rate_hz": 100.0, "time_scale": 2.0, "fallback": "torque_off", "realtime": false, "realtime_priority": 30,
+    "hal": {"backend": "sim", "model": "m.json", "reset_after_fall_s": 3.0},
+    "archive": "a.db", "genome": "g.genome", "evaluation": "paper",
+    "recovery": {"budget_minutes": 2.0, "margin": 0.1, "threads": 2, "population": 64, "seed": 9,
+                 "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "nice": 10},
+    "detector": {"window_ticks": 100, "confirm_evaluations": 4, "clear_evaluations": 30,
+                 "tracking_error_units": 5.0, "frozen_ticks": 70, "noise_factor": 6.0},
+    "log_level": "debug", "summary_interval_s": 5.0})");
+  EXPECT_EQ(to_json(daemon_config_from_json(every)), every);
+}
+
 TEST(DaemonConfig, BadValuesAreRefusedNamingTheField) {
   EXPECT_EQ(refusal(R"({"rate_hz": 0})"), "daemon config: rate_hz: expected a number in 1..2000, got 0");
   EXPECT_EQ(refusal(R"({"rate": 1})"), "daemon config: rate: unknown key");
