@@ -1,9 +1,11 @@
 #!/bin/sh
 # Installs the Debian packages regait needs to build and test, only those missing.
-# Used by `make run` and `make test`; safe to run again.
+# Used by `make run` and `make test`; safe to run again. systemd: systemd-analyze for
+# tests/packaging (the unit check), systemd-sysusers for `make install`.
 set -eu
 PACKAGES="g++ cmake ninja-build pkg-config libode-dev libeigen3-dev libboost-dev \
-nlohmann-json3-dev libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev"
+nlohmann-json3-dev libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev \
+systemd"
 
 missing=""
 for p in $PACKAGES; do
