@@ -33,12 +33,12 @@ void atomic_max(std::atomic<double>& a, double v) noexcept {
 }  // namespace
 
 DeployedController::DeployedController(evolution::Genome g, const sim::EvaluationConfig& config,
-                                       const evolution::JointMirror& joint_mirror)
+                                       const evolution::JointLayout& joint_layout)
     : genome(std::move(g)),
       hash(evolution::content_hash(genome)),
       program(std::make_shared<const evolution::Program>(genome)),
       settings(config.controller),
-      mirror(joint_mirror) {
+      mirror(joint_layout) {
   // the loop builds its controller from these on the tick, where it must not throw
   evolution::VrmController check(program, settings, mirror);
 }

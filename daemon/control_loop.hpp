@@ -34,12 +34,12 @@ namespace regait::daemon {
 // (so the robot runs exactly what the simulator scored). Immutable once built.
 struct DeployedController {
   DeployedController(evolution::Genome genome, const sim::EvaluationConfig& config,
-                     const evolution::JointMirror& mirror = evolution::JointMirror::identity());
+                     const evolution::JointLayout& mirror = evolution::JointLayout::identity());
   evolution::Genome genome;
   std::string hash;  // content hash
   std::shared_ptr<const evolution::Program> program;
   evolution::VrmSettings settings;
-  evolution::JointMirror mirror;
+  evolution::JointLayout mirror;
 };
 
 enum class FallbackPolicy { hold_stand, torque_off };

@@ -105,7 +105,7 @@ std::vector<evolution::Genome> Supervisor::archived_candidates(const models::Fau
 void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason) {
   const double before = running_ ? running_outcome_.fitness : 0.0;
   const bool had = running_.has_value();
-  loop_.deploy(std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_mirror(*model_)));
+  loop_.deploy(std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_layout(*model_)));
   running_ = genome;
   running_outcome_ = outcome;
   const std::string hash = evolution::content_hash(genome);

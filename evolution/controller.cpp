@@ -114,27 +114,45 @@ void validate(const VrmSettings& settings) {
   if (!(settings.units_per_register > 0) || !std::isfinite(settings.units_per_register)) {
     throw std::invalid_argument("units_per_register must be > 0, got " + std::to_string(settings.units_per_register));
   }
+  if (settings.flat_feet && settings.origin != StateOrigin::start_pose) {
+    throw std::invalid_argument("flat_feet needs state_origin start_pose (the couplings add offsets from it)");
+  }
   if (settings.clock_period < 0) {
     throw std::invalid_argument("clock_period must be >= 0, got " + std::to_string(settings.clock_period));
   }
 }
 
-JointMirror JointMirror::identity() noexcept {
-  JointMirror m;
+JointLayout JointLayout::identity() noexcept {
+  JointLayout m;
   for (int j = 0; j < kJointCount; ++j) m.partner[j] = static_cast<std::uint8_t>(j);
   m.primary.fill(true);
-  return m;
+  return m;  // couplings all 0
 }
 
 VrmController::VrmController(std::shared_ptr<const Program> program, const VrmSettings& settings,
-                             const JointMirror& mirror)
-    : program_(std::move(program)), settings_(settings), mirror_(settings.mirror ? mirror : JointMirror::identity()) {
+                             const JointLayout& layout)
+    : program_(std::move(program)), settings_(settings), layout_(layout) {
+  if (!settings_.mirror) {
+    layout_.partner = JointLayout::identity().partner;
+    layout_.primary = JointLayout::identity().primary;
+  }
+  if (!settings_.flat_feet) layout_.couplings.fill(0);
+  for (int j = 0; j < kJointCount; ++j) {
+    if (layout_.couplings[j] > JointLayout::kMaxCouplings) {
+      throw std::invalid_argument("VrmController: joint " + std::to_string(j) + " has too many couplings");
+    }
+    for (int c = 0; c < layout_.couplings[j]; ++c) {
+      if (layout_.above[j][c] >= kJointCount || layout_.above[j][c] == j) {
+        throw std::invalid_argument("VrmController: joint " + std::to_string(j) + " is coupled to a bad joint");
+      }
+    }
+  }
   if (!program_) throw std::invalid_argument("VrmController: program is null");
   for (int j = 0; j < kJointCount; ++j) {
-    const int partner = mirror_.partner[j];
+    const int partner = layout_.partner[j];
     const bool paired = partner != j;
-    if (partner >= kJointCount || mirror_.partner[partner] != j ||
-        (paired && mirror_.primary[j] == mirror_.primary[partner]) || (!paired && !mirror_.primary[j])) {
+    if (partner >= kJointCount || layout_.partner[partner] != j ||
+        (paired && layout_.primary[j] == layout_.primary[partner]) || (!paired && !layout_.primary[j])) {
       throw std::invalid_argument("VrmController: joint mirror is not a pairing with one primary side (joint " +
                                   std::to_string(j) + ")");
     }
@@ -150,6 +168,7 @@ void VrmController::reset(const JointUnits& start) noexcept {
   origin_ = settings_.origin == StateOrigin::start_pose ? start : JointUnits{};
   from_ = start;
   next_ = start;
+  from_posture_ = next_posture_ = posture_of(start);
   tick_in_transition_ = 0;
   phase_ = 0;
   unchanged_runs_ = 0;
@@ -169,6 +188,18 @@ void VrmController::run_program(const JointUnits& inputs, double phase) noexcept
   program_->run(regs_);
 }
 
+JointUnits VrmController::posture_of(const JointUnits& state) const noexcept {
+  JointUnits posture = state;
+  for (int j = 0; j < kJointCount; ++j) {
+    for (int c = 0; c < layout_.couplings[j]; ++c) {
+      const int above = layout_.above[j][c];
+      posture[j] -= state[above] - origin_[above];
+    }
+    posture[j] = std::clamp(posture[j], 0.0, kMaxUnits);
+  }
+  return posture;
+}
+
 void VrmController::step(const JointUnits& measured, ServoTargets& targets) noexcept {
   if (tick_in_transition_ == 0) {
     JointUnits inputs;
@@ -185,10 +216,10 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
       // The other side: the same program on the mirrored state, half a cycle later; a
       // right joint takes what it computes for the left partner.
       JointUnits mirrored;
-      for (int j = 0; j < kJointCount; ++j) mirrored[j] = inputs[mirror_.partner[j]];
+      for (int j = 0; j < kJointCount; ++j) mirrored[j] = inputs[layout_.partner[j]];
       run_program(mirrored, phase + std::numbers::pi);
       for (int j = 0; j < kJointCount; ++j) {
-        if (!mirror_.primary[j]) outputs_[j] = regs_[kFirstWorkRegister + mirror_.partner[j]];
+        if (!layout_.primary[j]) outputs_[j] = regs_[kFirstWorkRegister + layout_.partner[j]];
       }
     }
     // the outputs become the next internal state, kept continuous
@@ -198,9 +229,11 @@ void VrmController::step(const JointUnits& measured, ServoTargets& targets) noex
       if (std::isfinite(units)) next_[j] = std::clamp(units, 0.0, kMaxUnits);
     }
     unchanged_runs_ = from_ == next_ ? unchanged_runs_ + 1 : 0;
+    from_posture_ = next_posture_;
+    next_posture_ = posture_of(next_);
   }
   ++tick_in_transition_;
-  interpolate(from_, next_, tick_in_transition_, settings_.transition_ticks, targets);
+  interpolate(from_posture_, next_posture_, tick_in_transition_, settings_.transition_ticks, targets);
   if (tick_in_transition_ == settings_.transition_ticks) tick_in_transition_ = 0;
 }
 

@@ -65,22 +65,32 @@ struct VrmSettings {
   // side's joints; each right joint takes what the program computes for its left partner
   // from the mirrored state half a clock cycle later. false: all 12 outputs are used.
   bool mirror = true;
+  // Feet kept flat (docs/decisions.md, "Flat feet"): each ankle's target adds the
+  // negative offsets of the joints above it in its plane (ankle pitch: hip pitch and knee;
+  // ankle roll: hip roll), so the program's ankle outputs are the sole's tilt from flat.
+  bool flat_feet = false;
 
   friend bool operator==(const VrmSettings&, const VrmSettings&) = default;
 };
 
-// Which joint mirrors which: partner[j] is joint j's counterpart on the other side (j
-// itself for a joint without one); a primary joint takes the program's own output, the
-// others their partner's output of the mirrored run. sim::joint_mirror builds it from a
+// What a VRM controller knows of the robot's joints; sim::joint_layout builds it from a
 // model's joint names.
-struct JointMirror {
+// Mirror: partner[j] is joint j's counterpart on the other side (j itself for a joint
+// without one); a primary joint takes the program's own output, the others their
+// partner's output of the mirrored run.
+// Flat feet: joint j's target offset is its state's offset plus, for each of its
+// `couplings`, -1 x the offset of joint `above` (the chain from the hip to that ankle).
+struct JointLayout {
+  static constexpr int kMaxCouplings = 2;
   std::array<std::uint8_t, kJointCount> partner{};
   std::array<bool, kJointCount> primary{};
-  static JointMirror identity() noexcept;  // every joint its own partner, all primary
+  std::array<std::array<std::uint8_t, kMaxCouplings>, kJointCount> above{};
+  std::array<std::uint8_t, kJointCount> couplings{};  // 0..kMaxCouplings
+  static JointLayout identity() noexcept;  // every joint its own partner, all primary, no coupling
 };
 
 // Throws std::invalid_argument naming the bad field (transition_ticks < 1,
-// units_per_register not > 0, clock_period < 0).
+// units_per_register not > 0, clock_period < 0, flat_feet without the start-pose origin).
 void validate(const VrmSettings& settings);
 
 // The VRM controller (DESIGN.md section 3): every `transition_ticks` ticks, the program
@@ -93,26 +103,31 @@ class VrmController final : public Controller {
   // inputs, a non-finite measurement is replaced by the internal state. `mirror` is used
   // only with settings.mirror.
   VrmController(std::shared_ptr<const Program> program, const VrmSettings& settings,
-                const JointMirror& mirror = JointMirror::identity());
+                const JointLayout& layout = JointLayout::identity());
   void reset(const JointUnits& start) noexcept override;
   void step(const JointUnits& measured, ServoTargets& targets) noexcept override;
   // Commanded inputs and the program mapped the state onto itself (with the clock: for
   // a whole clock cycle, after which everything repeats).
   bool holds_posture() const noexcept override;
 
+  // The internal state (the program's coordinates); with flat feet, the targets are
+  // computed from it.
   const JointUnits& state() const noexcept { return next_; }
 
  private:
   // Loads the registers from `inputs` (offsets in register units) and the clock at
   // `phase` (radians; no clock: 0), runs the program once.
   void run_program(const JointUnits& inputs, double phase) noexcept;
+  // The posture the servos are sent to for internal state `state`.
+  JointUnits posture_of(const JointUnits& state) const noexcept;
 
   std::shared_ptr<const Program> program_;
   VrmSettings settings_;
-  JointMirror mirror_;
+  JointLayout layout_;
   JointUnits origin_{};  // units subtracted from the state before a run, added back after
   JointUnits from_{};   // posture at the start of the current transition
   JointUnits next_{};   // posture at its end: the internal state
+  JointUnits from_posture_{}, next_posture_{};  // what the servos get: posture_of(from_, next_)
   int tick_in_transition_ = 0;
   int phase_ = 0;        // program runs since reset, modulo clock_period
   int unchanged_runs_ = 0;  // consecutive runs that left the posture as it was

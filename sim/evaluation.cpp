@@ -223,12 +223,18 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
 SimEvaluator::SimEvaluator(std::shared_ptr<const models::RobotModel> model, EvaluationConfig config)
     : model_(std::move(model)), config_(std::move(config)) {}
 
-evolution::JointMirror joint_mirror(const models::RobotModel& model) {
+evolution::JointLayout joint_layout(const models::RobotModel& model) {
   if (model.joints.size() != static_cast<std::size_t>(evolution::kJointCount)) {
-    throw std::invalid_argument("joint_mirror: the model has " + std::to_string(model.joints.size()) +
+    throw std::invalid_argument("joint_layout: the model has " + std::to_string(model.joints.size()) +
                                 " joints, the VRM drives " + std::to_string(evolution::kJointCount));
   }
-  evolution::JointMirror mirror = evolution::JointMirror::identity();
+  evolution::JointLayout layout = evolution::JointLayout::identity();
+  const auto index_of = [&](const std::string& name) {
+    for (int j = 0; j < evolution::kJointCount; ++j) {
+      if (model.joints[j].name == name) return j;
+    }
+    return -1;
+  };
   const auto stem_of = [](const std::string& name, char side) -> std::string {
     const bool has_side = name.size() > 2 && name[name.size() - 2] == '_' && name.back() == side;
     return has_side ? name.substr(0, name.size() - 2) : std::string();
@@ -236,20 +242,33 @@ evolution::JointMirror joint_mirror(const models::RobotModel& model) {
   for (int l = 0; l < evolution::kJointCount; ++l) {
     const std::string stem = stem_of(model.joints[l].name, 'l');
     if (stem.empty()) continue;
-    for (int r = 0; r < evolution::kJointCount; ++r) {
-      if (stem_of(model.joints[r].name, 'r') != stem) continue;
-      mirror.partner[l] = static_cast<std::uint8_t>(r);
-      mirror.partner[r] = static_cast<std::uint8_t>(l);
-      mirror.primary[r] = false;
-    }
+    const int r = index_of(stem + "_r");
+    if (r < 0) continue;
+    layout.partner[l] = static_cast<std::uint8_t>(r);
+    layout.partner[r] = static_cast<std::uint8_t>(l);
+    layout.primary[r] = false;
   }
-  return mirror;
+  // Flat feet: each ankle against the joints above it in its plane, on each side.
+  const auto couple = [&](const std::string& ankle, std::initializer_list<std::string> above) {
+    const int a = index_of(ankle);
+    if (a < 0) return;
+    for (const std::string& name : above) {
+      const int j = index_of(name);
+      if (j < 0) continue;
+      layout.above[a][layout.couplings[a]++] = static_cast<std::uint8_t>(j);
+    }
+  };
+  for (const std::string side : {"_l", "_r"}) {
+    couple("ankle_pitch" + side, {"hip_pitch" + side, "knee" + side});
+    couple("ankle_roll" + side, {"hip_roll" + side});
+  }
+  return layout;
 }
 
 evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config,
                                              const models::RobotModel& model) {
   return evolution::VrmController(std::make_shared<const evolution::Program>(genome), config.controller,
-                                  joint_mirror(model));
+                                  joint_layout(model));
 }
 
 evolution::Outcome SimEvaluator::evaluate(const evolution::Genome& genome) const {

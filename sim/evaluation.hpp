@@ -61,9 +61,11 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
                                 TickObserver* observer = nullptr, int ticks_override = -1);
 
 // The VRM controller an evaluation with `config` runs for `genome`.
-// Pairs the joints named <stem>_l and <stem>_r (the _l one primary); any other joint is
-// its own partner. Throws std::invalid_argument for a model without exactly 12 joints.
-evolution::JointMirror joint_mirror(const models::RobotModel& model);
+// Mirror: pairs the joints named <stem>_l and <stem>_r (the _l one primary); any other
+// joint is its own partner. Flat feet: ankle_pitch_<side> against hip_pitch_<side> and
+// knee_<side>, ankle_roll_<side> against hip_roll_<side>, where the model has them.
+// Throws std::invalid_argument for a model without exactly 12 joints.
+evolution::JointLayout joint_layout(const models::RobotModel& model);
 
 // The VRM controller of `genome` with the configuration's settings on `model`'s joints.
 evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config,

@@ -120,6 +120,9 @@ EvaluationConfig evaluation_config_from_json(const json& section, const Evaluati
       c.controller.units_per_register = read_number(v, key, 1e-3, 255);
     } else if (key == "clock_period") {
       c.controller.clock_period = read_int(v, key, 0, 10'000);
+    } else if (key == "flat_feet") {
+      if (!v.is_boolean()) fail(key, "expected true or false, got " + shown(v));
+      c.controller.flat_feet = v.get<bool>();
     } else if (key == "mirror") {
       if (!v.is_boolean()) fail(key, "expected true or false, got " + shown(v));
       c.controller.mirror = v.get<bool>();
@@ -150,6 +153,11 @@ EvaluationConfig evaluation_config_from_json(const json& section, const Evaluati
       fail(key, "unknown key");
     }
   }
+  try {
+    evolution::validate(c.controller);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(std::string("evaluation: ") + e.what());
+  }
   return c;
 }
 
@@ -163,6 +171,7 @@ json to_json(const EvaluationConfig& c) {
       {"units_per_register", c.controller.units_per_register},
       {"clock_period", c.controller.clock_period},
       {"mirror", c.controller.mirror},
+      {"flat_feet", c.controller.flat_feet},
       {"fall_height_fraction", c.fall_height_fraction},
       {"fall_tilt_deg", c.fall_tilt_rad / kDegree},
       {"step_min_air_ticks", c.step_min_air_ticks},

@@ -313,8 +313,8 @@ TEST(VrmClock, HoldsPostureOnlyAfterAWholeCycleUnchanged) {
 // ---------------------------------------------------------------- mirror
 
 // elvina's layout: 5 left leg joints, 5 right, shoulder_l, shoulder_r.
-JointMirror legs_mirror() {
-  JointMirror m = JointMirror::identity();
+JointLayout legs_layout() {
+  JointLayout m = JointLayout::identity();
   const int pairs[6][2] = {{0, 5}, {1, 6}, {2, 7}, {3, 8}, {4, 9}, {10, 11}};
   for (const auto& [l, r] : pairs) {
     m.partner[l] = static_cast<std::uint8_t>(r);
@@ -330,7 +330,7 @@ TEST(VrmMirror, RightJointsRunHalfACycleLaterOnTheMirroredState) {
   settings.mirror = true;
   // r12 = (r0 - r0) + r24 = sin(phase); r13 = r5 + (r1 - r1): hip_pitch_l follows hip_roll_r's state
   VrmController controller(program_of("0, 0, 2, 12,\n24, 12, 1, 12,\n1, 1, 2, 13,\n5, 13, 1, 13,"), settings,
-                           legs_mirror());
+                           legs_layout());
   controller.reset(filled(128.0));
   ServoTargets targets{};
   const auto expect_state = [&](int joint, double units) {
@@ -354,7 +354,7 @@ TEST(VrmMirror, RightJointsRunHalfACycleLaterOnTheMirroredState) {
 TEST(VrmMirror, WithoutMirrorEveryOutputIsTheProgramsOwn) {
   VrmSettings settings = paper_vrm(1, ControllerInputs::commanded, StateOrigin::start_pose);
   settings.clock_period = 4;
-  VrmController controller(program_of("0, 0, 2, 17,\n25, 17, 1, 17,"), settings, legs_mirror());  // r17 = cos
+  VrmController controller(program_of("0, 0, 2, 17,\n25, 17, 1, 17,"), settings, legs_layout());  // r17 = cos
   controller.reset(filled(128.0));
   ServoTargets targets{};
   controller.step(kUnused, targets);
@@ -362,16 +362,42 @@ TEST(VrmMirror, WithoutMirrorEveryOutputIsTheProgramsOwn) {
   EXPECT_NEAR(controller.state()[0], 128.0, 1e-12);
 }
 
+TEST(VrmFlatFeet, AnklesTakeTheNegativeOfTheJointsAboveThem) {
+  VrmSettings settings = paper_vrm(1, ControllerInputs::commanded, StateOrigin::start_pose);
+  settings.units_per_register = 10;
+  settings.flat_feet = true;
+  JointLayout layout = JointLayout::identity();
+  layout.above[3] = {1, 2};  // ankle_pitch_l against hip_pitch_l and knee_l
+  layout.couplings[3] = 2;
+  // r13 = r10 / r10 = 0/0 = 1 (hip pitch +10 units); r14 = r13 + r13 (knee +20)
+  VrmController controller(program_of("10, 10, 4, 13,\n13, 13, 1, 14,"), settings, layout);
+  controller.reset(filled(100.0));
+  ServoTargets targets{};
+  controller.step(kUnused, targets);
+  EXPECT_NEAR(controller.state()[3], 100.0, 1e-12);  // the program left the ankle's state alone
+  EXPECT_EQ(targets[1], 110);
+  EXPECT_EQ(targets[2], 120);
+  EXPECT_EQ(targets[3], 70);  // 100 - 10 - 20: the sole stays flat
+  settings.flat_feet = false;
+  VrmController plain(program_of("10, 10, 4, 13,\n13, 13, 1, 14,"), settings, layout);
+  plain.reset(filled(100.0));
+  plain.step(kUnused, targets);
+  EXPECT_EQ(targets[3], 100);
+  settings.flat_feet = true;
+  settings.origin = StateOrigin::zero;
+  EXPECT_THROW(VrmController(program_of(""), settings, layout), std::invalid_argument);
+}
+
 TEST(VrmMirror, RejectsAMapThatIsNotAPairing) {
   VrmSettings settings = paper_vrm(1);
   settings.mirror = true;
-  JointMirror one_way = JointMirror::identity();
+  JointLayout one_way = JointLayout::identity();
   one_way.partner[0] = 5;  // 5 does not point back
   EXPECT_THROW(VrmController(std::make_shared<const Program>(), settings, one_way), std::invalid_argument);
-  JointMirror both_primary = legs_mirror();
+  JointLayout both_primary = legs_layout();
   both_primary.primary[5] = true;
   EXPECT_THROW(VrmController(std::make_shared<const Program>(), settings, both_primary), std::invalid_argument);
-  EXPECT_NO_THROW(VrmController(std::make_shared<const Program>(), settings, legs_mirror()));
+  EXPECT_NO_THROW(VrmController(std::make_shared<const Program>(), settings, legs_layout()));
 }
 
 // ---------------------------------------------------------------- gait tables

@@ -33,19 +33,33 @@ constexpr const char* kSteppingInPlace =
     "40: 144 112 96 112 112 112 98 124 98 144 128 128\n"
     "20: 144 112 96 112 112 112 112 96 112 144 128 128\n";
 
-TEST(Evaluation, JointMirrorPairsTheLeftAndRightJointsByName) {
-  const evolution::JointMirror mirror = joint_mirror(*elvina());
+TEST(Evaluation, JointLayoutPairsTheLeftAndRightJointsByName) {
+  const evolution::JointLayout layout = joint_layout(*elvina());
   const auto& joints = elvina()->joints;
   int pairs = 0;
   for (int j = 0; j < evolution::kJointCount; ++j) {
     const std::string& name = joints[j].name;
-    const std::string& partner = joints[mirror.partner[j]].name;
+    const std::string& partner = joints[layout.partner[j]].name;
     ASSERT_EQ(name.substr(0, name.size() - 2), partner.substr(0, partner.size() - 2)) << name;
     EXPECT_NE(name, partner);
-    EXPECT_EQ(mirror.primary[j], name.back() == 'l') << name;
-    pairs += mirror.primary[j];
+    EXPECT_EQ(layout.primary[j], name.back() == 'l') << name;
+    pairs += layout.primary[j];
   }
   EXPECT_EQ(pairs, 6);
+  // flat feet: each ankle against the joints above it on its side
+  for (const std::string side : {"_l", "_r"}) {
+    const auto index = [&](const std::string& name) {
+      for (int j = 0; j < evolution::kJointCount; ++j)
+        if (joints[j].name == name) return j;
+      return -1;
+    };
+    const int pitch = index("ankle_pitch" + side), roll = index("ankle_roll" + side);
+    ASSERT_EQ(layout.couplings[pitch], 2);
+    EXPECT_EQ(layout.above[pitch][0], index("hip_pitch" + side));
+    EXPECT_EQ(layout.above[pitch][1], index("knee" + side));
+    ASSERT_EQ(layout.couplings[roll], 1);
+    EXPECT_EQ(layout.above[roll][0], index("hip_roll" + side));
+  }
 }
 
 TEST(Evaluation, EmptyGenomeHoldsTheStartPoseForTheWholeEvaluation) {
