@@ -15,3 +15,15 @@ target_compile_definitions(sim_bench PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE
 # Servo thermal and sensor model cost against the plain servo model (issue 3).
 regait_add_bench(faults_bench LIBS regait_sim regait_evolution)
 target_compile_definitions(faults_bench PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Control-loop tick jitter with an evolution child beside it (issue 5; a plain program,
+# it runs in real time for minutes: `tick_jitter --minutes 10`).
+add_executable(tick_jitter tick_jitter.cpp)
+target_link_libraries(tick_jitter PRIVATE regait_daemon)
+target_compile_definitions(tick_jitter PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The fault matrix of bench/recovery.sh (issue 5): the daemon's machinery in process,
+# real evolution children.
+add_executable(recovery_matrix recovery_matrix.cpp)
+target_link_libraries(recovery_matrix PRIVATE regait_daemon)
+target_compile_definitions(recovery_matrix PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
