@@ -1,5 +1,6 @@
 #include "daemon/detector.hpp"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -51,6 +52,218 @@ Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConf
   joint_verdicts_.resize(hal::kJointCount * kJointKinds);
   dead_verdicts_.resize(channels_.size());
   noise_verdicts_.resize(hal::kJointCount);
+
+  // The leg chains: from each foot up to the body the IMU sits on (the torso), for the
+  // tilt prediction. A foot whose chain does not reach the IMU's body is not used.
+  if (config_.tilt_window_ticks < 2 * config_.evaluate_every ||
+      config_.tilt_window_ticks > kTiltBlocks * config_.evaluate_every)
+    throw std::invalid_argument("detector.tilt_window_ticks must be 2..64 judgement periods");
+  for (int j = 0; j < hal::kJointCount && j < static_cast<int>(model_->joints.size()); ++j)
+    for (int k = 0; k < 3; ++k) axis_[j][k] = model_->joints[j].axis[k];
+  const int imu_body = model_->sensors.imu ? model_->sensors.imu->body : -1;
+  for (std::size_t b = 0; b < model_->bodies.size() && chain_count_ < hal::kMaxFeet; ++b) {
+    if (!model_->bodies[b].is_foot) continue;
+    LegChain chain;
+    std::array<int, kMaxChain> up{};
+    int n = 0;
+    int body = static_cast<int>(b);
+    bool ok = true;
+    while (body != imu_body && ok) {
+      int joint = -1;
+      for (int j = 0; j < hal::kJointCount; ++j)
+        if (model_->joints[j].child == body) joint = j;
+      if (joint < 0 || n >= kMaxChain) ok = false;
+      else {
+        up[n++] = joint;
+        body = model_->joints[joint].parent;
+      }
+    }
+    const int foot = chain_count_++;
+    if (!ok || imu_body < 0) continue;  // n stays 0: the foot is not judged
+    chain.n = n;
+    for (int k = 0; k < n; ++k) chain.joints[k] = up[n - 1 - k];  // torso first
+    // The residual of an axis is reported on the chain's joint nearest the foot that
+    // turns about it (the chain's joints are indistinguishable by the torso's attitude).
+    for (int k = 0; k < n; ++k) {
+      const auto& a = axis_[chain.joints[k]];
+      if (std::abs(a[1]) > 0.9) chain.roll_joint = chain.joints[k];
+      if (std::abs(a[0]) > 0.9) chain.pitch_joint = chain.joints[k];
+    }
+    chains_[foot] = chain;
+  }
+}
+
+// The torso's roll and pitch (robot frame, as the IMU reports them) when `chain`'s foot
+// is flat on level ground, from the joint angles the servos report.
+namespace {
+std::array<double, 2> predicted_tilt(const std::array<int, 8>& joints, int n,
+                                     const std::array<std::array<double, 3>, hal::kJointCount>& axes,
+                                     const std::array<double, hal::kJointCount>& angles) noexcept {
+  // foot = torso * R(a1, q1) * ... * R(an, qn) with the foot flat: torso = (prod)^T, up to yaw
+  Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
+  for (int k = 0; k < n; ++k) {
+    const int j = joints[k];
+    m = m * Eigen::AngleAxisd(angles[j], Eigen::Vector3d(axes[j][0], axes[j][1], axes[j][2])).toRotationMatrix();
+  }
+  Eigen::Matrix3d p;
+  p << 0, -1, 0, 1, 0, 0, 0, 0, 1;  // world -> robot axes (forward -y, left +x, up +z)
+  const Eigen::Matrix3d rot = p * m.transpose() * p.transpose();
+  return {std::atan2(rot(2, 1), rot(2, 2)), std::asin(std::clamp(-rot(2, 0), -1.0, 1.0))};
+}
+}  // namespace
+
+void Detector::observe_tilt(const hal::Frame& frame, bool upright) noexcept {
+  for (int j = 0; j < hal::kJointCount; ++j) temperature_sum_[j] += frame.joints[j].temperature_c;
+  ++temperature_count_;
+  if (!config_.detect_offset || !frame.imu.present || !upright) return;
+  // a robot that rotates fast (falling, stumbling) is not standing on a flat foot
+  if (std::abs(frame.imu.rate[0]) > config_.tilt_max_rate || std::abs(frame.imu.rate[1]) > config_.tilt_max_rate) return;
+  int stance = -1, contacts = 0;
+  for (int f = 0; f < frame.foot_count && f < chain_count_; ++f)
+    if (frame.foot_contact[f]) {
+      ++contacts;
+      stance = f;
+    }
+  if (contacts != 1 || chains_[stance].n == 0) return;
+  std::array<double, hal::kJointCount> angles{};
+  for (int j = 0; j < hal::kJointCount; ++j) angles[j] = model_->joints[j].angle_of(frame.joints[j].position_units);
+  const LegChain& c = chains_[stance];
+  const auto pred = predicted_tilt(c.joints, c.n, axis_, angles);
+  tilt_now_.roll[stance] += frame.imu.orientation[0] - pred[0];
+  tilt_now_.pitch[stance] += frame.imu.orientation[1] - pred[1];
+  ++tilt_now_.count[stance];
+}
+
+Detector::TiltResidual Detector::tilt_residual(int foot) const noexcept {
+  TiltResidual t;
+  if (foot < 0 || foot >= chain_count_) return t;
+  const int blocks = std::min(tilt_filled_, config_.tilt_window_ticks / config_.evaluate_every);
+  for (int k = 0; k < blocks; ++k) {
+    const TiltBlock& b = tilt_blocks_[(tilt_head_ + kTiltBlocks - 1 - k) % kTiltBlocks];
+    t.roll += b.roll[foot];
+    t.pitch += b.pitch[foot];
+    t.ticks += b.count[foot];
+  }
+  if (t.ticks > 0) {
+    t.roll /= t.ticks;
+    t.pitch /= t.ticks;
+  }
+  return t;
+}
+
+double Detector::offset_units_of(int joint, int axis, double residual_rad) const noexcept {
+  // The joint is off by d units: it turns d * direction * rad_per_unit further than its
+  // reading, so with the foot flat the torso turns that much the other way about the
+  // joint's axis. Robot-frame roll is about -y (world), pitch about +x.
+  const models::Joint& j = model_->joints[joint];
+  const double along = axis == 0 ? -axis_[joint][1] : axis_[joint][0];
+  const double per_unit = j.servo.direction * j.servo.rad_per_unit * along;
+  return std::abs(per_unit) > 1e-12 ? -residual_rad / per_unit : 0.0;
+}
+
+void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy) noexcept {
+  tilt_blocks_[tilt_head_] = tilt_now_;
+  tilt_now_ = TiltBlock{};
+  tilt_head_ = (tilt_head_ + 1) % kTiltBlocks;
+  tilt_filled_ = std::min(tilt_filled_ + 1, kTiltBlocks);
+  std::array<TiltResidual, hal::kMaxFeet> r{};
+  for (int f = 0; f < chain_count_; ++f) r[f] = tilt_residual(f);
+
+  // drift history: one epoch per tilt window
+  const int epoch_judgements = config_.tilt_window_ticks / config_.evaluate_every;
+  if (++drift_since_ >= epoch_judgements && temperature_count_ > 0) {
+    drift_since_ = 0;
+    DriftEpoch& e = drift_epochs_[drift_head_];
+    for (int j = 0; j < hal::kJointCount; ++j) e.temperature[j] = temperature_sum_[j] / temperature_count_;
+    for (int f = 0; f < chain_count_; ++f)
+      for (int a = 0; a < 2; ++a) {
+        e.valid[f][a] = r[f].ticks >= config_.tilt_min_stance_ticks;
+        e.residual_units[f][a] = a == 0 ? r[f].roll : r[f].pitch;
+      }
+    drift_head_ = (drift_head_ + 1) % kDriftEpochs;
+    drift_filled_ = std::min(drift_filled_ + 1, kDriftEpochs);
+    temperature_sum_ = {};
+    temperature_count_ = 0;
+  }
+  if (!config_.detect_offset || chain_count_ < 2) return;
+  const bool settled = upright_ticks_ >= config_.upright_settle_ticks;
+
+  for (int f = 0; f < chain_count_; ++f) {
+    const LegChain& c = chains_[f];
+    if (c.n == 0) continue;
+    bool chain_busy = false;  // another fault of this leg explains a residual better
+    for (int k = 0; k < c.n; ++k) chain_busy |= busy[c.joints[k]];
+    // the other legs, for comparison: a residual every leg shares is not a leg's fault
+    // (a tilted floor, an IMU mounted askew, a push)
+    int other = -1;
+    for (int g = 0; g < chain_count_; ++g)
+      if (g != f && chains_[g].n > 0 && (other < 0 || r[g].ticks > r[other].ticks)) other = g;
+    if (other < 0) continue;
+    const bool enough = r[f].ticks >= config_.tilt_min_stance_ticks && r[other].ticks >= config_.tilt_min_stance_ticks;
+    if (!enough || !settled || chain_busy) continue;  // no judgement: the verdicts stay as they are
+    for (int a = 0; a < 2; ++a) {
+      const int joint = a == 0 ? c.roll_joint : c.pitch_joint;
+      if (joint < 0) continue;
+      const double mine = a == 0 ? r[f].roll : r[f].pitch;
+      const double theirs = a == 0 ? r[other].roll : r[other].pitch;
+      const bool candidate = std::abs(mine) >= config_.offset_tilt_rad &&
+                             std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine);
+      Evidence e = evidence_of(joint);
+      e.tilt_residual_rad = mine;
+      e.other_leg_residual_rad = theirs;
+      e.stance_ticks = r[f].ticks;
+
+      // drift: does the residual follow the temperature of one of the chain's servos on
+      // this axis? r = b * (T - ambient), against r = constant.
+      bool drift = false;
+      double drift_units_per_c = 0;
+      int drift_joint = joint;
+      if (candidate && drift_filled_ >= 4) {
+        const double ambient = model_->world.ambient_c;
+        double best_r2 = 0;
+        for (int k = 0; k < c.n; ++k) {
+          const int j = c.joints[k];
+          const bool on_axis = a == 0 ? std::abs(axis_[j][1]) > 0.9 : std::abs(axis_[j][0]) > 0.9;
+          if (!on_axis) continue;
+          double n = 0, sr = 0, srr = 0, sdt = 0, sdd = 0, tmin = 1e300, tmax = -1e300;
+          for (int q = 0; q < drift_filled_; ++q) {
+            const DriftEpoch& ep = drift_epochs_[q];
+            if (!ep.valid[f][a]) continue;
+            const double rr = ep.residual_units[f][a], dt = ep.temperature[j] - ambient;
+            n += 1;
+            sr += rr;
+            srr += rr * rr;
+            sdt += rr * dt;
+            sdd += dt * dt;
+            tmin = std::min(tmin, ep.temperature[j]);
+            tmax = std::max(tmax, ep.temperature[j]);
+          }
+          if (n < 4 || !(sdd > 0) || tmax - tmin < config_.drift_min_rise_c) continue;
+          const double sse_const = srr - sr * sr / n;  // about the mean
+          const double b = sdt / sdd;
+          const double sse_prop = srr - b * sdt;       // r = b dT, through the origin
+          const double r2 = sse_const > 1e-12 ? 1.0 - sse_prop / sse_const : 0.0;
+          if (r2 > best_r2) {
+            best_r2 = r2;
+            drift_joint = j;
+            drift_units_per_c = offset_units_of(j, a, b);
+            e.temperature_rise_c = tmax - tmin;
+          }
+        }
+        e.drift_r2 = best_r2;
+        drift = best_r2 >= config_.drift_min_r2;
+      }
+      const double units = offset_units_of(joint, a, mine);
+      const double conf = confidence_of(std::abs(mine), config_.offset_tilt_rad);
+      Verdict& ov = offset_verdicts_[f * 2 + a];
+      Verdict& dv = drift_verdicts_[f * 2 + a];
+      verdict(ov, candidate && !drift, joint, models::FaultKind::offset, std::clamp(std::round(units), -64.0, 64.0),
+              true, conf, e, sequence, config_.offset_confirm_evaluations);
+      verdict(dv, candidate && drift, drift_joint, models::FaultKind::drift,
+              std::clamp(std::round(drift_units_per_c * 100) / 100, -2.0, 2.0), true, conf, e, sequence,
+              config_.offset_confirm_evaluations);
+    }
+  }
 }
 
 void Detector::forget_all() noexcept { forget_requested_.store(true, std::memory_order_release); }
@@ -60,6 +273,8 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
   if (forget_requested_.exchange(false, std::memory_order_acq_rel)) {
     for (auto* list : {&joint_verdicts_, &dead_verdicts_, &noise_verdicts_})
       for (Verdict& v : *list) v = Verdict{};
+    offset_verdicts_ = {};
+    drift_verdicts_ = {};
   }
   for (int j = 0; j < hal::kJointCount; ++j) {
     JointWindow& win = windows_[j];
@@ -91,6 +306,7 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
   const bool upright = !frame.imu.present || (std::abs(frame.imu.orientation[0]) < config_.upright_tilt_rad &&
                                               std::abs(frame.imu.orientation[1]) < config_.upright_tilt_rad);
   upright_ticks_ = upright ? upright_ticks_ + 1 : 0;
+  observe_tilt(frame, upright && upright_ticks_ >= config_.upright_settle_ticks);
 
   ++observed_;
   if (++since_judgement_ >= config_.evaluate_every && filled_ >= w && observed_ >= 2 * static_cast<std::uint64_t>(w)) {
@@ -152,6 +368,20 @@ void Detector::judge(std::uint64_t sequence) noexcept {
                             e.tracking_error_units >= config_.tracking_error_units &&
                             (e.mean_abs_load < config_.limp_load || e.reading_range_units < config_.locked_range_units);
   }
+  // A leg whose joints are not where their readings say (a tilt residual, the signature
+  // of an offset) strains its servos and the others' as a weak one would: weak is not
+  // judged then.
+  bool tilted = false;
+  for (int f = 0; f < chain_count_ && config_.detect_offset; ++f) {
+    const TiltResidual t = tilt_residual(f);
+    for (int g = 0; g < chain_count_; ++g) {
+      if (g == f) continue;
+      const TiltResidual o = tilt_residual(g);
+      for (const auto& [mine, theirs] : {std::pair{t.roll, o.roll}, std::pair{t.pitch, o.pitch}})
+        tilted |= t.ticks >= config_.tilt_min_stance_ticks && std::abs(mine) >= config_.offset_tilt_rad &&
+                  std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine);
+    }
+  }
   for (int j = 0; j < hal::kJointCount; ++j) {
     Evidence& e = evidence[j];
     const int p = position_channel_[j];
@@ -177,7 +407,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
     const bool not_following = judged && e.tracking_error_units >= config_.tracking_error_units;
     const bool limp = not_following && e.mean_abs_load < config_.limp_load;
     const bool locked = not_following && !limp && e.reading_range_units < config_.locked_range_units;
-    const bool weak = judged && settled && !limp && !locked && not_following_joints == 0 &&
+    const bool weak = judged && settled && !limp && !locked && not_following_joints == 0 && !tilted &&
                       e.reading_range_units >= config_.locked_range_units &&
                       e.saturated_fraction >= config_.weak_saturated_fraction;
     const double conf = weak ? confidence_of(e.saturated_fraction, config_.weak_saturated_fraction)
@@ -206,6 +436,20 @@ void Detector::judge(std::uint64_t sequence) noexcept {
               k == 2 ? config_.weak_confirm_evaluations : config_.confirm_evaluations);
     }
   }
+  // offset / drift: not on a leg with a joint that does not follow or a sensor that
+  // lies (their readings break the tilt prediction), nor while the IMU is frozen.
+  std::array<bool, hal::kJointCount> busy{};
+  for (int j = 0; j < hal::kJointCount; ++j) {
+    const int p = position_channel_[j];
+    busy[j] = (p >= 0 && (dead_verdicts_[p].diagnosed || dead_verdicts_[p].hits > 0)) ||
+              noise_verdicts_[j].diagnosed || noise_verdicts_[j].hits > 0;
+    for (int k = 0; k < 2; ++k)  // limp, locked (weak does not break the prediction)
+      busy[j] = busy[j] || joint_verdicts_[j * kJointKinds + k].diagnosed || joint_verdicts_[j * kJointKinds + k].hits > 0;
+  }
+  const bool imu_frozen = imu_channel_ >= 0 && frozen_[imu_channel_].present &&
+                          frozen_[imu_channel_].same >= config_.frozen_ticks / 2;
+  if (!imu_frozen) judge_offsets(sequence, busy);
+
   if (imu_channel_ >= 0 && frozen_[imu_channel_].present) {
     Evidence e;
     e.frozen_ticks = frozen_[imu_channel_].same;
@@ -276,6 +520,11 @@ std::string Detector::evidence_json(const DetectorEvent& event) const {
                         {"noise_sigma", e.noise_sigma},
                         {"frozen_ticks", e.frozen_ticks},
                         {"error_flags", e.error_flags},
+                        {"tilt_residual_rad", e.tilt_residual_rad},
+                        {"other_leg_residual_rad", e.other_leg_residual_rad},
+                        {"stance_ticks", e.stance_ticks},
+                        {"temperature_rise_c", e.temperature_rise_c},
+                        {"drift_r2", e.drift_r2},
                         {"frame_sequence", event.frame_sequence},
                         {"confidence", event.confidence}}
       .dump();

@@ -56,6 +56,21 @@ struct DetectorConfig {
   int frozen_ticks = 63;              // identical readings in a row: dead sensor (0.5 s)
   double upright_tilt_rad = 0.6;      // |roll|, |pitch| beyond: not upright
   int upright_settle_ticks = 125;     // upright this long before weak is judged
+  // offset / drift: the body's attitude against the commanded posture (docs/daemon.md,
+  // "Offset and drift"). In single support, the torso's roll and pitch follow from the
+  // stance leg's joint readings if its foot is flat; the IMU's minus that prediction is
+  // the tilt residual. A residual on one leg only, over tilt_window_ticks of its stance,
+  // is an offset in that leg's roll or pitch chain.
+  bool detect_offset = true;
+  int tilt_window_ticks = 250;         // ticks of history (2 s: both legs' stances)
+  int tilt_min_stance_ticks = 40;      // single-support ticks per leg in the window
+  double offset_tilt_rad = 0.04;       // |mean residual| of one leg's stance: offset ...
+  double offset_other_leg_ratio = 0.5; // ... while the other leg's is at most this share of it
+  double tilt_max_rate = 1.0;          // rad/s, roll and pitch rate: beyond, the feet are not flat
+  int offset_confirm_evaluations = 5;
+  // drift: the residual's regression on the servo's temperature rise over the history
+  double drift_min_rise_c = 1.5;       // the temperature must have moved this much
+  double drift_min_r2 = 0.8;           // residual explained by the temperature rise
 };
 
 // One detected fault, as plain numbers (the tick cannot build strings).
@@ -68,6 +83,12 @@ struct Evidence {
   double noise_sigma = 0;           // estimate, in the channel's unit
   int frozen_ticks = 0;             // identical readings in a row
   std::uint8_t error_flags = 0;     // hal::JointErrorBits seen in the window
+  // offset / drift
+  double tilt_residual_rad = 0;     // mean IMU minus predicted torso tilt, this leg's stance
+  double other_leg_residual_rad = 0;  // the same axis, the other leg's stance
+  int stance_ticks = 0;             // single-support ticks of this leg in the tilt window
+  double temperature_rise_c = 0;    // drift: the servo's temperature range over the history
+  double drift_r2 = 0;              // drift: share of the residual's variance the rise explains
 };
 
 struct DetectorEvent {
@@ -98,6 +119,13 @@ class Detector final : public FrameObserver {
   std::string evidence_json(const DetectorEvent& event) const;
   // The current window's evidence for `joint`: only on the thread that calls observe().
   Evidence joint_evidence(int joint) const noexcept { return evidence_of(joint); }
+  // The tilt window's mean residual (IMU minus predicted torso tilt, rad) of foot f's
+  // single support, axis 0 roll, 1 pitch, and its ticks: only on the observe() thread.
+  struct TiltResidual {
+    double roll = 0, pitch = 0;
+    int ticks = 0;
+  };
+  TiltResidual tilt_residual(int foot) const noexcept;
   std::uint64_t dropped_events() const noexcept { return dropped_.load(); }
   std::uint64_t judgements() const noexcept { return judgements_.load(); }
   const DetectorConfig& config() const noexcept { return config_; }
@@ -105,6 +133,23 @@ class Detector final : public FrameObserver {
  private:
   static constexpr int kMaxWindow = 1024;
   static constexpr int kJointKinds = 3;  // limp, locked, weak
+  static constexpr int kMaxChain = 8;    // joints from the torso to a foot
+  static constexpr int kTiltBlocks = 64; // tilt history, in judgement periods
+  static constexpr int kDriftEpochs = 64;  // drift history
+  struct LegChain {  // the joints from the torso down to one foot, torso first
+    int n = 0;
+    std::array<int, kMaxChain> joints{};
+    int roll_joint = -1, pitch_joint = -1;  // the joint an axis's residual is reported on
+  };
+  struct TiltBlock {  // one judgement period's single-support residuals, per foot
+    std::array<double, hal::kMaxFeet> roll{}, pitch{};
+    std::array<int, hal::kMaxFeet> count{};
+  };
+  struct DriftEpoch {  // per foot and axis: residual (units of the reported joint) and temperatures
+    std::array<std::array<double, 2>, hal::kMaxFeet> residual_units{};
+    std::array<std::array<bool, 2>, hal::kMaxFeet> valid{};
+    std::array<double, hal::kJointCount> temperature{};
+  };
   struct Channel {  // a scalar channel watched for freezing
     double last = 0;
     int same = 0;
@@ -128,6 +173,10 @@ class Detector final : public FrameObserver {
                bool has_param, double confidence, const Evidence& evidence, std::uint64_t sequence,
                int confirm) noexcept;
   void push(const DetectorEvent& event) noexcept;
+  void observe_tilt(const hal::Frame& frame, bool upright) noexcept;
+  void judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy) noexcept;
+  // residual (roll, pitch) in rad -> the reported joint's offset in units
+  double offset_units_of(int joint, int axis, double residual_rad) const noexcept;
   Evidence evidence_of(int joint) const noexcept;
 
   std::shared_ptr<const models::RobotModel> model_;
@@ -148,6 +197,20 @@ class Detector final : public FrameObserver {
   std::vector<Verdict> joint_verdicts_;   // joint * kJointKinds + kind
   std::vector<Verdict> dead_verdicts_;    // per channel
   std::vector<Verdict> noise_verdicts_;   // per joint (position channel)
+
+  // offset / drift
+  std::array<LegChain, hal::kMaxFeet> chains_{};
+  int chain_count_ = 0;
+  std::array<std::array<double, 3>, hal::kJointCount> axis_{};  // joint axes, zero pose, world
+  TiltBlock tilt_now_{};
+  std::array<TiltBlock, kTiltBlocks> tilt_blocks_{};
+  int tilt_head_ = 0, tilt_filled_ = 0;
+  std::array<double, hal::kJointCount> temperature_sum_{};
+  int temperature_count_ = 0;
+  std::array<DriftEpoch, kDriftEpochs> drift_epochs_{};
+  int drift_head_ = 0, drift_filled_ = 0, drift_since_ = 0;
+  std::array<Verdict, hal::kMaxFeet * 2> offset_verdicts_{};  // foot * 2 + axis (0 roll, 1 pitch)
+  std::array<Verdict, hal::kMaxFeet * 2> drift_verdicts_{};
 
   static constexpr std::size_t kRing = 256;
   std::array<DetectorEvent, kRing> ring_{};

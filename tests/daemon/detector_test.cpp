@@ -74,4 +74,123 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"ankle_roll_l.position:sensor_noise@4", "ankle_roll_l.position",
                            models::FaultKind::sensor_noise}));
 
+// Offset and drift, from the body's attitude (docs/daemon.md, "Offset and drift"). The
+// tilt residual names the leg and the axis (roll or pitch); the joints of one leg that
+// turn about the same axis tilt the torso alike, so the diagnosis names that chain's
+// joint nearest the foot (ankle_roll_*, ankle_pitch_*): right joint for an ankle, right
+// leg and axis for a hip or knee. The static gait falls within seconds of most offsets
+// (it is that sensitive), so the cases are those it survives long enough to be judged;
+// docs/daemon.md has the whole matrix, misses and misattributions included.
+struct OffsetCase {
+  const char* fault;
+  const char* expect_target;  // the joint the diagnosis names
+  int sign;                   // of the estimated offset
+};
+
+class DetectsOffset : public ::testing::TestWithParam<OffsetCase> {};
+
+TEST_P(DetectsOffset, NamesTheLegAxisAndKind) {
+  const OffsetCase& c = GetParam();
+  Walk w;
+  ASSERT_TRUE(w.run(125 * 10).empty());
+  for (int f = 0; f < 2; ++f) {
+    const auto t = w.detector.tilt_residual(f);
+    EXPECT_LT(std::abs(t.roll), 0.01) << "healthy, foot " << f;
+    EXPECT_LT(std::abs(t.pitch), 0.01) << "healthy, foot " << f;
+    EXPECT_GT(t.ticks, 100) << "single support of foot " << f;
+  }
+  w.sim->inject(models::FaultSet::parse(c.fault));
+  const auto events = w.run(125 * 10);
+  ASSERT_FALSE(events.empty()) << c.fault << ": nothing diagnosed";
+  const auto& first = events.front();
+  EXPECT_EQ(first.type, daemon::DetectorEvent::Type::diagnosed);
+  const models::Fault f = w.detector.fault_of(first);
+  EXPECT_EQ(f.target, c.expect_target) << describe(w, events);
+  EXPECT_EQ(f.kind, models::FaultKind::offset) << describe(w, events);
+  ASSERT_EQ(f.params.size(), 1u);
+  EXPECT_EQ(f.params[0] > 0 ? 1 : -1, c.sign) << describe(w, events);
+  EXPECT_GE(first.confidence, 0.5);
+  std::cerr << c.fault << " -> " << describe(w, events);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Joints, DetectsOffset,
+    ::testing::Values(OffsetCase{"ankle_pitch_l:offset@8", "ankle_pitch_l", 1},
+                      OffsetCase{"hip_pitch_r:offset@-20", "ankle_pitch_r", -1},
+                      OffsetCase{"hip_pitch_r:offset@8", "ankle_pitch_r", 1},
+                      OffsetCase{"knee_r:offset@8", "ankle_pitch_r", 1},
+                      OffsetCase{"knee_l:offset@-8", "ankle_pitch_l", -1},
+                      OffsetCase{"hip_pitch_l:offset@-8", "ankle_pitch_l", -1},
+                      OffsetCase{"hip_roll_r:offset@-20", "ankle_roll_r", -1},
+                      OffsetCase{"hip_roll_r:offset@-8", "ankle_roll_r", -1}));
+
+// A tilt every leg shares (here: the IMU reads 0.1 rad more pitch than the body has, as
+// if mounted askew) is no leg's offset.
+TEST(DetectsOffset, ATiltBothLegsShareIsNoOffset) {
+  Walk w;
+  std::vector<daemon::DetectorEvent> events;
+  for (int t = 0; t < 125 * 30; ++t) {
+    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
+    w.frame.imu.orientation[1] += 0.1;
+    w.detector.observe(w.frame, w.command);
+    evolution::JointUnits measured{};
+    w.gait.step(measured, w.command.targets);
+    w.component.write(w.command);
+  }
+  events = w.detector.take_events();
+  EXPECT_TRUE(events.empty()) << describe(w, events);
+  EXPECT_NEAR(w.detector.tilt_residual(0).pitch, 0.1, 0.02);
+  EXPECT_NEAR(w.detector.tilt_residual(1).pitch, 0.1, 0.02);
+}
+
+}  // namespace
+
+namespace {
+
+// Drift is an offset that grows with the servo's temperature. Elvina's servos hardly
+// heat in the static gait (< 1 °C in minutes), and a real drift fault large enough to see
+// topples that gait before the temperature moves, so the decision between offset and
+// drift is tested on frames doctored the way a drifting right ankle-pitch servo would
+// show: its reported temperature climbs 6 °C over 2 minutes, and the torso's pitch in
+// the right leg's single support is off by 0.02 rad per °C of it. Without the climb the
+// same residual is an offset.
+std::vector<daemon::DetectorEvent> walk_doctored(Walk& w, int ticks, bool heating) {
+  const int ankle = 8;  // ankle_pitch_r
+  const double ambient = daemon_test::elvina()->world.ambient_c;
+  for (int t = 0; t < ticks; ++t) {
+    EXPECT_EQ(w.component.read(w.frame), hal::Status::ok);
+    const double rise = heating ? 6.0 * t / ticks : 4.0;
+    w.frame.joints[ankle].temperature_c = ambient + rise + (w.frame.joints[ankle].temperature_c - ambient) * 0.1;
+    if (w.frame.foot_contact[1] && !w.frame.foot_contact[0] && t > 125 * 10) w.frame.imu.orientation[1] += 0.02 * rise;
+    w.detector.observe(w.frame, w.command);
+    evolution::JointUnits measured{};
+    w.gait.step(measured, w.command.targets);
+    w.component.write(w.command);
+  }
+  return w.detector.take_events();
+}
+
+TEST(DetectsDrift, AResidualThatFollowsTheTemperatureIsDrift) {
+  Walk w;
+  const auto events = walk_doctored(w, 125 * 120, true);
+  ASSERT_FALSE(events.empty()) << "nothing diagnosed";
+  const models::Fault f = w.detector.fault_of(events.front());
+  EXPECT_EQ(models::to_string(f).substr(0, 19), "ankle_pitch_r:drift") << describe(w, events);
+  ASSERT_EQ(f.params.size(), 1u);
+  // the pitch residual is -direction * rad_per_unit * units: 0.02 rad/°C is -1.6 units/°C
+  EXPECT_NEAR(f.params[0], -0.02 / 0.01232, 0.3) << describe(w, events);
+  std::cerr << describe(w, events);
+}
+
+TEST(DetectsDrift, TheSameResidualAtASteadyTemperatureIsAnOffset) {
+  Walk w;
+  const auto events = walk_doctored(w, 125 * 120, false);
+  ASSERT_FALSE(events.empty()) << "nothing diagnosed";
+  const models::Fault f = w.detector.fault_of(events.front());
+  EXPECT_EQ(f.target, "ankle_pitch_r") << describe(w, events);
+  EXPECT_EQ(f.kind, models::FaultKind::offset) << describe(w, events);
+  ASSERT_EQ(f.params.size(), 1u);
+  EXPECT_NEAR(f.params[0], -0.08 / 0.01232, 1.5) << describe(w, events);
+}
+
 }  // namespace
