@@ -37,6 +37,7 @@ using Clock = std::chrono::steady_clock;
 struct Row {
   std::string fault;
   std::string diagnosis = "-";
+  std::string false_alarms;  // diagnosed before the injection
   bool right_target = false, right_kind = false;
   long long latency_ticks = -1;
   double first_deploy_s = -1;
@@ -146,6 +147,7 @@ int main(int argc, char** argv) try {
       while (robot_s() < warmup) std::this_thread::sleep_for(std::chrono::milliseconds(10));
 
       const int deployments_before = supervisor.counters().deployments;
+      const int diagnoses_before = supervisor.counters().diagnoses;
       supervisor.inject(injected);
       const std::uint64_t inject_tick = sim->truth().ticks;
       const auto injected_at = Clock::now();
@@ -155,7 +157,7 @@ int main(int argc, char** argv) try {
       while (true) {
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
         const auto c = supervisor.counters();
-        if (!diagnosed && c.diagnoses > 0) {
+        if (!diagnosed && c.diagnoses > diagnoses_before) {
           diagnosed = true;
           diagnosed_at = Clock::now();
         }
@@ -177,6 +179,14 @@ int main(int argc, char** argv) try {
 
       for (const auto& e : archive.fault_events()) {
         if (e.source != "detected") continue;
+        long long seq = -1;
+        if (e.evidence_json) seq = nlohmann::json::parse(*e.evidence_json).value("frame_sequence", -1ll);
+        if (seq >= 0 && seq < static_cast<long long>(inject_tick)) {  // before the fault: a false alarm
+          if (!row.false_alarms.empty()) row.false_alarms += ",";
+          row.false_alarms += e.joint_or_sensor + ":" + e.kind;
+          continue;
+        }
+        if (row.diagnosis != "-") continue;
         row.diagnosis = e.joint_or_sensor + ":" + e.kind;
         const models::Fault& truth = injected.faults().front();
         row.right_target = e.joint_or_sensor == truth.target;
@@ -185,7 +195,6 @@ int main(int argc, char** argv) try {
           const auto ev = nlohmann::json::parse(*e.evidence_json);
           row.latency_ticks = static_cast<long long>(ev.value("frame_sequence", 0ull)) - static_cast<long long>(inject_tick);
         }
-        break;
       }
       row.intact_m = supervisor.evaluate(genome, {}).distance_m;
       row.before_m = supervisor.evaluate(genome, injected).distance_m;
@@ -196,6 +205,7 @@ int main(int argc, char** argv) try {
       if (!last_hash.empty())
         row.after_m = supervisor.evaluate(evolution::parse_genome(archive.genome(last_hash).text), injected).distance_m;
     }
+    if (!row.false_alarms.empty()) std::printf("%-34s before the injection: %s\n", row.fault.c_str(), row.false_alarms.c_str());
     std::printf("%-34s diagnosed %-34s latency %6lld ticks, first deployment %6.1f s, %d deployments, "
                 "distance intact %.3f m, before %.3f m, after %.3f m\n",
                 row.fault.c_str(), row.diagnosis.c_str(), row.latency_ticks, row.first_deploy_s, row.deployments,
@@ -211,18 +221,19 @@ int main(int argc, char** argv) try {
     return std::string(b);
   };
   std::printf("\n| fault | diagnosis | joint | kind | latency (ticks) | first deployment (s) | deployments | "
-              "intact (m) | before (m, frac) | after (m, frac) |\n|---|---|---|---|---|---|---|---|---|---|\n");
+              "intact (m) | before (m, frac) | after (m, frac) | before the injection |\n"
+              "|---|---|---|---|---|---|---|---|---|---|---|\n");
   int detected = 0, right = 0;
   for (const Row& r : rows) {
     detected += r.diagnosis != "-";
     right += r.right_target && r.right_kind;
-    std::printf("| %s | %s | %s | %s | %s | %s | %d | %.3f | %.3f (%s) | %.3f (%s) |\n", r.fault.c_str(),
+    std::printf("| %s | %s | %s | %s | %s | %s | %d | %.3f | %.3f (%s) | %.3f (%s) | %s |\n", r.fault.c_str(),
                 r.diagnosis.c_str(), r.diagnosis == "-" ? "-" : r.right_target ? "yes" : "no",
                 r.diagnosis == "-" ? "-" : r.right_kind ? "yes" : "no",
                 r.latency_ticks >= 0 ? std::to_string(r.latency_ticks).c_str() : "-",
                 r.first_deploy_s >= 0 ? (std::to_string(static_cast<int>(std::lround(r.first_deploy_s)))).c_str() : "-",
                 r.deployments, r.intact_m, r.before_m, frac(r.before_m, r.intact_m).c_str(), r.after_m,
-                frac(r.after_m, r.intact_m).c_str());
+                frac(r.after_m, r.intact_m).c_str(), r.false_alarms.empty() ? "-" : r.false_alarms.c_str());
   }
   std::printf("\ndiagnosed %d of %zu, right joint and kind %d; genome %s\n", detected, rows.size(), right,
               genome_path.c_str());

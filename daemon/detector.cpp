@@ -129,8 +129,11 @@ void Detector::observe_tilt(const hal::Frame& frame, bool upright) noexcept {
   for (int j = 0; j < hal::kJointCount; ++j) angles[j] = model_->joints[j].angle_of(frame.joints[j].position_units);
   const LegChain& c = chains_[stance];
   const auto pred = predicted_tilt(c.joints, c.n, axis_, angles);
-  tilt_now_.roll[stance] += frame.imu.orientation[0] - pred[0];
-  tilt_now_.pitch[stance] += frame.imu.orientation[1] - pred[1];
+  const double dr = frame.imu.orientation[0] - pred[0], dp = frame.imu.orientation[1] - pred[1];
+  tilt_now_.roll[stance] += dr;
+  tilt_now_.pitch[stance] += dp;
+  tilt_now_.roll2[stance] += dr * dr;
+  tilt_now_.pitch2[stance] += dp * dp;
   ++tilt_now_.count[stance];
 }
 
@@ -142,11 +145,17 @@ Detector::TiltResidual Detector::tilt_residual(int foot) const noexcept {
     const TiltBlock& b = tilt_blocks_[(tilt_head_ + kTiltBlocks - 1 - k) % kTiltBlocks];
     t.roll += b.roll[foot];
     t.pitch += b.pitch[foot];
+    t.roll_sd += b.roll2[foot];
+    t.pitch_sd += b.pitch2[foot];
     t.ticks += b.count[foot];
   }
   if (t.ticks > 0) {
     t.roll /= t.ticks;
     t.pitch /= t.ticks;
+    t.roll_sd = std::sqrt(std::max(0.0, t.roll_sd / t.ticks - t.roll * t.roll));
+    t.pitch_sd = std::sqrt(std::max(0.0, t.pitch_sd / t.ticks - t.pitch * t.pitch));
+  } else {
+    t.roll_sd = t.pitch_sd = 0;
   }
   return t;
 }
@@ -207,7 +216,8 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
       const double mine = a == 0 ? r[f].roll : r[f].pitch;
       const double theirs = a == 0 ? r[other].roll : r[other].pitch;
       const bool candidate = std::abs(mine) >= config_.offset_tilt_rad &&
-                             std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine);
+                             std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine) &&
+                             std::abs(theirs) <= config_.offset_other_leg_rad;
       Evidence e = evidence_of(joint);
       e.tilt_residual_rad = mine;
       e.other_leg_residual_rad = theirs;
@@ -379,7 +389,8 @@ void Detector::judge(std::uint64_t sequence) noexcept {
       const TiltResidual o = tilt_residual(g);
       for (const auto& [mine, theirs] : {std::pair{t.roll, o.roll}, std::pair{t.pitch, o.pitch}})
         tilted |= t.ticks >= config_.tilt_min_stance_ticks && std::abs(mine) >= config_.offset_tilt_rad &&
-                  std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine);
+                  std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine) &&
+                  std::abs(theirs) <= config_.offset_other_leg_rad;
     }
   }
   for (int j = 0; j < hal::kJointCount; ++j) {

@@ -66,6 +66,7 @@ struct DetectorConfig {
   int tilt_min_stance_ticks = 40;      // single-support ticks per leg in the window
   double offset_tilt_rad = 0.04;       // |mean residual| of one leg's stance: offset ...
   double offset_other_leg_ratio = 0.5; // ... while the other leg's is at most this share of it
+  double offset_other_leg_rad = 0.08;  // ... and at most this: both off means feet not flat
   double tilt_max_rate = 1.0;          // rad/s, roll and pitch rate: beyond, the feet are not flat
   int offset_confirm_evaluations = 5;
   // drift: the residual's regression on the servo's temperature rise over the history
@@ -123,6 +124,7 @@ class Detector final : public FrameObserver {
   // single support, axis 0 roll, 1 pitch, and its ticks: only on the observe() thread.
   struct TiltResidual {
     double roll = 0, pitch = 0;
+    double roll_sd = 0, pitch_sd = 0;  // spread of the per-tick residuals
     int ticks = 0;
   };
   TiltResidual tilt_residual(int foot) const noexcept;
@@ -142,7 +144,7 @@ class Detector final : public FrameObserver {
     int roll_joint = -1, pitch_joint = -1;  // the joint an axis's residual is reported on
   };
   struct TiltBlock {  // one judgement period's single-support residuals, per foot
-    std::array<double, hal::kMaxFeet> roll{}, pitch{};
+    std::array<double, hal::kMaxFeet> roll{}, pitch{}, roll2{}, pitch2{};
     std::array<int, hal::kMaxFeet> count{};
   };
   struct DriftEpoch {  // per foot and axis: residual (units of the reported joint) and temperatures

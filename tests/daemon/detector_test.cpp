@@ -4,6 +4,7 @@
 
 #include <iostream>
 
+#include "daemon/control_loop.hpp"
 #include "tests/daemon/walk_harness.hpp"
 
 namespace {
@@ -191,6 +192,38 @@ TEST(DetectsDrift, TheSameResidualAtASteadyTemperatureIsAnOffset) {
   EXPECT_EQ(f.kind, models::FaultKind::offset) << describe(w, events);
   ASSERT_EQ(f.params.size(), 1u);
   EXPECT_NEAR(f.params[0], -0.08 / 0.01232, 1.5) << describe(w, events);
+}
+
+}  // namespace
+
+namespace {
+
+// The shipped placeholder genome stands with its legs splayed, both feet on their edges
+// (tilt residuals of -0.17 and -0.72 rad): not flat, so no prediction holds, and that is
+// no offset. (An early version of the detector said ankle_roll_r:offset@58 here.)
+TEST(DetectsOffset, FeetOnTheirEdgesAreNoOffset) {
+  Walk w;
+  const sim::EvaluationConfig ec;
+  daemon::DeployedController d(evolution::load_genome_file(REGAIT_SOURCE_DIR "/models/genomes/start.genome"), ec);
+  evolution::VrmController c(d.program, d.transition_ticks, d.inputs, d.origin, d.units_per_register);
+  evolution::JointUnits start{};
+  for (int j = 0; j < hal::kJointCount; ++j) start[j] = daemon_test::elvina()->joints[j].start_units;
+  c.reset(start);
+  double max_residual = 0;
+  for (int t = 0; t < 125 * 60; ++t) {
+    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
+    max_residual = std::max(max_residual, std::abs(w.detector.tilt_residual(1).roll));
+    w.detector.observe(w.frame, w.command);
+    evolution::JointUnits measured{};
+    for (int j = 0; j < hal::kJointCount; ++j) measured[j] = w.frame.joints[j].position_units;
+    c.step(measured, w.command.targets);
+    w.component.write(w.command);
+  }
+  for (const auto& e : w.detector.take_events()) {
+    EXPECT_NE(e.kind, models::FaultKind::offset) << describe(w, {e});
+    EXPECT_NE(e.kind, models::FaultKind::drift) << describe(w, {e});
+  }
+  EXPECT_GT(max_residual, 0.3) << "the feet are not flat";
 }
 
 }  // namespace
