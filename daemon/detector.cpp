@@ -37,6 +37,9 @@ Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConf
     const models::Joint& joint = model_->joints[j];
     range_lo_[j] = std::min(joint.units_of(joint.lo), joint.units_of(joint.hi));
     range_hi_[j] = std::max(joint.units_of(joint.lo), joint.units_of(joint.hi));
+    const double hz = model_->world.control_hz > 0 ? model_->world.control_hz : 125.0;
+    servo_step_[j] = std::clamp(joint.servo.gain / hz, 0.0, 1.0);
+    servo_vmax_[j] = joint.servo.rad_per_unit > 0 ? joint.servo.max_speed / joint.servo.rad_per_unit / hz : 1e9;
   }
   imu_channel_ = models::channel_index(channels_, "imu.orientation");
   windows_.resize(hal::kJointCount);
@@ -288,12 +291,23 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
   }
   for (int j = 0; j < hal::kJointCount; ++j) {
     JointWindow& win = windows_[j];
-    win.reading[head_] = frame.joints[j].position_units;
+    const double reading = frame.joints[j].position_units;
+    win.reading[head_] = reading;
     // The joint cannot go past its stops: a command beyond them is tracked at the stop.
-    win.command[head_] = std::clamp(static_cast<double>(last_command.targets[j]), range_lo_[j], range_hi_[j]);
+    const double target = std::clamp(static_cast<double>(last_command.targets[j]), range_lo_[j], range_hi_[j]);
+    // The servo model: each tick a healthy servo closes gain/rate of the gap, at most its
+    // speed limit. A reading that jumps further than a servo can move in a tick is a reset
+    // (the robot stood up again), not motion: the model starts again from it.
+    double& m = expected_[j];
+    if (!expected_valid_ || std::abs(reading - last_reading_[j]) > 2 * servo_vmax_[j]) m = reading;
+    else m += std::clamp(servo_step_[j] * (target - m), -servo_vmax_[j], servo_vmax_[j]);
+    last_reading_[j] = reading;
+    win.command[head_] = m;
+    win.target[head_] = target;
     win.load[head_] = frame.joints[j].load;
     win.errors[head_] = frame.joints[j].errors;
   }
+  expected_valid_ = true;
   head_ = (head_ + 1) % w;
   filled_ = std::min(filled_ + 1, w);
 
@@ -339,8 +353,8 @@ Evidence Detector::evidence_of(int joint) const noexcept {
     const double r = win.reading[i], c = win.command[i];
     rmin = std::min(rmin, r);
     rmax = std::max(rmax, r);
-    cmin = std::min(cmin, c);
-    cmax = std::max(cmax, c);
+    cmin = std::min(cmin, win.target[i]);
+    cmax = std::max(cmax, win.target[i]);
     err += std::abs(r - c);
     load += std::abs(win.load[i]);
     saturated += std::abs(win.load[i]) >= kSaturatedLoad;
@@ -352,6 +366,18 @@ Evidence Detector::evidence_of(int joint) const noexcept {
     }
   }
   e.tracking_error_units = err / n;
+  // A servo that follows a fast command at its speed limit lags it: compare the reading
+  // with the command up to max_lag_ticks earlier too, and keep the best match (a light
+  // arm swung 50 units lags by ~10 ticks at low load, which looked limp).
+  for (int lag = 1; lag <= config_.max_lag_ticks && lag < n / 2; ++lag) {
+    double lagged = 0;
+    for (int k = lag; k < n; ++k) {
+      const int i = (head_ + k) % config_.window_ticks;
+      const int il = (head_ + k - lag) % config_.window_ticks;
+      lagged += std::abs(win.reading[i] - win.command[il]);
+    }
+    e.tracking_error_units = std::min(e.tracking_error_units, lagged / (n - lag));
+  }
   e.command_range_units = cmax - cmin;
   e.reading_range_units = rmax - rmin;
   e.mean_abs_load = load / n;

@@ -47,6 +47,7 @@ struct DetectorConfig {
   int weak_confirm_evaluations = 5;
   int clear_evaluations = 20;         // healthy judgements in a row to clear (~4 s)
   double tracking_error_units = 4.0;  // mean |reading - command| that means "not following"
+  int max_lag_ticks = 16;             // the reading may trail the command by this much (speed limit)
   double moving_command_units = 8.0;  // command range in the window: the controller moved it
   double locked_range_units = 2.5;    // reading range below this: the joint does not move
   double limp_load = 0.12;            // mean |load| below this with a tracking error: limp
@@ -76,7 +77,8 @@ struct DetectorConfig {
 
 // One detected fault, as plain numbers (the tick cannot build strings).
 struct Evidence {
-  double tracking_error_units = 0;  // mean |reading - command| over the window
+  double tracking_error_units = 0;  // mean |reading - command| over the window, at the best lag
+                                    // of 0..max_lag_ticks
   double command_range_units = 0;
   double reading_range_units = 0;
   double mean_abs_load = 0;
@@ -165,7 +167,8 @@ class Detector final : public FrameObserver {
   struct JointWindow {
     mutable std::array<double, kMaxWindow> scratch{};  // for the median
     std::array<double, kMaxWindow> reading{};
-    std::array<double, kMaxWindow> command{};
+    std::array<double, kMaxWindow> command{};   // where a healthy servo would be (servo model)
+    std::array<double, kMaxWindow> target{};    // the command itself (clamped to the stops)
     std::array<double, kMaxWindow> load{};
     std::array<std::uint8_t, kMaxWindow> errors{};
   };
@@ -188,6 +191,13 @@ class Detector final : public FrameObserver {
   int imu_channel_ = -1;
   std::array<double, hal::kJointCount> position_sigma_{};
   std::array<double, hal::kJointCount> range_lo_{}, range_hi_{};  // units, the joint's stops
+  // A healthy servo's position, from the model's servo (P gain, speed limit) driven by the
+  // commands: the reading is compared with this, not with the command, so a joint that
+  // trails a fast command at its speed limit is not "not following".
+  std::array<double, hal::kJointCount> expected_{};
+  std::array<double, hal::kJointCount> last_reading_{};
+  std::array<double, hal::kJointCount> servo_step_{}, servo_vmax_{};  // per tick: gain share, units
+  bool expected_valid_ = false;
   std::uint64_t observed_ = 0;  // frames; nothing is judged in the first two windows (start-up)
 
   std::vector<JointWindow> windows_;  // per joint, allocated at construction

@@ -227,3 +227,32 @@ TEST(DetectsOffset, FeetOnTheirEdgesAreNoOffset) {
 }
 
 }  // namespace
+
+namespace {
+
+// A healthy light joint swung faster than its servo can follow trails its command at low
+// load; compared with the command tick by tick that looked limp (seen in the daemon:
+// shoulder_r:limp after a hot swap). The detector compares the reading with where the
+// model's servo (P gain, speed limit) would be.
+TEST(Detector, ALaggingLightJointIsNotLimp) {
+  Walk w;
+  double raw_error = 0;
+  int n = 0;
+  for (int t = 0; t < 125 * 60; ++t) {
+    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
+    if (t > 250) {
+      raw_error += std::abs(w.frame.joints[11].position_units - w.command.targets[11]);
+      ++n;
+    }
+    w.detector.observe(w.frame, w.command);
+    evolution::JointUnits measured{};
+    w.gait.step(measured, w.command.targets);
+    w.command.targets[11] = (t / 20) % 2 ? 158 : 98;  // shoulder_r: 60 units every 20 ticks
+    w.component.write(w.command);
+  }
+  EXPECT_GT(raw_error / n, 8.0) << "the arm trails the raw command by more than the limp threshold";
+  const auto events = w.detector.take_events();
+  EXPECT_TRUE(events.empty()) << describe(w, events);
+}
+
+}  // namespace
