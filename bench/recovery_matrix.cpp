@@ -186,7 +186,8 @@ int main(int argc, char** argv) try {
           row.false_alarms += e.joint_or_sensor + ":" + e.kind;
           continue;
         }
-        if (row.diagnosis != "-") continue;
+        // the earliest diagnosis after the injection (the archive lists events newest first)
+        if (row.diagnosis != "-" && seq >= row.latency_ticks + static_cast<long long>(inject_tick)) continue;
         row.diagnosis = e.joint_or_sensor + ":" + e.kind;
         const models::Fault& truth = injected.faults().front();
         row.right_target = e.joint_or_sensor == truth.target;
@@ -200,8 +201,8 @@ int main(int argc, char** argv) try {
       row.before_m = supervisor.evaluate(genome, injected).distance_m;
       row.after_m = row.before_m;
       std::string last_hash;
-      for (const auto& d : archive.deployments())
-        if (d.reason.find("fault") != std::string::npos) last_hash = d.genome_hash;
+      for (const auto& d : archive.deployments())  // newest first
+        if (d.reason.find("fault") != std::string::npos && last_hash.empty()) last_hash = d.genome_hash;
       if (!last_hash.empty())
         row.after_m = supervisor.evaluate(evolution::parse_genome(archive.genome(last_hash).text), injected).distance_m;
     }
