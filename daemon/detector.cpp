@@ -173,7 +173,8 @@ double Detector::offset_units_of(int joint, int axis, double residual_rad) const
   return std::abs(per_unit) > 1e-12 ? -residual_rad / per_unit : 0.0;
 }
 
-void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy) noexcept {
+void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy,
+                             const std::array<Evidence, hal::kJointCount>& evidence) noexcept {
   tilt_blocks_[tilt_head_] = tilt_now_;
   tilt_now_ = TiltBlock{};
   tilt_head_ = (tilt_head_ + 1) % kTiltBlocks;
@@ -221,7 +222,7 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
       const bool candidate = std::abs(mine) >= config_.offset_tilt_rad &&
                              std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine) &&
                              std::abs(theirs) <= config_.offset_other_leg_rad;
-      Evidence e = evidence_of(joint);
+      Evidence e = evidence[joint];
       e.tilt_residual_rad = mine;
       e.other_leg_residual_rad = theirs;
       e.stance_ticks = r[f].ticks;
@@ -485,7 +486,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
   }
   const bool imu_frozen = imu_channel_ >= 0 && frozen_[imu_channel_].present &&
                           frozen_[imu_channel_].same >= config_.frozen_ticks / 2;
-  if (!imu_frozen) judge_offsets(sequence, busy);
+  if (!imu_frozen) judge_offsets(sequence, busy, evidence);
 
   if (imu_channel_ >= 0 && frozen_[imu_channel_].present) {
     Evidence e;

@@ -179,7 +179,8 @@ class Detector final : public FrameObserver {
                int confirm) noexcept;
   void push(const DetectorEvent& event) noexcept;
   void observe_tilt(const hal::Frame& frame, bool upright) noexcept;
-  void judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy) noexcept;
+  void judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy,
+                     const std::array<Evidence, hal::kJointCount>& evidence) noexcept;
   // residual (roll, pitch) in rad -> the reported joint's offset in units
   double offset_units_of(int joint, int axis, double residual_rad) const noexcept;
   Evidence evidence_of(int joint) const noexcept;
