@@ -1,22 +1,31 @@
 // The fault detector (docs/daemon.md, "Detection"): watches every frame on the control
 // tick, from the frame alone, and diagnoses faults as the kinds of models::FaultKind.
 //
-// Per joint, over a sliding window (window_ticks) of (reading, command sent the tick
-// before): the mean tracking error, how far the command and the reading moved, the mean
-// load and the share of ticks at the torque limit, a noise estimate from the median of
-// the reading's second differences (robust to the jolts of steps and falls), and runs of bit-identical readings (a live sensor with noise never
-// repeats itself). Every evaluate_every ticks the window is judged:
+// Per joint, over a sliding window (window_ticks) of (reading, where a healthy servo
+// would be: a servo model driven by the commands sent the tick before): the mean tracking
+// error at the best lag up to max_lag_ticks, how far the command and the reading moved,
+// the mean load and the share of ticks at the torque limit, a noise estimate from the
+// median of the reading's second differences (robust to the jolts of steps and falls),
+// and runs of bit-identical readings (a live sensor with noise never repeats itself).
+// Every evaluate_every ticks the window is judged:
 //   sensor_dead   a channel (position, load, temperature of a servo; IMU) repeats its
 //                 reading exactly for frozen_ticks
 //   sensor_noise  the position's noise estimate is noise_factor x the model's sigma
 //   limp          the joint does not follow a moving command and its servo reports no load
 //   locked        ... the reading does not move at all while the servo pushes
 //   weak          the reading moves, but the servo sits at its torque limit
+//   offset        the servo's own sensor reads its command, so the evidence is the body's:
+//                 in single support, the IMU's roll/pitch against the torso attitude the
+//                 stance leg's readings predict for a flat foot; a residual on one leg
+//                 only names that leg's roll or pitch chain (reported on its joint nearest
+//                 the foot: the torso cannot tell the chain's joints apart)
+//   drift         ... a residual that follows one of the chain's servo temperatures
 // A candidate must hold for confirm_evaluations judgements in a row to become a
 // diagnosis, and a diagnosed fault is cleared after clear_evaluations healthy ones.
 // weak is judged only while the robot is upright (IMU), because a fallen robot's limbs
-// pressed on the floor sit at their torque limits too. offset and drift are not
-// detectable from a servo bus: the servo's own sensor reads its command (docs/daemon.md).
+// pressed on the floor sit at their torque limits too, and not while a leg shows the
+// offset pattern (a joint not where its reading says strains the servos too).
+// docs/daemon.md, "Offset and drift", has what this can and cannot tell.
 //
 // Threads: observe() is the tick's (allocation-free); events() and diagnosis() belong to
 // one other thread (the supervisor), connected by a single-producer ring.
