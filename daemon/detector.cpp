@@ -99,7 +99,7 @@ Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConf
 // The torso's roll and pitch (robot frame, as the IMU reports them) when `chain`'s foot
 // is flat on level ground, from the joint angles the servos report.
 namespace {
-std::array<double, 2> predicted_tilt(const std::array<int, 8>& joints, int n,
+std::array<double, 2> predicted_tilt(const int* joints, int n,
                                      const std::array<std::array<double, 3>, hal::kJointCount>& axes,
                                      const std::array<double, hal::kJointCount>& angles) noexcept {
   // foot = torso * R(a1, q1) * ... * R(an, qn) with the foot flat: torso = (prod)^T, up to yaw
@@ -131,7 +131,7 @@ void Detector::observe_tilt(const hal::Frame& frame, bool upright) noexcept {
   std::array<double, hal::kJointCount> angles{};
   for (int j = 0; j < hal::kJointCount; ++j) angles[j] = model_->joints[j].angle_of(frame.joints[j].position_units);
   const LegChain& c = chains_[stance];
-  const auto pred = predicted_tilt(c.joints, c.n, axis_, angles);
+  const auto pred = predicted_tilt(c.joints.data(), c.n, axis_, angles);
   const double dr = frame.imu.orientation[0] - pred[0], dp = frame.imu.orientation[1] - pred[1];
   tilt_now_.roll[stance] += dr;
   tilt_now_.pitch[stance] += dp;
