@@ -191,7 +191,7 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
     for (int f = 0; f < chain_count_; ++f)
       for (int a = 0; a < 2; ++a) {
         e.valid[f][a] = r[f].ticks >= config_.tilt_min_stance_ticks;
-        e.residual_units[f][a] = a == 0 ? r[f].roll : r[f].pitch;
+        e.residual_rad[f][a] = a == 0 ? r[f].roll : r[f].pitch;
       }
     drift_head_ = (drift_head_ + 1) % kDriftEpochs;
     drift_filled_ = std::min(drift_filled_ + 1, kDriftEpochs);
@@ -243,7 +243,7 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
           for (int q = 0; q < drift_filled_; ++q) {
             const DriftEpoch& ep = drift_epochs_[q];
             if (!ep.valid[f][a]) continue;
-            const double rr = ep.residual_units[f][a], dt = ep.temperature[j] - ambient;
+            const double rr = ep.residual_rad[f][a], dt = ep.temperature[j] - ambient;
             n += 1;
             sr += rr;
             srr += rr * rr;

@@ -158,8 +158,8 @@ class Detector final : public FrameObserver {
     std::array<double, hal::kMaxFeet> roll{}, pitch{}, roll2{}, pitch2{};
     std::array<int, hal::kMaxFeet> count{};
   };
-  struct DriftEpoch {  // per foot and axis: residual (units of the reported joint) and temperatures
-    std::array<std::array<double, 2>, hal::kMaxFeet> residual_units{};
+  struct DriftEpoch {  // per foot and axis: the mean tilt residual (rad); mean temperatures
+    std::array<std::array<double, 2>, hal::kMaxFeet> residual_rad{};
     std::array<std::array<bool, 2>, hal::kMaxFeet> valid{};
     std::array<double, hal::kJointCount> temperature{};
   };
