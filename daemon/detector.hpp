@@ -1,22 +1,31 @@
 // The fault detector (docs/daemon.md, "Detection"): watches every frame on the control
 // tick, from the frame alone, and diagnoses faults as the kinds of models::FaultKind.
 //
-// Per joint, over a sliding window (window_ticks) of (reading, command sent the tick
-// before): the mean tracking error, how far the command and the reading moved, the mean
-// load and the share of ticks at the torque limit, a noise estimate from the median of
-// the reading's second differences (robust to the jolts of steps and falls), and runs of bit-identical readings (a live sensor with noise never
-// repeats itself). Every evaluate_every ticks the window is judged:
+// Per joint, over a sliding window (window_ticks) of (reading, where a healthy servo
+// would be: a servo model driven by the commands sent the tick before): the mean tracking
+// error at the best lag up to max_lag_ticks, how far the command and the reading moved,
+// the mean load and the share of ticks at the torque limit, a noise estimate from the
+// median of the reading's second differences (robust to the jolts of steps and falls),
+// and runs of bit-identical readings (a live sensor with noise never repeats itself).
+// Every evaluate_every ticks the window is judged:
 //   sensor_dead   a channel (position, load, temperature of a servo; IMU) repeats its
 //                 reading exactly for frozen_ticks
 //   sensor_noise  the position's noise estimate is noise_factor x the model's sigma
 //   limp          the joint does not follow a moving command and its servo reports no load
 //   locked        ... the reading does not move at all while the servo pushes
 //   weak          the reading moves, but the servo sits at its torque limit
+//   offset        the servo's own sensor reads its command, so the evidence is the body's:
+//                 in single support, the IMU's roll/pitch against the torso attitude the
+//                 stance leg's readings predict for a flat foot; a residual on one leg
+//                 only names that leg's roll or pitch chain (reported on its joint nearest
+//                 the foot: the torso cannot tell the chain's joints apart)
+//   drift         ... a residual that follows one of the chain's servo temperatures
 // A candidate must hold for confirm_evaluations judgements in a row to become a
 // diagnosis, and a diagnosed fault is cleared after clear_evaluations healthy ones.
 // weak is judged only while the robot is upright (IMU), because a fallen robot's limbs
-// pressed on the floor sit at their torque limits too. offset and drift are not
-// detectable from a servo bus: the servo's own sensor reads its command (docs/daemon.md).
+// pressed on the floor sit at their torque limits too, and not while a leg shows the
+// offset pattern (a joint not where its reading says strains the servos too).
+// docs/daemon.md, "Offset and drift", has what this can and cannot tell.
 //
 // Threads: observe() is the tick's (allocation-free); events() and diagnosis() belong to
 // one other thread (the supervisor), connected by a single-producer ring.
@@ -47,6 +56,7 @@ struct DetectorConfig {
   int weak_confirm_evaluations = 5;
   int clear_evaluations = 20;         // healthy judgements in a row to clear (~4 s)
   double tracking_error_units = 4.0;  // mean |reading - command| that means "not following"
+  int max_lag_ticks = 16;             // the reading may trail the command by this much (speed limit)
   double moving_command_units = 8.0;  // command range in the window: the controller moved it
   double locked_range_units = 2.5;    // reading range below this: the joint does not move
   double limp_load = 0.12;            // mean |load| below this with a tracking error: limp
@@ -56,11 +66,28 @@ struct DetectorConfig {
   int frozen_ticks = 63;              // identical readings in a row: dead sensor (0.5 s)
   double upright_tilt_rad = 0.6;      // |roll|, |pitch| beyond: not upright
   int upright_settle_ticks = 125;     // upright this long before weak is judged
+  // offset / drift: the body's attitude against the commanded posture (docs/daemon.md,
+  // "Offset and drift"). In single support, the torso's roll and pitch follow from the
+  // stance leg's joint readings if its foot is flat; the IMU's minus that prediction is
+  // the tilt residual. A residual on one leg only, over tilt_window_ticks of its stance,
+  // is an offset in that leg's roll or pitch chain.
+  bool detect_offset = true;
+  int tilt_window_ticks = 250;         // ticks of history (2 s: both legs' stances)
+  int tilt_min_stance_ticks = 40;      // single-support ticks per leg in the window
+  double offset_tilt_rad = 0.04;       // |mean residual| of one leg's stance: offset ...
+  double offset_other_leg_ratio = 0.5; // ... while the other leg's is at most this share of it
+  double offset_other_leg_rad = 0.08;  // ... and at most this: both off means feet not flat
+  double tilt_max_rate = 1.0;          // rad/s, roll and pitch rate: beyond, the feet are not flat
+  int offset_confirm_evaluations = 5;
+  // drift: the residual's regression on the servo's temperature rise over the history
+  double drift_min_rise_c = 1.5;       // the temperature must have moved this much
+  double drift_min_r2 = 0.8;           // residual explained by the temperature rise
 };
 
 // One detected fault, as plain numbers (the tick cannot build strings).
 struct Evidence {
-  double tracking_error_units = 0;  // mean |reading - command| over the window
+  double tracking_error_units = 0;  // mean |reading - command| over the window, at the best lag
+                                    // of 0..max_lag_ticks
   double command_range_units = 0;
   double reading_range_units = 0;
   double mean_abs_load = 0;
@@ -68,6 +95,12 @@ struct Evidence {
   double noise_sigma = 0;           // estimate, in the channel's unit
   int frozen_ticks = 0;             // identical readings in a row
   std::uint8_t error_flags = 0;     // hal::JointErrorBits seen in the window
+  // offset / drift
+  double tilt_residual_rad = 0;     // mean IMU minus predicted torso tilt, this leg's stance
+  double other_leg_residual_rad = 0;  // the same axis, the other leg's stance
+  int stance_ticks = 0;             // single-support ticks of this leg in the tilt window
+  double temperature_rise_c = 0;    // drift: the servo's temperature range over the history
+  double drift_r2 = 0;              // drift: share of the residual's variance the rise explains
 };
 
 struct DetectorEvent {
@@ -98,6 +131,14 @@ class Detector final : public FrameObserver {
   std::string evidence_json(const DetectorEvent& event) const;
   // The current window's evidence for `joint`: only on the thread that calls observe().
   Evidence joint_evidence(int joint) const noexcept { return evidence_of(joint); }
+  // The tilt window's mean residual (IMU minus predicted torso tilt, rad) of foot f's
+  // single support, axis 0 roll, 1 pitch, and its ticks: only on the observe() thread.
+  struct TiltResidual {
+    double roll = 0, pitch = 0;
+    double roll_sd = 0, pitch_sd = 0;  // spread of the per-tick residuals
+    int ticks = 0;
+  };
+  TiltResidual tilt_residual(int foot) const noexcept;
   std::uint64_t dropped_events() const noexcept { return dropped_.load(); }
   std::uint64_t judgements() const noexcept { return judgements_.load(); }
   const DetectorConfig& config() const noexcept { return config_; }
@@ -105,6 +146,23 @@ class Detector final : public FrameObserver {
  private:
   static constexpr int kMaxWindow = 1024;
   static constexpr int kJointKinds = 3;  // limp, locked, weak
+  static constexpr int kMaxChain = 8;    // joints from the torso to a foot
+  static constexpr int kTiltBlocks = 64; // tilt history, in judgement periods
+  static constexpr int kDriftEpochs = 64;  // drift history
+  struct LegChain {  // the joints from the torso down to one foot, torso first
+    int n = 0;
+    std::array<int, kMaxChain> joints{};
+    int roll_joint = -1, pitch_joint = -1;  // the joint an axis's residual is reported on
+  };
+  struct TiltBlock {  // one judgement period's single-support residuals, per foot
+    std::array<double, hal::kMaxFeet> roll{}, pitch{}, roll2{}, pitch2{};
+    std::array<int, hal::kMaxFeet> count{};
+  };
+  struct DriftEpoch {  // per foot and axis: the mean tilt residual (rad); mean temperatures
+    std::array<std::array<double, 2>, hal::kMaxFeet> residual_rad{};
+    std::array<std::array<bool, 2>, hal::kMaxFeet> valid{};
+    std::array<double, hal::kJointCount> temperature{};
+  };
   struct Channel {  // a scalar channel watched for freezing
     double last = 0;
     int same = 0;
@@ -118,7 +176,8 @@ class Detector final : public FrameObserver {
   struct JointWindow {
     mutable std::array<double, kMaxWindow> scratch{};  // for the median
     std::array<double, kMaxWindow> reading{};
-    std::array<double, kMaxWindow> command{};
+    std::array<double, kMaxWindow> command{};   // where a healthy servo would be (servo model)
+    std::array<double, kMaxWindow> target{};    // the command itself (clamped to the stops)
     std::array<double, kMaxWindow> load{};
     std::array<std::uint8_t, kMaxWindow> errors{};
   };
@@ -128,6 +187,11 @@ class Detector final : public FrameObserver {
                bool has_param, double confidence, const Evidence& evidence, std::uint64_t sequence,
                int confirm) noexcept;
   void push(const DetectorEvent& event) noexcept;
+  void observe_tilt(const hal::Frame& frame, bool upright) noexcept;
+  void judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy,
+                     const std::array<Evidence, hal::kJointCount>& evidence) noexcept;
+  // residual (roll, pitch) in rad -> the reported joint's offset in units
+  double offset_units_of(int joint, int axis, double residual_rad) const noexcept;
   Evidence evidence_of(int joint) const noexcept;
 
   std::shared_ptr<const models::RobotModel> model_;
@@ -137,6 +201,13 @@ class Detector final : public FrameObserver {
   int imu_channel_ = -1;
   std::array<double, hal::kJointCount> position_sigma_{};
   std::array<double, hal::kJointCount> range_lo_{}, range_hi_{};  // units, the joint's stops
+  // A healthy servo's position, from the model's servo (P gain, speed limit) driven by the
+  // commands: the reading is compared with this, not with the command, so a joint that
+  // trails a fast command at its speed limit is not "not following".
+  std::array<double, hal::kJointCount> expected_{};
+  std::array<double, hal::kJointCount> last_reading_{};
+  std::array<double, hal::kJointCount> servo_step_{}, servo_vmax_{};  // per tick: gain share, units
+  bool expected_valid_ = false;
   std::uint64_t observed_ = 0;  // frames; nothing is judged in the first two windows (start-up)
 
   std::vector<JointWindow> windows_;  // per joint, allocated at construction
@@ -148,6 +219,20 @@ class Detector final : public FrameObserver {
   std::vector<Verdict> joint_verdicts_;   // joint * kJointKinds + kind
   std::vector<Verdict> dead_verdicts_;    // per channel
   std::vector<Verdict> noise_verdicts_;   // per joint (position channel)
+
+  // offset / drift
+  std::array<LegChain, hal::kMaxFeet> chains_{};
+  int chain_count_ = 0;
+  std::array<std::array<double, 3>, hal::kJointCount> axis_{};  // joint axes, zero pose, world
+  TiltBlock tilt_now_{};
+  std::array<TiltBlock, kTiltBlocks> tilt_blocks_{};
+  int tilt_head_ = 0, tilt_filled_ = 0;
+  std::array<double, hal::kJointCount> temperature_sum_{};
+  int temperature_count_ = 0;
+  std::array<DriftEpoch, kDriftEpochs> drift_epochs_{};
+  int drift_head_ = 0, drift_filled_ = 0, drift_since_ = 0;
+  std::array<Verdict, hal::kMaxFeet * 2> offset_verdicts_{};  // foot * 2 + axis (0 roll, 1 pitch)
+  std::array<Verdict, hal::kMaxFeet * 2> drift_verdicts_{};
 
   static constexpr std::size_t kRing = 256;
   std::array<DetectorEvent, kRing> ring_{};
