@@ -30,6 +30,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Boost 1.74 REQUIRED)  # headers only: Asio and Beast (web/)
 find_package(GTest REQUIRED)
 
 # The simulator's identity: archived fitness is only comparable within one.
@@ -40,6 +41,7 @@ add_subdirectory(evolution)
 add_subdirectory(sim)
 add_subdirectory(storage)
 add_subdirectory(hal)
+add_subdirectory(web)
 add_subdirectory(daemon)
 
 enable_testing()

@@ -48,6 +48,10 @@ run: build
 	@echo "--- the daemon on the simulated robot (SimHal), best archived genome or models/genomes/start.genome;"
 	@echo "    knee_l:locked injected after 20 s (found only if the genome moves that knee: docs/daemon.md);"
 	@echo "    stops after $(DAEMON_RUN_FOR) s, Ctrl-C stops it too:"
+	@# the API token the daemon reads from next to the archive (docs/api.md), made here so it can be shown
+	@test -s $(DEMO_DIR)/api.token || (umask 077; od -An -N32 -tx1 /dev/urandom | tr -d ' \n' > $(DEMO_DIR)/api.token; echo >> $(DEMO_DIR)/api.token)
+	@echo "    dashboard and API: http://127.0.0.1:8080/ (docs/api.md); token for PUT/POST/DELETE:"
+	@echo "    Authorization: Bearer $$(cat $(DEMO_DIR)/api.token)"
 	$(REGAIT) daemon --archive $(DEMO_DIR)/archive.db --inject knee_l:locked --inject-after 20 --run-for $(DAEMON_RUN_FOR)
 
 test: build

@@ -26,10 +26,11 @@ add_library(regait_daemon
   child_process.cpp
   supervisor.cpp
   daemon_config.cpp
+  api_facade.cpp
   cmd_daemon.cpp
 )
 target_include_directories(regait_daemon PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(regait_daemon PUBLIC regait_cli regait_hal regait_storage Threads::Threads)
+target_link_libraries(regait_daemon PUBLIC regait_cli regait_hal regait_storage regait_web Threads::Threads)
 target_compile_definitions(regait_daemon PRIVATE
   REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait")

@@ -9,6 +9,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "daemon/api_facade.hpp"
 #include "daemon/cli_args.hpp"
 #include "daemon/commands.hpp"
 #include "daemon/control_loop.hpp"
@@ -20,6 +21,8 @@
 #include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
 #include "storage/archive.hpp"
+#include "web/api_server.hpp"
+#include "web/api_token.hpp"
 
 namespace regait::cli {
 
@@ -47,6 +50,18 @@ std::string fixed(double v, int digits) {
   return b;
 }
 
+// The REST API (docs/api.md), listening; null when disabled. Without api.token_file the
+// token is api.token next to the archive, generated on first use.
+std::unique_ptr<web::ApiServer> start_api(web::ApiConfig config, const std::string& archive_path,
+                                          web::DaemonFacade& facade) {
+  if (!config.enabled) return nullptr;
+  const bool default_token = config.token_file.empty();
+  if (default_token) config.token_file = (std::filesystem::path(archive_path).parent_path() / "api.token").string();
+  auto server = std::make_unique<web::ApiServer>(facade, config, default_token);
+  server->start();
+  return server;
+}
+
 }  // namespace
 
 int cmd_daemon(int argc, char** argv) {
@@ -61,6 +76,7 @@ int cmd_daemon(int argc, char** argv) {
       .option("inject", "SPEC", "sim backend: inject these faults (canonical string) after --inject-after seconds")
       .option("inject-after", "S", "robot seconds before --inject (default 10)")
       .option("run-for", "S", "stop after S wall seconds (default: until SIGTERM/SIGINT)")
+      .option("api-port", "N", "REST API port (overrides the configuration; 0: any free port, logged)")
       .flag("print-config", "print the effective configuration as JSON and exit");
   if (!args.parse(argc, argv)) return 0;
 
@@ -73,6 +89,7 @@ int cmd_daemon(int argc, char** argv) {
   }
   if (args.has("time-scale")) config.loop.time_scale = args.get_double("time-scale", 1, 0, 1000);
   if (args.has("archive")) config.archive_path = *args.get("archive");
+  if (args.has("api-port")) config.api.port = static_cast<int>(args.get_int("api-port", 8080, 0, 65535));
   const bool default_archive = config.archive_path.empty();
   if (default_archive) config.archive_path = storage::default_archive_path();
   if (config.recovery.work_dir.empty())
@@ -121,6 +138,14 @@ int cmd_daemon(int argc, char** argv) {
                              {"time_scale", fixed(config.loop.time_scale, 2)}, {"archive", archive.path()},
                              {"fallback", daemon::to_string(config.loop.fallback)},
                              {"genome", config.genome_path.empty() ? "-" : config.genome_path}});
+  daemon::ApiFacade api_facade(model, supervisor, loop, sim, archive);
+  std::unique_ptr<web::ApiServer> api;
+  try {
+    api = start_api(config.api, config.archive_path, api_facade);
+  } catch (const std::exception& e) {
+    std::cerr << "regait daemon: " << e.what() << "\n";
+    return 2;
+  }
   supervisor.deploy_intact(start_genome);
   loop.start();
   supervisor.start();
@@ -161,6 +186,7 @@ int cmd_daemon(int argc, char** argv) {
     }
   }
   log::info("daemon.stopping", {{"signal", stop_signal ? strsignal(stop_signal) : "run-for"}});
+  if (api) api->stop();
   supervisor.stop();
   loop.stop();
   const auto s = loop.status();

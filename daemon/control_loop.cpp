@@ -124,6 +124,22 @@ hal::Command ControlLoop::last_command() const noexcept {
   return c;
 }
 
+void ControlLoop::publish_frame() noexcept {
+  frames_[frame_back_] = frame_;
+  frame_back_ = frame_middle_.exchange(static_cast<std::uint8_t>(frame_back_ | kFrameFresh), std::memory_order_acq_rel) &
+                static_cast<std::uint8_t>(kFrameFresh - 1);
+}
+
+std::optional<hal::Frame> ControlLoop::latest_frame() const {
+  std::lock_guard lock(frame_read_mutex_);
+  if (frame_middle_.load(std::memory_order_acquire) & kFrameFresh) {
+    frame_front_ = frame_middle_.exchange(frame_front_, std::memory_order_acq_rel) & static_cast<std::uint8_t>(kFrameFresh - 1);
+    frame_seen_ = true;
+  }
+  if (!frame_seen_) return std::nullopt;
+  return frames_[frame_front_];
+}
+
 LoopStatus ControlLoop::status() const {
   LoopStatus s;
   s.mode = mode_.load();
@@ -239,6 +255,7 @@ void ControlLoop::tick() noexcept {
     return;
   }
   if (observer_) observer_->observe(frame_, command_);
+  publish_frame();
   if (hold_ticks_ > 0 || !controller_) {
     if (hold_ticks_ > 0 && --hold_ticks_ == 0 && controller_) controller_->reset(stand_pose_);
     mode_.store(LoopMode::fallback, std::memory_order_relaxed);

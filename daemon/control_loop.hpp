@@ -112,12 +112,16 @@ class ControlLoop {
   const LoopConfig& config() const noexcept { return config_; }
   // The last command written (a copy; any thread).
   hal::Command last_command() const noexcept;
+  // The latest frame read (a copy; any thread; none before the first read). The tick
+  // publishes through a triple buffer: it never waits for a reader.
+  std::optional<hal::Frame> latest_frame() const;
 
  private:
   struct Slot;  // a deployed controller as the tick sees it
   void run() noexcept;
   void tick() noexcept;
   void write_fallback() noexcept;
+  void publish_frame() noexcept;
   void take_pending() noexcept;
   void free_retired();
   void record_duration(double us) noexcept;
@@ -141,6 +145,17 @@ class ControlLoop {
   std::atomic<std::size_t> retire_head_{0};  // next to write (tick)
   std::atomic<std::size_t> retire_tail_{0};  // next to read (publisher)
   std::atomic<Slot*> active_{nullptr};       // for status()
+
+  // latest frame: a triple buffer. The tick owns frames_[frame_back_], readers (one at a
+  // time, under frame_read_mutex_) own frames_[frame_front_]; frame_middle_ holds the
+  // third index plus kFrameFresh when the tick has published into it since the last read.
+  static constexpr std::uint8_t kFrameFresh = 4;
+  mutable std::array<hal::Frame, 3> frames_{};
+  std::uint8_t frame_back_ = 0;                 // tick only
+  mutable std::atomic<std::uint8_t> frame_middle_{1};
+  mutable std::uint8_t frame_front_ = 2;        // guarded by frame_read_mutex_
+  mutable bool frame_seen_ = false;             // guarded by frame_read_mutex_
+  mutable std::mutex frame_read_mutex_;         // readers only, never the tick
 
   // the tick's own state
   Slot* running_ = nullptr;

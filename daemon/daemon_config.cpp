@@ -61,10 +61,30 @@ bool boolean(const json& o, const std::string& key, const std::string& field, bo
 
 }  // namespace
 
+web::ApiConfig api_config_from_json(const json& a) {
+  web::ApiConfig c;
+  only_keys(a, "api", {"enabled", "bind_address", "port", "token_file", "body_limit_bytes", "header_limit_bytes",
+                       "request_timeout_s", "threads", "max_connections"});
+  c.enabled = boolean(a, "enabled", "api.enabled", c.enabled);
+  c.bind_address = text(a, "bind_address", "api.bind_address", c.bind_address);
+  if (!web::is_ip_address(c.bind_address))
+    fail("api.bind_address", "expected a numeric IPv4 or IPv6 address, got \"" + c.bind_address + "\"");
+  c.port = integer(a, "port", "api.port", c.port, 0, 65535);
+  c.token_file = text(a, "token_file", "api.token_file", c.token_file);
+  c.body_limit_bytes = static_cast<std::size_t>(
+      integer(a, "body_limit_bytes", "api.body_limit_bytes", static_cast<int>(c.body_limit_bytes), 1, 64 << 20));
+  c.header_limit_bytes = static_cast<std::size_t>(
+      integer(a, "header_limit_bytes", "api.header_limit_bytes", static_cast<int>(c.header_limit_bytes), 256, 1 << 20));
+  c.request_timeout_s = number(a, "request_timeout_s", "api.request_timeout_s", c.request_timeout_s, 0.05, 3600);
+  c.threads = integer(a, "threads", "api.threads", c.threads, 1, 64);
+  c.max_connections = integer(a, "max_connections", "api.max_connections", c.max_connections, 1, 100000);
+  return c;
+}
+
 DaemonConfig daemon_config_from_json(const json& d) {
   DaemonConfig c;
   only_keys(d, "", {"rate_hz", "time_scale", "fallback", "realtime", "realtime_priority", "hal", "archive", "genome",
-                    "evaluation", "recovery", "detector", "log_level", "summary_interval_s"});
+                    "evaluation", "recovery", "detector", "api", "log_level", "summary_interval_s"});
   c.loop.rate_hz = number(d, "rate_hz", "rate_hz", c.loop.rate_hz, 1, 2000);
   c.loop.time_scale = number(d, "time_scale", "time_scale", c.loop.time_scale, 0, 1000);
   const std::string fallback = text(d, "fallback", "fallback", "hold_stand");
@@ -117,6 +137,7 @@ DaemonConfig daemon_config_from_json(const json& d) {
     dc.frozen_ticks = integer(t, "frozen_ticks", "detector.frozen_ticks", dc.frozen_ticks, 2, 100000);
     dc.noise_factor = number(t, "noise_factor", "detector.noise_factor", dc.noise_factor, 1, 1000);
   }
+  if (d.contains("api")) c.api = api_config_from_json(d["api"]);
   c.log_level = text(d, "log_level", "log_level", c.log_level);
   try {
     log::level_from_string(c.log_level);
@@ -157,6 +178,11 @@ json to_json(const DaemonConfig& c) {
             {"seed", c.recovery.seed}, {"max_restarts", c.recovery.max_restarts},
             {"restart_backoff_s", c.recovery.restart_backoff_s}, {"hang_timeout_s", c.recovery.hang_timeout_s},
             {"nice", c.recovery.child_nice}, {"work_dir", c.recovery.work_dir}}},
+          {"api",
+           {{"enabled", c.api.enabled}, {"bind_address", c.api.bind_address}, {"port", c.api.port},
+            {"token_file", c.api.token_file}, {"body_limit_bytes", c.api.body_limit_bytes},
+            {"header_limit_bytes", c.api.header_limit_bytes}, {"request_timeout_s", c.api.request_timeout_s},
+            {"threads", c.api.threads}, {"max_connections", c.api.max_connections}}},
           {"log_level", c.log_level},
           {"summary_interval_s", c.summary_interval_s}};
 }

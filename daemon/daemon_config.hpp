@@ -12,6 +12,7 @@
 #include "daemon/supervisor.hpp"
 #include "hal/sim_hal.hpp"
 #include "sim/evaluation.hpp"
+#include "web/api_config.hpp"
 
 namespace regait::daemon {
 
@@ -30,12 +31,15 @@ struct DaemonConfig {
   std::string evaluation = "default";  // evaluation preset or run-config file for checks and children
   RecoveryConfig recovery;         // recovery.*
   DetectorConfig detector;         // detector.*
+  web::ApiConfig api;              // api.*: the REST API and /metrics (docs/api.md)
   std::string log_level = "info";
   double summary_interval_s = 10;  // s, wall time between summary lines
 };
 
 // Parses a configuration document; throws DaemonConfigError naming the field.
 DaemonConfig daemon_config_from_json(const nlohmann::json& document);
+// The "api" section alone (also what a reload re-reads); throws DaemonConfigError.
+web::ApiConfig api_config_from_json(const nlohmann::json& section);
 // Reads a file; errors name the file.
 DaemonConfig load_daemon_config(const std::string& path);
 nlohmann::json to_json(const DaemonConfig& config);

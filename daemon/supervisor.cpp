@@ -149,6 +149,9 @@ void Supervisor::deploy_intact(const std::optional<evolution::Genome>& fallback_
   }
   if (running_ && evolution::content_hash(*running_) == evolution::content_hash(*best)) {
     running_outcome_ = best_outcome;
+    std::lock_guard lock(mutex_);  // the status shows its numbers on the intact body
+    counters_.running_fitness = best_outcome.fitness;
+    counters_.running_distance_m = best_outcome.distance_m;
     return;
   }
   deploy(*best, best_outcome, "intact body: best genome");
@@ -170,9 +173,10 @@ void Supervisor::stop() {
   end_recovery(storage::RunStatus::stopped);
 }
 
-void Supervisor::inject(const models::FaultSet& faults) {
+std::vector<std::int64_t> Supervisor::inject(const models::FaultSet& faults) {
   if (!sim_) throw std::runtime_error("fault injection needs the sim backend");
   sim_->inject(faults);
+  std::vector<std::int64_t> ids;
   for (const models::Fault& f : faults.faults()) {
     storage::NewFaultEvent e;
     e.joint_or_sensor = f.target;
@@ -180,10 +184,68 @@ void Supervisor::inject(const models::FaultSet& faults) {
     e.params_json = params_json(f);
     e.source = "injected";
     const auto id = archive_.record_fault_event(e);
+    ids.push_back(id);
     std::lock_guard lock(mutex_);
     injected_events_[{e.joint_or_sensor, e.kind}] = id;
+    ++counters_.injections;
   }
   log::info("fault.injected", {{"faults", faults.to_string()}});
+  return ids;
+}
+
+bool Supervisor::clear_injected_event(std::int64_t event_id) {
+  if (!sim_) return false;
+  std::optional<std::pair<std::string, std::string>> key;
+  {
+    std::lock_guard lock(mutex_);
+    for (const auto& [target_kind, id] : injected_events_)
+      if (id == event_id) key = target_kind;
+  }
+  if (!key) return false;
+  // The SimHal holds the fault with its parameters; clearing matches target and kind.
+  const hal::SimTruth truth = sim_->truth();
+  for (const models::Fault& f : truth.injected.faults()) {
+    if (f.target == key->first && models::fault_kind_name(f.kind) == key->second) {
+      clear_injected(models::FaultSet({f}));
+      return true;
+    }
+  }
+  return false;
+}
+
+Supervisor::ManualDeployment Supervisor::deploy_by_hand(const evolution::Genome& genome,
+                                                         std::chrono::milliseconds timeout) {
+  if (!running_thread_) throw std::runtime_error("the supervisor is not running");
+  auto done = std::make_shared<std::promise<ManualDeployment>>();
+  std::future<ManualDeployment> result = done->get_future();
+  {
+    std::lock_guard lock(requests_mutex_);
+    requests_.push_back([this, genome, done] {
+      try {
+        const evolution::Outcome outcome = evaluate(genome, condition_);
+        deploy(genome, outcome, "by hand (api)");
+        {
+          std::lock_guard counters_lock(mutex_);
+          ++counters_.manual_deployments;
+        }
+        done->set_value({evolution::content_hash(genome), condition_.to_string(), outcome});
+      } catch (...) {
+        done->set_exception(std::current_exception());
+      }
+    });
+  }
+  if (result.wait_for(timeout) != std::future_status::ready)
+    throw std::runtime_error("the supervisor did not deploy within " + std::to_string(timeout.count()) + " ms");
+  return result.get();
+}
+
+void Supervisor::run_requests() {
+  std::deque<std::function<void()>> requests;
+  {
+    std::lock_guard lock(requests_mutex_);
+    requests.swap(requests_);
+  }
+  for (auto& request : requests) request();
 }
 
 void Supervisor::clear_injected(const models::FaultSet& faults) {
@@ -212,8 +274,10 @@ SupervisorCounters Supervisor::counters() const {
 }
 
 void Supervisor::run() {
+  running_thread_ = true;
   while (!stop_) {
     try {
+      run_requests();
       on_detector_events();
       poll_child();
     } catch (const std::exception& e) {
@@ -221,6 +285,10 @@ void Supervisor::run() {
       std::this_thread::sleep_for(std::chrono::milliseconds(200));
     }
   }
+  running_thread_ = false;
+  // Requests left are dropped: their waiters get a broken promise, not a late deployment.
+  std::lock_guard lock(requests_mutex_);
+  requests_.clear();
 }
 
 void Supervisor::on_detector_events() {
@@ -350,6 +418,7 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
     const auto id = archive_.start_run(run);
     std::lock_guard lock(mutex_);
     counters_.recover_run = id;
+    ++counters_.recoveries;
   } catch (const std::exception& e) {
     log::warn("archive.error", {{"what", e.what()}});
   }

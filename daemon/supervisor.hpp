@@ -17,6 +17,9 @@
 
 #include <atomic>
 #include <chrono>
+#include <deque>
+#include <functional>
+#include <future>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -58,6 +61,9 @@ struct SupervisorCounters {
   int child_starts = 0;
   int child_restarts = 0;   // starts after a crash or hang
   int child_failures = 0;   // crashes and hangs seen
+  int recoveries = 0;       // recover runs started (one per new body condition)
+  int injections = 0;       // faults injected by hand (CLI or API)
+  int manual_deployments = 0;
   std::string condition;    // the body condition being recovered ("" intact)
   std::string running_genome;
   double running_fitness = 0;   // on that condition
@@ -77,9 +83,23 @@ class Supervisor {
   void start();
   void stop();  // stops the child (SIGTERM, then SIGKILL), ends the recovery run
 
-  // Injections into the SimHal, recorded in fault_events (source 'injected').
-  void inject(const models::FaultSet& faults);
+  // Injections into the SimHal, recorded in fault_events (source 'injected'); returns
+  // the fault_events ids, one per fault.
+  std::vector<std::int64_t> inject(const models::FaultSet& faults);
   void clear_injected(const models::FaultSet& faults);
+  // Clears the injection recorded as fault_events row `event_id`; false if that row is
+  // not an injection still active.
+  bool clear_injected_event(std::int64_t event_id);
+
+  // Deploys `genome` by hand (an operator's choice: no fitness check), on the supervisor
+  // thread, which owns the running genome; waits for it at most `timeout`. Throws
+  // std::runtime_error if the supervisor does not run or does not answer in time.
+  struct ManualDeployment {
+    std::string genome_hash;
+    std::string condition;        // the body condition it was evaluated on
+    evolution::Outcome outcome;   // on that condition
+  };
+  ManualDeployment deploy_by_hand(const evolution::Genome& genome, std::chrono::milliseconds timeout);
 
   SupervisorCounters counters() const;
   // The outcome of `genome` on `faults` (cached; deterministic).
@@ -87,6 +107,7 @@ class Supervisor {
 
  private:
   void run();
+  void run_requests();
   void on_detector_events();
   void on_condition_changed(const models::FaultSet& condition);
   void start_child();
@@ -125,6 +146,10 @@ class Supervisor {
   bool restart_pending_ = false;
   int restarts_ = 0;
   std::string child_dir_;
+
+  std::mutex requests_mutex_;  // requests_: work other threads hand to the supervisor thread
+  std::deque<std::function<void()>> requests_;
+  std::atomic<bool> running_thread_{false};
 
   std::atomic<bool> stop_{false};
   std::atomic<bool> forget_requested_{false};  // clear_injected: drop every diagnosis

@@ -3,7 +3,8 @@
 # Used by `make run` and `make test`; safe to run again.
 set -eu
 PACKAGES="g++ cmake ninja-build pkg-config libode-dev libeigen3-dev libboost-dev \
-nlohmann-json3-dev libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev"
+nlohmann-json3-dev libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev \
+wrk curl"
 
 missing=""
 for p in $PACKAGES; do

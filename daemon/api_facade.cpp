@@ -1,0 +1,435 @@
+#include "daemon/api_facade.hpp"
+
+#include "daemon/run_recorder.hpp"
+#include "evolution/genome.hpp"
+#include "models/faults.hpp"
+
+namespace regait::daemon {
+
+namespace {
+
+using json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+using web::ApiError;
+
+// A JSON text stored by the archive, as JSON again (null if absent or unreadable).
+json stored_json(const std::optional<std::string>& text) {
+  if (!text) return nullptr;
+  try {
+    return json::parse(*text);
+  } catch (const json::exception&) {
+    return *text;
+  }
+}
+
+template <typename T>
+json optional_json(const std::optional<T>& v) {
+  return v ? json(*v) : json(nullptr);
+}
+
+// The archive's refusals as HTTP: unknown ids 404, ambiguous or malformed ones 400.
+[[noreturn]] void rethrow_storage(const storage::StorageError& e) {
+  using Kind = storage::StorageError::Kind;
+  if (e.kind() == Kind::not_found) throw ApiError(404, "not_found", e.what());
+  if (e.kind() == Kind::ambiguous || e.kind() == Kind::invalid_input) throw ApiError(400, "bad_request", e.what());
+  throw ApiError(500, storage::to_string(e.kind()), e.what());
+}
+
+json numbers_json(const storage::EvaluationNumbers& n) {
+  return {{"fitness", n.fitness},     {"distance_m", n.distance_m}, {"lateral_m", n.lateral_m},
+          {"heading_deg", n.heading_deg}, {"survived_ticks", n.survived_ticks}, {"fell", n.fell},
+          {"steps", n.steps},         {"slip_m", n.slip_m},         {"energy_j", n.energy_j},
+          {"diverged", n.diverged}};
+}
+
+json outcome_json(const evolution::Outcome& o) {
+  return numbers_json({o.fitness, o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks, o.fell, o.steps, o.slip_m,
+                       o.energy_j, o.diverged});
+}
+
+json genome_json(const storage::StoredGenome& g) {
+  return {{"id", g.id},
+          {"hash", g.hash},
+          {"text", g.text},
+          {"length", g.length},
+          {"parent1", optional_json(g.parent1)},
+          {"parent2", optional_json(g.parent2)},
+          {"origin_run", optional_json(g.origin_run)},
+          {"created_at", g.created_at}};
+}
+
+json evaluation_json(const storage::StoredEvaluation& e) {
+  return {{"id", e.id},
+          {"faults", e.body_condition.faults},
+          {"body_condition", e.body_condition.id},
+          {"sim_version", e.sim_version},
+          {"evaluated_at", e.evaluated_at},
+          {"outcome", numbers_json(e.numbers)}};
+}
+
+json fault_event_json(const storage::FaultEvent& e) {
+  return {{"id", e.id},
+          {"target", e.joint_or_sensor},
+          {"kind", e.kind},
+          {"params", stored_json(e.params_json)},
+          {"source", e.source},
+          {"confidence", optional_json(e.confidence)},
+          {"evidence", stored_json(e.evidence_json)},
+          {"at", e.at},
+          {"cleared_at", optional_json(e.cleared_at)},
+          {"active", !e.cleared_at.has_value()}};
+}
+
+json fault_json(const models::Fault& f, const char* source) {
+  return {{"target", f.target}, {"kind", std::string(models::fault_kind_name(f.kind))}, {"params", f.params},
+          {"source", source}};
+}
+
+json deployment_json(const storage::Deployment& d) {
+  return {{"id", d.id},
+          {"genome", d.genome_hash},
+          {"at", d.at},
+          {"reason", d.reason},
+          {"body_condition", optional_json(d.body_condition_id)},
+          {"fitness_before", optional_json(d.fitness_before)},
+          {"fitness_after", optional_json(d.fitness_after)}};
+}
+
+json error_bits_json(std::uint8_t bits) {
+  json names = json::array();
+  if (bits & hal::kJointOverheated) names.push_back("overheated");
+  if (bits & hal::kJointOverload) names.push_back("overload");
+  return names;
+}
+
+models::FaultSet parse_condition(const std::string& text) {
+  try {
+    return models::FaultSet::parse(text);
+  } catch (const models::FaultError& e) {
+    throw ApiError(400, "bad_fault", e.what());
+  }
+}
+
+}  // namespace
+
+ApiFacade::ApiFacade(std::shared_ptr<const models::RobotModel> model, Supervisor& supervisor, ControlLoop& loop,
+                     hal::SimHal* sim, storage::Archive& archive)
+    : model_(std::move(model)),
+      model_hash_(models::content_hash(*model_)),
+      supervisor_(supervisor),
+      loop_(loop),
+      sim_(sim),
+      archive_(archive) {}
+
+double ApiFacade::uptime_s() const { return std::chrono::duration<double>(Clock::now() - started_).count(); }
+
+double ApiFacade::tick_rate_hz(std::uint64_t ticks) {
+  std::lock_guard lock(rate_mutex_);
+  const auto now = Clock::now();
+  // Two samples at least a second apart: the rate of the second before the newer one.
+  if (now - rate_at_ >= std::chrono::seconds(1)) {
+    previous_rate_at_ = rate_at_, previous_rate_ticks_ = rate_ticks_;
+    rate_at_ = now, rate_ticks_ = ticks;
+  }
+  const double seconds = std::chrono::duration<double>(now - previous_rate_at_).count();
+  return seconds > 0 ? static_cast<double>(ticks - previous_rate_ticks_) / seconds : 0.0;
+}
+
+json ApiFacade::status() {
+  const LoopStatus s = loop_.status();
+  const SupervisorCounters c = supervisor_.counters();
+  json active = json::array();
+  if (sim_) {
+    const hal::SimTruth truth = sim_->truth();
+    for (const models::Fault& f : truth.injected.faults()) active.push_back(fault_json(f, "injected"));
+  }
+  try {
+    const models::FaultSet diagnosed = models::FaultSet::parse(c.condition);
+    for (const models::Fault& f : diagnosed.faults()) active.push_back(fault_json(f, "detected"));
+  } catch (const models::FaultError&) {
+  }
+  json genome = nullptr;
+  if (!c.running_genome.empty())
+    genome = {{"hash", c.running_genome}, {"fitness", c.running_fitness}, {"distance_m", c.running_distance_m},
+              {"condition", c.condition}};
+  json recovery = nullptr;
+  if (c.recover_run)
+    recovery = {{"run", *c.recover_run}, {"condition", c.condition}, {"child_pid", optional_json(c.child_pid)},
+                {"child_starts", c.child_starts}, {"verified", c.verified}};
+  json last_deployment = nullptr;
+  try {
+    const auto recent = archive_.deployments(1);
+    if (!recent.empty()) last_deployment = deployment_json(recent.front());
+  } catch (const storage::StorageError&) {
+    // the status stays available while the archive is busy
+  }
+  const LoopConfig& config = loop_.config();
+  return {{"state", to_string(s.mode)},
+          {"uptime_s", uptime_s()},
+          {"ticks", s.ticks},
+          {"rate_hz", config.rate_hz},
+          {"time_scale", config.time_scale},
+          {"tick_rate_hz", tick_rate_hz(s.ticks)},
+          {"target_tick_rate_hz", config.rate_hz * config.time_scale},
+          {"deadline_misses", s.deadline_misses},
+          {"max_tick_us", s.max_tick_us},
+          {"realtime", s.realtime},
+          {"hal", s.hal_state},
+          {"genome", genome},
+          {"condition", c.condition},
+          {"active_faults", active},
+          {"recovery", recovery},
+          {"deployments", c.deployments},
+          {"last_deployment", last_deployment}};
+}
+
+json ApiFacade::frame() {
+  const std::optional<hal::Frame> f = loop_.latest_frame();
+  if (!f) throw ApiError(503, "no_frame", "no frame read yet");
+  const hal::Command command = loop_.last_command();
+  json joints = json::array();
+  for (int j = 0; j < hal::kJointCount; ++j) {
+    const hal::JointReading& r = f->joints[j];
+    joints.push_back({{"name", model_->joints[j].name}, {"position_units", r.position_units}, {"load", r.load},
+                      {"temperature_c", r.temperature_c}, {"errors", error_bits_json(r.errors)},
+                      {"target_units", command.targets[j]}});
+  }
+  json imu = nullptr;
+  if (f->imu.present)
+    imu = {{"orientation_rad", f->imu.orientation}, {"rate_rad_s", f->imu.rate}, {"accel_m_s2", f->imu.accel}};
+  json feet = json::array();
+  for (int i = 0; i < f->foot_count; ++i) feet.push_back(f->foot_contact[i]);
+  json psd = nullptr;
+  if (f->psd_present) psd = {{"in_range", f->psd_in_range}, {"distance_m", f->psd_distance_m}};
+  json camera = nullptr;
+  if (f->camera_present)
+    camera = {{"target_visible", f->target_visible}, {"bearing_h_rad", f->target_bearing_h_rad},
+              {"bearing_v_rad", f->target_bearing_v_rad}, {"size_rad", f->target_size_rad}};
+  return {{"sequence", f->sequence}, {"timestamp_s", static_cast<double>(f->timestamp_ns) * 1e-9},
+          {"torque_enabled", command.torque_enabled}, {"joints", joints}, {"imu", imu},
+          {"foot_contact", feet}, {"psd", psd}, {"camera", camera}};
+}
+
+json ApiFacade::controller() {
+  const auto deployed = loop_.deployed();
+  if (!deployed) return {{"genome", nullptr}, {"note", "no controller deployed: the loop holds the fallback"}};
+  const SupervisorCounters c = supervisor_.counters();
+  json out = {{"genome", deployed->hash},
+              {"text", evolution::to_text(deployed->genome)},
+              {"length", deployed->genome.size()},
+              {"listing", evolution::to_listing(deployed->genome)},
+              {"condition", c.condition},
+              {"fitness", nullptr},
+              {"distance_m", nullptr},
+              {"deployment", nullptr}};
+  if (c.running_genome == deployed->hash) out["fitness"] = c.running_fitness, out["distance_m"] = c.running_distance_m;
+  try {
+    for (const auto& d : archive_.deployments(10))
+      if (d.genome_hash == deployed->hash) {
+        out["deployment"] = deployment_json(d);
+        break;
+      }
+  } catch (const storage::StorageError&) {
+  }
+  return out;
+}
+
+json ApiFacade::deploy(const std::string& genome_id) {
+  evolution::Genome genome;
+  std::string hash;
+  try {
+    const storage::StoredGenome stored = archive_.genome(genome_id);
+    hash = stored.hash;
+    genome = evolution::parse_genome(stored.text);
+  } catch (const storage::StorageError& e) {
+    rethrow_storage(e);
+  }
+  Supervisor::ManualDeployment done;
+  try {
+    done = supervisor_.deploy_by_hand(genome, std::chrono::seconds(60));
+  } catch (const std::future_error&) {
+    throw ApiError(503, "unavailable", "the supervisor stopped before deploying");
+  } catch (const std::runtime_error& e) {
+    throw ApiError(503, "unavailable", e.what());
+  }
+  return {{"genome", done.genome_hash}, {"condition", done.condition}, {"reason", "by hand (api)"},
+          {"outcome", outcome_json(done.outcome)}};
+}
+
+json ApiFacade::faults(int limit) {
+  json events = json::array();
+  try {
+    for (const auto& e : archive_.fault_events(false, limit)) events.push_back(fault_event_json(e));
+  } catch (const storage::StorageError& e) {
+    rethrow_storage(e);
+  }
+  return {{"faults", events},
+          {"condition", supervisor_.counters().condition},
+          {"injected", sim_ ? sim_->truth().injected.to_string() : ""}};
+}
+
+json ApiFacade::inject(const std::string& target, const std::string& kind, const std::vector<double>& params) {
+  if (!sim_) throw ApiError(409, "no_sim", "fault injection needs the sim backend");
+  const auto fault_kind = models::fault_kind_from_name(kind);
+  if (!fault_kind)
+    throw ApiError(400, "bad_fault",
+                   "kind '" + kind + "': expected locked, limp, weak, offset, drift, sensor_dead or sensor_noise");
+  models::FaultSet faults;
+  try {
+    faults = models::FaultSet({models::Fault{target, *fault_kind, params}});
+    models::validate_faults(*model_, faults);
+  } catch (const models::FaultError& e) {
+    throw ApiError(400, "bad_fault", e.what());
+  }
+  std::vector<std::int64_t> ids;
+  try {
+    ids = supervisor_.inject(faults);
+  } catch (const models::FaultError& e) {
+    // valid alone, but not with what is injected already (the same kind twice, locked and limp)
+    throw ApiError(409, "conflicting_fault", e.what());
+  }
+  return {{"id", ids.empty() ? json(nullptr) : json(ids.front())},
+          {"fault", faults.to_string()},
+          {"injected", sim_->truth().injected.to_string()}};
+}
+
+json ApiFacade::clear_fault(std::int64_t event_id) {
+  if (supervisor_.clear_injected_event(event_id))
+    return {{"id", event_id}, {"cleared", true}, {"injected", sim_ ? sim_->truth().injected.to_string() : ""}};
+  std::vector<storage::FaultEvent> events;
+  try {
+    events = archive_.fault_events(false, 10000);
+  } catch (const storage::StorageError& e) {
+    rethrow_storage(e);
+  }
+  for (const auto& e : events) {
+    if (e.id != event_id) continue;
+    if (e.cleared_at) throw ApiError(409, "already_cleared", "fault event " + std::to_string(event_id) + " was cleared at " + *e.cleared_at);
+    if (e.source != "injected")
+      throw ApiError(409, "not_injected", "fault event " + std::to_string(event_id) +
+                                              " was diagnosed, not injected: it clears when the joint follows its commands again");
+    throw ApiError(409, "not_active", "fault event " + std::to_string(event_id) + " was injected into an earlier daemon run");
+  }
+  throw ApiError(404, "not_found", "no fault event " + std::to_string(event_id));
+}
+
+json ApiFacade::genomes(const std::string& faults, int limit) {
+  const std::string condition = parse_condition(faults).to_string();
+  json list = json::array();
+  json condition_id = nullptr;
+  try {
+    if (const auto found = archive_.find_body_condition(model_hash_, condition)) {
+      condition_id = found->id;
+      for (const auto& r : archive_.best({found->id, storage::RankBy::fitness, limit, std::string(cli::sim_version())})) {
+        json g = genome_json(r.genome);
+        g["evaluation"] = evaluation_json(r.evaluation);
+        list.push_back(std::move(g));
+      }
+    }
+  } catch (const storage::StorageError& e) {
+    rethrow_storage(e);
+  }
+  return {{"faults", condition}, {"body_condition", condition_id}, {"genomes", list}};
+}
+
+json ApiFacade::genome(const std::string& genome_id) {
+  try {
+    const storage::GenomeDetail d = archive_.genome_detail(genome_id, 100);
+    json evaluations = json::array();
+    for (const auto& e : d.evaluations) evaluations.push_back(evaluation_json(e));
+    json ancestors = json::array();
+    for (const auto& a : d.lineage.ancestors)
+      ancestors.push_back({{"hash", a.hash}, {"depth", a.depth}, {"archived", a.genome.has_value()}});
+    return {{"genome", genome_json(d.genome)},
+            {"evaluations", evaluations},
+            {"lineage", {{"ancestors", ancestors}, {"truncated", d.lineage.truncated}}}};
+  } catch (const storage::StorageError& e) {
+    rethrow_storage(e);
+  }
+}
+
+namespace {
+
+json run_json(const storage::Run& r, const storage::Archive& archive) {
+  json condition = nullptr;
+  if (r.body_condition_id) {
+    try {
+      condition = archive.body_condition(*r.body_condition_id).faults;
+    } catch (const storage::StorageError&) {
+    }
+  }
+  return {{"id", r.id},
+          {"kind", storage::to_string(r.kind)},
+          {"status", storage::to_string(r.status)},
+          {"started_at", r.started_at},
+          {"ended_at", optional_json(r.ended_at)},
+          {"seed", r.seed},
+          {"faults", condition},
+          {"best_genome", optional_json(r.best_genome_hash)},
+          {"pid", optional_json(r.pid)},
+          {"config", stored_json(r.config_json)}};
+}
+
+}  // namespace
+
+json ApiFacade::runs(int limit) {
+  try {
+    json list = json::array();
+    for (const auto& r : archive_.runs(limit)) list.push_back(run_json(r, archive_));
+    return {{"runs", list}};
+  } catch (const storage::StorageError& e) {
+    rethrow_storage(e);
+  }
+}
+
+json ApiFacade::run_stats(std::int64_t run_id) {
+  try {
+    if (!archive_.has_run(run_id)) throw ApiError(404, "not_found", "no run " + std::to_string(run_id));
+    json rows = json::array();
+    for (const auto& s : archive_.run_stats(run_id))
+      rows.push_back({{"tournament", s.tournament}, {"best_fitness", s.best_fitness},
+                      {"tournament_best_fitness", s.tournament_best_fitness}, {"mean_length", s.mean_length},
+                      {"best_distance_m", s.best_distance_m}, {"evaluations", s.evaluations}});
+    return {{"run", run_json(archive_.run(run_id), archive_)}, {"stats", rows}};
+  } catch (const storage::StorageError& e) {
+    rethrow_storage(e);
+  }
+}
+
+web::MetricsSnapshot ApiFacade::metrics() {
+  const LoopStatus s = loop_.status();
+  const SupervisorCounters c = supervisor_.counters();
+  web::MetricsSnapshot m;
+  m.uptime_s = uptime_s();
+  m.ticks = s.ticks;
+  m.deadline_misses = s.deadline_misses;
+  m.hal_errors = s.hal_errors;
+  m.hal_recoveries = s.recoveries;
+  m.fallback_ticks = s.fallback_ticks;
+  m.controller_swaps = s.swaps;
+  m.tick_bucket_bounds_us.assign(kTickBucketsUs.begin(), kTickBucketsUs.end());
+  m.tick_bucket_counts.assign(s.tick_histogram.begin(), s.tick_histogram.end());
+  m.tick_sum_us = s.tick_sum_us;
+  m.max_tick_us = s.max_tick_us;
+  m.realtime = s.realtime;
+  if (const auto f = loop_.latest_frame())
+    for (int j = 0; j < hal::kJointCount; ++j) m.servo_temperatures_c.emplace_back(model_->joints[j].name, f->joints[j].temperature_c);
+  m.faults_injected = static_cast<std::uint64_t>(c.injections);
+  m.faults_diagnosed = static_cast<std::uint64_t>(c.diagnoses);
+  m.faults_cleared = static_cast<std::uint64_t>(c.clearings);
+  m.faults_active_injected = sim_ ? sim_->truth().injected.size() : 0;
+  try {
+    m.faults_active_detected = models::FaultSet::parse(c.condition).size();
+  } catch (const models::FaultError&) {
+  }
+  m.recoveries = static_cast<std::uint64_t>(c.recoveries);
+  m.recovery_running = c.recover_run.has_value();
+  m.recovery_child_starts = static_cast<std::uint64_t>(c.child_starts);
+  m.recovery_child_failures = static_cast<std::uint64_t>(c.child_failures);
+  m.improvements_verified = static_cast<std::uint64_t>(c.verified);
+  m.deployments = static_cast<std::uint64_t>(c.deployments);
+  m.manual_deployments = static_cast<std::uint64_t>(c.manual_deployments);
+  return m;
+}
+
+}  // namespace regait::daemon

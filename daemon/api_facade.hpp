@@ -1,0 +1,57 @@
+// The daemon behind the REST API: web::DaemonFacade over the supervisor, the control
+// loop, the SimHal and the archive (docs/api.md). Reads only snapshots of the loop
+// (status(), latest_frame(), last_command()) and calls the supervisor's thread-safe
+// methods, so no request can delay a control tick.
+#pragma once
+
+#include <chrono>
+#include <memory>
+#include <mutex>
+
+#include "daemon/control_loop.hpp"
+#include "daemon/supervisor.hpp"
+#include "hal/sim_hal.hpp"
+#include "models/robot_model.hpp"
+#include "storage/archive.hpp"
+#include "web/daemon_facade.hpp"
+
+namespace regait::daemon {
+
+class ApiFacade final : public web::DaemonFacade {
+ public:
+  // `sim` may be null (no fault injection). All must outlive the facade.
+  ApiFacade(std::shared_ptr<const models::RobotModel> model, Supervisor& supervisor, ControlLoop& loop,
+            hal::SimHal* sim, storage::Archive& archive);
+
+  nlohmann::json status() override;
+  nlohmann::json frame() override;
+  nlohmann::json controller() override;
+  nlohmann::json deploy(const std::string& genome_id) override;
+  nlohmann::json faults(int limit) override;
+  nlohmann::json inject(const std::string& target, const std::string& kind, const std::vector<double>& params) override;
+  nlohmann::json clear_fault(std::int64_t event_id) override;
+  nlohmann::json genomes(const std::string& faults, int limit) override;
+  nlohmann::json genome(const std::string& genome_id) override;
+  nlohmann::json runs(int limit) override;
+  nlohmann::json run_stats(std::int64_t run_id) override;
+  web::MetricsSnapshot metrics() override;
+
+ private:
+  double uptime_s() const;
+  // Ticks per wall second over the last second or so (the first call: since start).
+  double tick_rate_hz(std::uint64_t ticks);
+
+  std::shared_ptr<const models::RobotModel> model_;
+  std::string model_hash_;
+  Supervisor& supervisor_;
+  ControlLoop& loop_;
+  hal::SimHal* sim_;
+  storage::Archive& archive_;
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+
+  std::mutex rate_mutex_;
+  std::chrono::steady_clock::time_point rate_at_ = started_, previous_rate_at_ = started_;
+  std::uint64_t rate_ticks_ = 0, previous_rate_ticks_ = 0;
+};
+
+}  // namespace regait::daemon

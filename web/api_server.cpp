@@ -1,0 +1,78 @@
+#include "web/api_server.hpp"
+
+#include <boost/asio/ip/address.hpp>
+
+#include "daemon/log.hpp"
+#include "web/api_token.hpp"
+#include "web/listener.hpp"
+
+namespace regait::web {
+
+namespace net = boost::asio;
+
+ApiServer::ApiServer(DaemonFacade& daemon, ApiConfig config, bool create_token)
+    : config_(std::move(config)),
+      limits_(std::make_shared<const ApiConfig>(config_)),
+      token_(load_token(config_.token_file, create_token)),
+      router_(daemon, token_),
+      io_(config_.threads) {}
+
+ApiServer::~ApiServer() { stop(); }
+
+std::shared_ptr<const ApiConfig> ApiServer::limits() const {
+  std::lock_guard lock(limits_mutex_);
+  return limits_;
+}
+
+void ApiServer::start() {
+  const net::ip::tcp::endpoint wanted(net::ip::make_address(config_.bind_address), static_cast<unsigned short>(config_.port));
+  try {
+    listener_ = std::make_shared<Listener>(io_, wanted, router_, [this] { return limits(); });
+  } catch (const boost::system::system_error& e) {
+    throw std::runtime_error("api: cannot listen on " + config_.bind_address + ":" + std::to_string(config_.port) +
+                             ": " + e.code().message());
+  }
+  listener_->run();
+  for (int i = 0; i < config_.threads; ++i) threads_.emplace_back([this] { io_.run(); });
+  const auto bound = listener_->local_endpoint();
+  log::info("api.listening", {{"address", bound.address().to_string()}, {"port", std::to_string(bound.port())},
+                              {"token_file", config_.token_file}});
+}
+
+void ApiServer::stop() {
+  if (threads_.empty()) return;
+  if (listener_) listener_->stop();
+  // Sessions in flight are cut: the daemon is going down, and a client retries.
+  io_.stop();
+  for (auto& t : threads_) t.join();
+  threads_.clear();
+  listener_.reset();
+  log::info("api.stopped");
+}
+
+void ApiServer::reload(const ApiConfig& config) {
+  const std::string token = load_token(config.token_file, false);
+  token_.set(token);
+  std::string restart_needed;
+  if (config.bind_address != config_.bind_address) restart_needed += " bind_address";
+  if (config.port != config_.port) restart_needed += " port";
+  if (config.threads != config_.threads) restart_needed += " threads";
+  if (config.enabled != config_.enabled) restart_needed += " enabled";
+  {
+    std::lock_guard lock(limits_mutex_);
+    auto next = std::make_shared<ApiConfig>(*limits_);
+    next->token_file = config.token_file;
+    next->body_limit_bytes = config.body_limit_bytes;
+    next->header_limit_bytes = config.header_limit_bytes;
+    next->request_timeout_s = config.request_timeout_s;
+    next->max_connections = config.max_connections;
+    limits_ = std::move(next);
+  }
+  log::info("api.reloaded", {{"token_file", config.token_file},
+                             {"limits", "body_limit_bytes header_limit_bytes request_timeout_s max_connections"},
+                             {"needs_restart", restart_needed.empty() ? "-" : restart_needed.substr(1)}});
+}
+
+net::ip::tcp::endpoint ApiServer::endpoint() const { return listener_ ? listener_->local_endpoint() : net::ip::tcp::endpoint{}; }
+
+}  // namespace regait::web

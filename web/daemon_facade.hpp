@@ -1,0 +1,83 @@
+// The narrow face of the daemon that the REST handlers see (DESIGN.md section 1: web/
+// depends on the daemon's public facade only). Implemented in daemon/api_facade.hpp over
+// the supervisor, the control loop, the SimHal and the archive. Every method may be
+// called from any HTTP thread at any time; none of them touches the control tick except
+// through the loop's lock-free snapshots.
+//
+// A request that cannot be served throws ApiError with the HTTP status and an error
+// code; the router turns it into {"error": code, "message": text}.
+#pragma once
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace regait::web {
+
+class ApiError : public std::runtime_error {
+ public:
+  ApiError(int status, std::string code, const std::string& message)
+      : std::runtime_error(message), status_(status), code_(std::move(code)) {}
+  int status() const noexcept { return status_; }
+  const std::string& code() const noexcept { return code_; }
+
+ private:
+  int status_;
+  std::string code_;
+};
+
+// The numbers /metrics exposes, read in one go.
+struct MetricsSnapshot {
+  double uptime_s = 0;
+  std::uint64_t ticks = 0;
+  std::uint64_t deadline_misses = 0;
+  std::uint64_t hal_errors = 0;
+  std::uint64_t hal_recoveries = 0;
+  std::uint64_t fallback_ticks = 0;
+  std::uint64_t controller_swaps = 0;
+  std::vector<double> tick_bucket_bounds_us;       // upper bounds, ascending (+Inf implied)
+  std::vector<std::uint64_t> tick_bucket_counts;   // per bucket, not cumulative; bounds + 1
+  double tick_sum_us = 0;
+  double max_tick_us = 0;
+  bool realtime = false;
+  std::vector<std::pair<std::string, double>> servo_temperatures_c;  // (joint, °C); empty before the first frame
+  std::uint64_t faults_injected = 0;
+  std::uint64_t faults_diagnosed = 0;
+  std::uint64_t faults_cleared = 0;
+  std::uint64_t faults_active_injected = 0;  // injected into the SimHal, not cleared
+  std::uint64_t faults_active_detected = 0;  // in the body condition being recovered
+  std::uint64_t recoveries = 0;      // recover runs started
+  bool recovery_running = false;
+  std::uint64_t recovery_child_starts = 0;
+  std::uint64_t recovery_child_failures = 0;
+  std::uint64_t improvements_verified = 0;
+  std::uint64_t deployments = 0;
+  std::uint64_t manual_deployments = 0;
+};
+
+class DaemonFacade {
+ public:
+  virtual ~DaemonFacade() = default;
+
+  virtual nlohmann::json status() = 0;
+  virtual nlohmann::json frame() = 0;  // 503 before the first frame
+  virtual nlohmann::json controller() = 0;
+  // `genome_id`: a content hash or a unique prefix of at least 8 hex characters.
+  virtual nlohmann::json deploy(const std::string& genome_id) = 0;
+  virtual nlohmann::json faults(int limit) = 0;
+  // One fault: target (joint or sensor channel), kind name, parameters in its units.
+  virtual nlohmann::json inject(const std::string& target, const std::string& kind,
+                                const std::vector<double>& params) = 0;
+  virtual nlohmann::json clear_fault(std::int64_t event_id) = 0;
+  // `faults`: a body condition (canonical FaultSet string; "" = intact).
+  virtual nlohmann::json genomes(const std::string& faults, int limit) = 0;
+  virtual nlohmann::json genome(const std::string& genome_id) = 0;
+  virtual nlohmann::json runs(int limit) = 0;
+  virtual nlohmann::json run_stats(std::int64_t run_id) = 0;
+  virtual MetricsSnapshot metrics() = 0;
+};
+
+}  // namespace regait::web

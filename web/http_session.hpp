@@ -1,0 +1,50 @@
+// One HTTP/1.1 connection (Boost.Beast, one strand): reads a request with the header and
+// body limits and the request timeout, hands it to the Router, writes the response,
+// and keeps the connection alive if the client wants. Lives exactly as long as its
+// pending async work (enable_shared_from_this).
+#pragma once
+
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core/flat_buffer.hpp>
+#include <boost/beast/core/tcp_stream.hpp>
+#include <boost/beast/http/parser.hpp>
+#include <boost/beast/http/string_body.hpp>
+#include <array>
+#include <memory>
+#include <optional>
+
+#include "web/api_config.hpp"
+#include "web/router.hpp"
+
+namespace regait::web {
+
+class HttpSession : public std::enable_shared_from_this<HttpSession> {
+ public:
+  // `connection_slot` is released when the session ends (the listener's connection count).
+  HttpSession(boost::asio::ip::tcp::socket&& socket, Router& router, std::shared_ptr<const ApiConfig> limits,
+              std::shared_ptr<void> connection_slot);
+  void run();
+
+ private:
+  void read_request();
+  void on_read(boost::beast::error_code ec, std::size_t bytes);
+  // Answers a request the router never saw (over a limit, not HTTP) and closes.
+  void refuse(int status, const std::string& code, const std::string& message);
+  void send(Response response, bool close_after);
+  void on_write(bool close_after, boost::beast::error_code ec, std::size_t bytes);
+  // Stops sending, then reads and drops what the client still sends until it closes
+  // (or the timeout), so a refused client sees the response rather than a reset.
+  void close_gracefully();
+  void drain();
+
+  boost::beast::tcp_stream stream_;
+  boost::beast::flat_buffer buffer_;
+  std::optional<boost::beast::http::request_parser<boost::beast::http::string_body>> parser_;
+  Router& router_;
+  std::shared_ptr<const ApiConfig> limits_;
+  std::shared_ptr<void> connection_slot_;
+  Response response_;
+  std::array<char, 4096> discard_{};
+};
+
+}  // namespace regait::web
