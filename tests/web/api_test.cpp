@@ -38,7 +38,9 @@ class Api : public ::testing::Test {
         << daemon_->log();
   }
   static void TearDownTestSuite() {
-    if (daemon_) EXPECT_EQ(daemon_->stop(), 0) << daemon_->log();
+    if (daemon_) {
+      EXPECT_EQ(daemon_->stop(), 0) << daemon_->log();
+    }
     delete daemon_;
     delete token_;
     delete dir_;
@@ -129,13 +131,11 @@ TEST_F(Api, ControllerIsReadAndDeployedByHand) {
   const json before = get(port_, "/api/controller").as_json();
   const std::string running = before["genome"];
   EXPECT_NE(before["text"].get<std::string>().find(','), std::string::npos);
-  // the evolve run's best genome, by an 8-character prefix
-  const json runs = get(port_, "/api/runs").as_json()["runs"];
+  // another archived genome (the start picked the intact body's best), by an 8-character prefix
   std::string best;
-  for (const json& run : runs)
-    if (run["kind"] == "evolve" && run["best_genome"].is_string()) best = run["best_genome"];
-  ASSERT_FALSE(best.empty()) << runs.dump();
-  ASSERT_NE(best, running);
+  for (const json& g : get(port_, "/api/genomes?limit=50").field("genomes"))
+    if (g["hash"] != running && best.empty()) best = g["hash"];
+  ASSERT_FALSE(best.empty());
   const Reply put = mutate(http::verb::put, "/api/controller", json{{"genome", best.substr(0, 8)}}.dump());
   ASSERT_EQ(put.status, 200) << put.body;
   EXPECT_EQ(put.as_json()["genome"], best);
@@ -169,7 +169,7 @@ TEST_F(Api, FaultsAreInjectedListedAndCleared) {
     }
   EXPECT_TRUE(found) << listed.dump();
   bool in_status = false;
-  for (const json& f : get(port_, "/api/status").as_json()["active_faults"]) in_status |= f["target"] == "hip_roll_r";
+  for (const json& f : get(port_, "/api/status").field("active_faults")) in_status |= f["target"] == "hip_roll_r";
   EXPECT_TRUE(in_status);
   EXPECT_EQ(metrics().value("regait_faults_active{source=\"injected\"}"), 1);
 
@@ -183,8 +183,10 @@ TEST_F(Api, FaultsAreInjectedListedAndCleared) {
   const Reply cleared = mutate(http::verb::delete_, "/api/faults/" + std::to_string(id));
   ASSERT_EQ(cleared.status, 200) << cleared.body;
   EXPECT_EQ(cleared.as_json()["injected"], "");
-  for (const json& f : get(port_, "/api/faults").as_json()["faults"])
-    if (f["id"] == id) EXPECT_FALSE(f["active"].get<bool>()) << f.dump();
+  for (const json& f : get(port_, "/api/faults").field("faults"))
+    if (f["id"] == id) {
+      EXPECT_FALSE(f["active"].get<bool>()) << f.dump();
+    }
   const Reply again = mutate(http::verb::delete_, "/api/faults/" + std::to_string(id));
   EXPECT_EQ(again.status, 409);
   EXPECT_EQ(again.as_json()["error"], "already_cleared");
@@ -215,7 +217,7 @@ TEST_F(Api, GenomesAreQueriedAndRead) {
 
   // one genome: its evaluations and lineage (an evolved one has parents)
   std::string child;
-  for (const json& g : get(port_, "/api/genomes?limit=50").as_json()["genomes"])
+  for (const json& g : get(port_, "/api/genomes?limit=50").field("genomes"))
     if (g["parent1"].is_string()) child = g["hash"];
   ASSERT_FALSE(child.empty());
   const Reply detail = get(port_, "/api/genomes/" + child);

@@ -62,6 +62,9 @@ struct Reply {
   std::map<std::string, std::string> headers;  // field names in lower case
   std::string body;
   json as_json() const { return json::parse(body); }
+  // A copy of one member: safe as a range-for's range (as_json()["x"] would refer into a
+  // temporary that dies before the loop body runs).
+  json field(const std::string& key) const { return as_json().at(key); }
 };
 
 // One request on a fresh connection.
