@@ -8,6 +8,7 @@ add_library(regait_cli
   cmd_replay.cpp
   cmd_evolve.cpp
   run_recorder.cpp
+  archive_json.cpp
   cmd_archive.cpp
   cmd_model.cpp
   fault_spec.cpp

@@ -1,5 +1,6 @@
 #include "daemon/api_facade.hpp"
 
+#include "daemon/archive_json.hpp"
 #include "daemon/run_recorder.hpp"
 #include "evolution/genome.hpp"
 #include "models/faults.hpp"
@@ -11,6 +12,7 @@ namespace {
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 using web::ApiError;
+using cli::optional_json;
 
 // A JSON text stored by the archive, as JSON again (null if absent or unreadable).
 json stored_json(const std::optional<std::string>& text) {
@@ -22,10 +24,8 @@ json stored_json(const std::optional<std::string>& text) {
   }
 }
 
-template <typename T>
-json optional_json(const std::optional<T>& v) {
-  return v ? json(*v) : json(nullptr);
-}
+json optional_json(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+json optional_json(const std::optional<pid_t>& v) { return v ? json(*v) : json(nullptr); }
 
 // The archive's refusals as HTTP: unknown ids 404, ambiguous or malformed ones 400.
 [[noreturn]] void rethrow_storage(const storage::StorageError& e) {
@@ -35,36 +35,9 @@ json optional_json(const std::optional<T>& v) {
   throw ApiError(500, storage::to_string(e.kind()), e.what());
 }
 
-json numbers_json(const storage::EvaluationNumbers& n) {
-  return {{"fitness", n.fitness},     {"distance_m", n.distance_m}, {"lateral_m", n.lateral_m},
-          {"heading_deg", n.heading_deg}, {"survived_ticks", n.survived_ticks}, {"fell", n.fell},
-          {"steps", n.steps},         {"slip_m", n.slip_m},         {"energy_j", n.energy_j},
-          {"diverged", n.diverged}};
-}
-
 json outcome_json(const evolution::Outcome& o) {
-  return numbers_json({o.fitness, o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks, o.fell, o.steps, o.slip_m,
-                       o.energy_j, o.diverged});
-}
-
-json genome_json(const storage::StoredGenome& g) {
-  return {{"id", g.id},
-          {"hash", g.hash},
-          {"text", g.text},
-          {"length", g.length},
-          {"parent1", optional_json(g.parent1)},
-          {"parent2", optional_json(g.parent2)},
-          {"origin_run", optional_json(g.origin_run)},
-          {"created_at", g.created_at}};
-}
-
-json evaluation_json(const storage::StoredEvaluation& e) {
-  return {{"id", e.id},
-          {"faults", e.body_condition.faults},
-          {"body_condition", e.body_condition.id},
-          {"sim_version", e.sim_version},
-          {"evaluated_at", e.evaluated_at},
-          {"outcome", numbers_json(e.numbers)}};
+  return cli::to_json(storage::EvaluationNumbers{o.fitness, o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks,
+                                                 o.fell, o.steps, o.slip_m, o.energy_j, o.diverged});
 }
 
 json fault_event_json(const storage::FaultEvent& e) {
@@ -321,8 +294,8 @@ json ApiFacade::genomes(const std::string& faults, int limit) {
     if (const auto found = archive_.find_body_condition(model_hash_, condition)) {
       condition_id = found->id;
       for (const auto& r : archive_.best({found->id, storage::RankBy::fitness, limit, std::string(cli::sim_version())})) {
-        json g = genome_json(r.genome);
-        g["evaluation"] = evaluation_json(r.evaluation);
+        json g = cli::to_json(r.genome);
+        g["evaluation"] = cli::to_json(r.evaluation);
         list.push_back(std::move(g));
       }
     }
@@ -335,14 +308,11 @@ json ApiFacade::genomes(const std::string& faults, int limit) {
 json ApiFacade::genome(const std::string& genome_id) {
   try {
     const storage::GenomeDetail d = archive_.genome_detail(genome_id, 100);
+    json genome = cli::to_json(d.genome);
+    genome["listing"] = evolution::to_listing(evolution::parse_genome(d.genome.text));
     json evaluations = json::array();
-    for (const auto& e : d.evaluations) evaluations.push_back(evaluation_json(e));
-    json ancestors = json::array();
-    for (const auto& a : d.lineage.ancestors)
-      ancestors.push_back({{"hash", a.hash}, {"depth", a.depth}, {"archived", a.genome.has_value()}});
-    return {{"genome", genome_json(d.genome)},
-            {"evaluations", evaluations},
-            {"lineage", {{"ancestors", ancestors}, {"truncated", d.lineage.truncated}}}};
+    for (const auto& e : d.evaluations) evaluations.push_back(cli::to_json(e));
+    return {{"genome", genome}, {"evaluations", evaluations}, {"lineage", cli::to_json(d.lineage)}};
   } catch (const storage::StorageError& e) {
     rethrow_storage(e);
   }
@@ -351,23 +321,16 @@ json ApiFacade::genome(const std::string& genome_id) {
 namespace {
 
 json run_json(const storage::Run& r, const storage::Archive& archive) {
-  json condition = nullptr;
+  std::optional<storage::BodyCondition> body;
   if (r.body_condition_id) {
     try {
-      condition = archive.body_condition(*r.body_condition_id).faults;
+      body = archive.body_condition(*r.body_condition_id);
     } catch (const storage::StorageError&) {
     }
   }
-  return {{"id", r.id},
-          {"kind", storage::to_string(r.kind)},
-          {"status", storage::to_string(r.status)},
-          {"started_at", r.started_at},
-          {"ended_at", optional_json(r.ended_at)},
-          {"seed", r.seed},
-          {"faults", condition},
-          {"best_genome", optional_json(r.best_genome_hash)},
-          {"pid", optional_json(r.pid)},
-          {"config", stored_json(r.config_json)}};
+  json j = cli::to_json(r, body);
+  j["pid"] = optional_json(r.pid);
+  return j;
 }
 
 }  // namespace

@@ -51,8 +51,9 @@ void ApiServer::stop() {
 }
 
 void ApiServer::reload(const ApiConfig& config) {
-  const std::string token = load_token(config.token_file, false);
-  token_.set(token);
+  // An empty token_file is the default the daemon resolved at start.
+  const std::string token_file = config.token_file.empty() ? limits()->token_file : config.token_file;
+  token_.set(load_token(token_file, false));
   std::string restart_needed;
   if (config.bind_address != config_.bind_address) restart_needed += " bind_address";
   if (config.port != config_.port) restart_needed += " port";
@@ -61,14 +62,14 @@ void ApiServer::reload(const ApiConfig& config) {
   {
     std::lock_guard lock(limits_mutex_);
     auto next = std::make_shared<ApiConfig>(*limits_);
-    next->token_file = config.token_file;
+    next->token_file = token_file;
     next->body_limit_bytes = config.body_limit_bytes;
     next->header_limit_bytes = config.header_limit_bytes;
     next->request_timeout_s = config.request_timeout_s;
     next->max_connections = config.max_connections;
     limits_ = std::move(next);
   }
-  log::info("api.reloaded", {{"token_file", config.token_file},
+  log::info("api.reloaded", {{"token_file", token_file},
                              {"limits", "body_limit_bytes header_limit_bytes request_timeout_s max_connections"},
                              {"needs_restart", restart_needed.empty() ? "-" : restart_needed.substr(1)}});
 }

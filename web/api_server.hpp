@@ -34,9 +34,10 @@ class ApiServer {
   void start();
   // Closes the listener, cuts open connections, joins the threads. Idempotent.
   void stop();
-  // SIGHUP: re-reads the token file and takes the new limits (body, header, timeout,
-  // connections) for new connections; the address, port and threads need a restart,
-  // and a change there is logged as such. Throws TokenError (the old token stays).
+  // SIGHUP: re-reads the token file (config.token_file; empty: the one in use) and takes
+  // the new limits (body, header, timeout, connections) for new connections; the
+  // address, port and threads need a restart, and a change there is logged as such.
+  // Any thread. Throws TokenError (the old token stays).
   void reload(const ApiConfig& config);
 
   boost::asio::ip::tcp::endpoint endpoint() const;

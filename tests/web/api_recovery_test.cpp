@@ -18,7 +18,7 @@ std::optional<double> distance_on(int port, const std::string& hash, const std::
   const Reply r = get(port, "/api/genomes/" + hash);
   if (r.status != 200) return std::nullopt;
   for (const json& e : r.field("evaluations"))
-    if (e["faults"] == condition) return e["outcome"]["distance_m"].get<double>();
+    if (e["faults"] == condition) return e["distance_m"].get<double>();
   return std::nullopt;
 }
 
@@ -51,7 +51,7 @@ TEST(ApiRecovery, LockedKneeInjectedDiagnosedRecoveredAndClearedThroughTheApi) {
   std::string condition;
   ASSERT_TRUE(wait_for([&] {
     for (const json& r : get(port, "/api/runs").field("runs"))
-      if (r["kind"] == "recover" && r["faults"].is_string()) condition = r["faults"];
+      if (r["kind"] == "recover" && r["body_condition"].is_object()) condition = r["body_condition"]["faults"];
     return !condition.empty();
   }, 30s)) << daemon.log();
   EXPECT_NE(condition.find("knee_l:locked"), std::string::npos) << condition;
