@@ -7,17 +7,27 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+// GCC 12 under the sanitizers also warns of maybe-uninitialized boost::optional state
+// inside Beast's parser (a false positive in the library's code).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core/flat_buffer.hpp>
 #include <boost/beast/http.hpp>
+#pragma GCC diagnostic pop
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
+// GCC 12 warns of maybe-uninitialized state inside libstdc++'s <regex> under the
+// sanitizers (a false positive in the library's own code).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <regex>
+#pragma GCC diagnostic pop
 #include <sstream>
 #include <string>
 #include <thread>

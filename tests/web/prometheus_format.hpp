@@ -6,7 +6,12 @@
 
 #include <cmath>
 #include <map>
+// GCC 12 warns of maybe-uninitialized state inside libstdc++'s <regex> under the
+// sanitizers (a false positive in the library's own code).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <regex>
+#pragma GCC diagnostic pop
 #include <set>
 #include <sstream>
 #include <string>
