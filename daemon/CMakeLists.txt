@@ -8,6 +8,7 @@ add_library(regait_cli
   cmd_replay.cpp
   cmd_evolve.cpp
   run_recorder.cpp
+  archive_json.cpp
   cmd_archive.cpp
   cmd_model.cpp
   fault_spec.cpp
@@ -28,10 +29,11 @@ add_library(regait_daemon
   daemon_config.cpp
   service_notify.cpp
   reload.cpp
+  api_facade.cpp
   cmd_daemon.cpp
 )
 target_include_directories(regait_daemon PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(regait_daemon PUBLIC regait_cli regait_hal regait_storage Threads::Threads)
+target_link_libraries(regait_daemon PUBLIC regait_cli regait_hal regait_storage regait_web Threads::Threads)
 target_compile_definitions(regait_daemon PRIVATE
   REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait")

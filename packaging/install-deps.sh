@@ -5,7 +5,7 @@
 set -eu
 PACKAGES="g++ cmake ninja-build pkg-config libode-dev libeigen3-dev libboost-dev \
 nlohmann-json3-dev libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev \
-systemd"
+systemd wrk curl"
 
 missing=""
 for p in $PACKAGES; do
