@@ -50,8 +50,9 @@ run: build
 	$(REGAIT) replay $(DEMO_DIR)/best.genome
 	@echo "--- the hand-made static gait (models/gaits/elvina-static.gait), for comparison:"
 	$(REGAIT) replay --gait models/gaits/elvina-static.gait
-	@echo "--- the daemon on the simulated robot (SimHal), best archived genome or models/genomes/start.genome;"
-	@echo "    knee_l:locked injected after 20 s (found only if the genome moves that knee: docs/daemon.md);"
+	@echo "--- the daemon on the simulated robot (SimHal), with the better of the archive's best and"
+	@echo "    models/genomes/start.genome (an evolved walker); knee_l:locked injected after 20 s, then"
+	@echo "    diagnosis and recovery by evolution on the damaged model (docs/daemon.md);"
 	@echo "    stops after $(DAEMON_RUN_FOR) s, Ctrl-C stops it too:"
 	@# the API token the daemon reads from next to the archive (docs/api.md), made here so it can be shown
 	@test -s $(DEMO_DIR)/api.token || (umask 077; od -An -N32 -tx1 /dev/urandom | tr -d ' \n' > $(DEMO_DIR)/api.token; echo >> $(DEMO_DIR)/api.token)

@@ -145,7 +145,8 @@ int main(int argc, char** argv) try {
   evolution::JointUnits stand{};
   for (int j = 0; j < hal::kJointCount; ++j) stand[j] = model->joints[j].start_units;
   daemon::ControlLoop loop(hardware, &detector, config, stand);
-  loop.deploy(std::make_shared<const daemon::DeployedController>(evolution::load_genome_file(genome_path), evaluation));
+  loop.deploy(std::make_shared<const daemon::DeployedController>(evolution::load_genome_file(genome_path), evaluation,
+                                                                 sim::joint_layout(*model)));
 
   std::unique_ptr<daemon::ChildProcess> child;
   const bool child_ran = !args.has("no-child");

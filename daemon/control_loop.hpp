@@ -34,7 +34,7 @@ namespace regait::daemon {
 // (so the robot runs exactly what the simulator scored). Immutable once built.
 struct DeployedController {
   DeployedController(evolution::Genome genome, const sim::EvaluationConfig& config,
-                     const evolution::JointLayout& mirror = evolution::JointLayout::identity());
+                     const evolution::JointLayout& layout);  // sim::joint_layout of the model
   evolution::Genome genome;
   std::string hash;  // content hash
   std::shared_ptr<const evolution::Program> program;

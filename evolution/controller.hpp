@@ -49,14 +49,14 @@ enum class StateOrigin { zero, start_pose };
 
 // How a VRM controller runs its program (the "evaluation" section's controller keys,
 // docs/configuration.md). The defaults are regait's; the paper preset is
-// {1, commanded, zero, 1.0, 0}.
+// {1, commanded, zero, 1.0, 0, no mirror, no flat feet}.
 struct VrmSettings {
   int transition_ticks = 24;  // ticks per posture transition: the program runs once per transition
   ControllerInputs inputs = ControllerInputs::commanded;
   StateOrigin origin = StateOrigin::start_pose;
   // Servo units per register unit: a register value of 1 is that many units of posture
   // (1: the paper's registers in units).
-  double units_per_register = 24.0;
+  double units_per_register = 12.0;
   // Transitions per cycle of the clock inputs r24 = sin(phase), r25 = cos(phase), with
   // phase = 2 pi k / clock_period at the k-th run of the program; 0: no clock (r24 = r25
   // = 0, the paper's VRM). docs/decisions.md, "A clock".
@@ -68,7 +68,7 @@ struct VrmSettings {
   // Feet kept flat (docs/decisions.md, "Flat feet"): each ankle's target adds the
   // negative offsets of the joints above it in its plane (ankle pitch: hip pitch and knee;
   // ankle roll: hip roll), so the program's ankle outputs are the sole's tilt from flat.
-  bool flat_feet = false;
+  bool flat_feet = true;
 
   friend bool operator==(const VrmSettings&, const VrmSettings&) = default;
 };

@@ -89,7 +89,8 @@ EvaluationConfig evaluation_preset(std::string_view name) {
                     .origin = evolution::StateOrigin::zero,
                     .units_per_register = 1.0,
                     .clock_period = 0,
-                    .mirror = false};
+                    .mirror = false,
+                    .flat_feet = false};
     c.settle_ticks = 0;
     c.stall_ticks = 0;
     c.fitness.kind = FitnessKind::paper;

@@ -34,7 +34,8 @@ sim::EvaluationConfig literal_config() {
                   .origin = evolution::StateOrigin::zero,
                   .units_per_register = 1,
                   .clock_period = 0,
-                  .mirror = false};
+                  .mirror = false,
+                  .flat_feet = false};
   return c;
 }
 
@@ -69,12 +70,12 @@ TEST(ControlLoop, HotSwapUnderLoadNeverGivesATickAHalfSwappedController) {
   config.time_scale = 0;  // as fast as it goes: the most ticks per swap
   config.realtime = false;
   daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
-  const auto zero = std::make_shared<const daemon::DeployedController>(constant_genome(0), literal_config());
-  const auto one = std::make_shared<const daemon::DeployedController>(constant_genome(1), literal_config());
+  const auto zero = std::make_shared<const daemon::DeployedController>(constant_genome(0), literal_config(), evolution::JointLayout::identity());
+  const auto one = std::make_shared<const daemon::DeployedController>(constant_genome(1), literal_config(), evolution::JointLayout::identity());
   loop.start();
   std::thread publisher([&] {
     for (int i = 0; i < 3000; ++i) {
-      loop.deploy(i % 2 ? one : std::make_shared<const daemon::DeployedController>(constant_genome(0), literal_config()));
+      loop.deploy(i % 2 ? one : std::make_shared<const daemon::DeployedController>(constant_genome(0), literal_config(), evolution::JointLayout::identity()));
       if (i % 16 == 0) std::this_thread::yield();
     }
   });
@@ -108,7 +109,7 @@ TEST(ControlLoop, HoldsTheFallbackWhileTheHalIsInErrorAndAfterItRecovers) {
   config.fallback_hold_ticks = 20;
   config.stop_fallback_ticks = 3;
   daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
-  loop.deploy(std::make_shared<const daemon::DeployedController>(constant_genome(1), literal_config()));
+  loop.deploy(std::make_shared<const daemon::DeployedController>(constant_genome(1), literal_config(), evolution::JointLayout::identity()));
   loop.start();
   while (b->reads < 200) std::this_thread::yield();
   const auto during = loop.status();

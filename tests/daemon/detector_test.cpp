@@ -198,14 +198,23 @@ TEST(DetectsDrift, TheSameResidualAtASteadyTemperatureIsAnOffset) {
 
 namespace {
 
-// The shipped placeholder genome stands with its legs splayed, both feet on their edges
-// (tilt residuals of -0.17 and -0.72 rad): not flat, so no prediction holds, and that is
-// no offset. (An early version of the detector said ankle_roll_r:offset@58 here.)
+// The placeholder genome shipped before the walker (tests/daemon/data/splayed.genome, run
+// with the controller settings it was evolved with: no clock, no mirror, no flat feet, 24
+// units per register) stands with its legs splayed, both feet on their edges (tilt
+// residuals of -0.17 and -0.72 rad): not flat, so no prediction holds, and that is no
+// offset. (An early version of the detector said ankle_roll_r:offset@58 here.)
 TEST(DetectsOffset, FeetOnTheirEdgesAreNoOffset) {
   Walk w;
-  const sim::EvaluationConfig ec;
-  daemon::DeployedController d(evolution::load_genome_file(REGAIT_SOURCE_DIR "/models/genomes/start.genome"), ec);
-  evolution::VrmController c(d.program, d.transition_ticks, d.inputs, d.origin, d.units_per_register);
+  const evolution::VrmSettings settings{.transition_ticks = 24,
+                                        .inputs = evolution::ControllerInputs::commanded,
+                                        .origin = evolution::StateOrigin::start_pose,
+                                        .units_per_register = 24,
+                                        .clock_period = 0,
+                                        .mirror = false,
+                                        .flat_feet = false};
+  evolution::VrmController c(std::make_shared<const evolution::Program>(
+                                 evolution::load_genome_file(REGAIT_SOURCE_DIR "/tests/daemon/data/splayed.genome")),
+                             settings);
   evolution::JointUnits start{};
   for (int j = 0; j < hal::kJointCount; ++j) start[j] = daemon_test::elvina()->joints[j].start_units;
   c.reset(start);

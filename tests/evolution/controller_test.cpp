@@ -32,7 +32,7 @@ ServoTargets servo_filled(std::uint8_t units) {
 VrmSettings paper_vrm(int transition_ticks, ControllerInputs inputs = ControllerInputs::commanded,
                       StateOrigin origin = StateOrigin::zero) {
   return {.transition_ticks = transition_ticks, .inputs = inputs, .origin = origin, .units_per_register = 1.0,
-          .clock_period = 0, .mirror = false};
+          .clock_period = 0, .mirror = false, .flat_feet = false};
 }
 
 std::shared_ptr<const Program> program_of(std::string_view text) {
