@@ -100,8 +100,8 @@ void validate(const VrmSettings& settings);
 class VrmController final : public Controller {
  public:
   // Throws std::invalid_argument for a null program or invalid settings. With measured
-  // inputs, a non-finite measurement is replaced by the internal state. `mirror` is used
-  // only with settings.mirror.
+  // inputs, a non-finite measurement is replaced by the internal state. `layout`'s
+  // partners are used only with settings.mirror, its ankle chains only with flat_feet.
   VrmController(std::shared_ptr<const Program> program, const VrmSettings& settings,
                 const JointLayout& layout = JointLayout::identity());
   void reset(const JointUnits& start) noexcept override;

@@ -46,6 +46,9 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
                  "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "nice": 10},
     "detector": {"window_ticks": 100, "confirm_evaluations": 4, "clear_evaluations": 30,
                  "tracking_error_units": 5.0, "frozen_ticks": 70, "noise_factor": 6.0},
+    "api": {"enabled": true, "bind_address": "127.0.0.2", "port": 8181, "token_file": "t.token",
+            "body_limit_bytes": 1000, "header_limit_bytes": 2000, "request_timeout_s": 3.0, "threads": 1,
+            "max_connections": 8},
     "log_level": "debug", "summary_interval_s": 5.0})");
   EXPECT_EQ(to_json(daemon_config_from_json(every)), every);
 }

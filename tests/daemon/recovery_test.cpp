@@ -67,7 +67,12 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   rc.hang_timeout_s = 30;
   rc.regait_binary = REGAIT_BINARY;
   rc.work_dir = (dir / "recovery").string();
-  const sim::EvaluationConfig evaluation;
+  // The knee swinger moves one knee: no mirror (it would swing both), no flat feet (the
+  // ankle would follow), its registers in 24-unit steps (a 24-unit swing).
+  sim::EvaluationConfig evaluation;
+  evaluation.controller.mirror = false;
+  evaluation.controller.flat_feet = false;
+  evaluation.controller.units_per_register = 24;
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, rc);
 
   supervisor.deploy_intact(knee_swinger());

@@ -201,7 +201,11 @@ class Daemon {
 // API on a free port, short evaluations for the supervisor's checks and children.
 inline json test_config(const fs::path& dir, double time_scale) {
   std::ofstream(dir / "swing.genome") << kKneeSwinger;
-  std::ofstream(dir / "evaluation.json") << R"({"evolution": {"population_size": 16}, "evaluation": {"ticks": 250}})";
+  // The knee swinger moves one knee: no mirror (it would swing both), no flat feet (the
+  // ankle would follow), its registers in 24-unit steps (a 24-unit swing).
+  std::ofstream(dir / "evaluation.json")
+      << R"({"evolution": {"population_size": 16}, "evaluation": {"ticks": 250, "mirror": false, "flat_feet": false,)"
+         R"( "units_per_register": 24}})";
   return {{"time_scale", time_scale},
           {"realtime", false},
           {"archive", (dir / "archive.db").string()},
