@@ -14,31 +14,15 @@
 #include <sstream>
 #include <string>
 
+#include "shell_util.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-struct ShellResult {
-  int status = -1;
-  std::string output;  // stdout and stderr
-};
-
-ShellResult run(const std::string& command) {
-  ShellResult r;
-  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-  std::array<char, 4096> buffer{};
-  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe)) r.output.append(buffer.data(), n);
-  const int raw = ::pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return r;
-}
-
-std::string read(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using packaging_test::read;
+using packaging_test::run;
+using packaging_test::ShellResult;
 
 // An absolute install path inside DESTDIR.
 fs::path in(const fs::path& destdir, const std::string& absolute) { return destdir / absolute.substr(1); }

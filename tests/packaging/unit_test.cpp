@@ -17,33 +17,17 @@
 #include <sstream>
 #include <string>
 
+#include "shell_util.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-struct ShellResult {
-  int status = -1;
-  std::string output;  // stdout and stderr
-};
-
-ShellResult run(const std::string& command) {
-  ShellResult r;
-  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-  std::array<char, 4096> buffer{};
-  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe)) r.output.append(buffer.data(), n);
-  const int raw = ::pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return r;
-}
+using packaging_test::read;
+using packaging_test::run;
+using packaging_test::ShellResult;
 
 bool have_systemd_analyze() { return run("command -v systemd-analyze").status == 0; }
-
-std::string read(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 fs::path scratch(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("regait-packaging-" + name + "-" + std::to_string(::getpid()));
