@@ -74,7 +74,9 @@ TEST(ControlLoop, HotSwapUnderLoadNeverGivesATickAHalfSwappedController) {
   const auto one = std::make_shared<const daemon::DeployedController>(constant_genome(1), literal_config(), evolution::JointLayout::identity());
   loop.start();
   std::thread publisher([&] {
-    for (int i = 0; i < 3000; ++i) {
+    // at least 3000 deploys, and on until the loop has taken a few (a loaded machine may
+    // give it few ticks meanwhile)
+    for (int i = 0; i < 3000 || loop.status().swaps <= 10; ++i) {
       loop.deploy(i % 2 ? one : std::make_shared<const daemon::DeployedController>(constant_genome(0), literal_config(), evolution::JointLayout::identity()));
       if (i % 16 == 0) std::this_thread::yield();
     }
