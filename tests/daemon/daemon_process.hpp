@@ -48,7 +48,8 @@ inline fs::path write_test_config(const fs::path& dir, const std::string& extra 
   const fs::path genome = dir / "swing.genome";
   if (!fs::exists(genome)) std::ofstream(genome) << "10, 10, 4, 22,\n22, 2, 2, 14,\n";
   const fs::path path = dir / file;
-  std::ofstream(path) << R"({"time_scale": 8, "realtime": false, "summary_interval_s": 1, "archive": ")"
+  // the API on a free port: test daemons run side by side (ctest -j) and beside a daemon on 8080
+  std::ofstream(path) << R"({"time_scale": 8, "realtime": false, "summary_interval_s": 1, "api": {"port": 0}, "archive": ")"
                       << (dir / "archive.db").string() << R"(", "genome": ")" << genome.string()
                       << R"(", "recovery": {"population": 32, "work_dir": ")" << (dir / "recovery").string()
                       << R"("})" << extra << "}";

@@ -153,7 +153,7 @@ TEST(DaemonBinary, SigtermStopsCleanly) {
   evolution::save_genome_file(knee_swinger(), (dir / "swing.genome").string());
   std::ofstream(dir / "config.json") << R"({"time_scale": 8, "archive": ")" << (dir / "archive.db").string()
                                      << R"(", "genome": ")" << (dir / "swing.genome").string()
-                                     << R"(", "realtime": false, "summary_interval_s": 1,
+                                     << R"(", "realtime": false, "summary_interval_s": 1, "api": {"port": 0},
     "recovery": {"budget_minutes": 5, "population": 32, "work_dir": ")"
                                      << (dir / "recovery").string() << R"("}})";
   const fs::path log = dir / "daemon.log";
