@@ -24,6 +24,7 @@ target_compile_definitions(regait_cli PRIVATE
 add_library(regait_daemon
   control_loop.cpp
   detector.cpp
+  tilt_profile.cpp
   child_process.cpp
   supervisor.cpp
   daemon_config.cpp

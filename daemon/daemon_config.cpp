@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
+#include <type_traits>
 
 #include "daemon/log.hpp"
 
@@ -57,6 +58,48 @@ bool boolean(const json& o, const std::string& key, const std::string& field, bo
   if (it == o.end()) return value;
   if (!it->is_boolean()) fail(field, "expected true or false, got " + it->dump());
   return it->get<bool>();
+}
+
+// The detector's settable keys, in one list for parsing, the unknown-key check and
+// to_json: visit(key, member, lo, hi) per key (lo and hi unused for booleans).
+template <typename Config, typename Visit>
+void detector_keys(Config& d, Visit&& visit) {
+  visit("window_ticks", d.window_ticks, 8, 1024);
+  visit("confirm_evaluations", d.confirm_evaluations, 1, 1000);
+  visit("clear_evaluations", d.clear_evaluations, 1, 10000);
+  visit("tracking_error_units", d.tracking_error_units, 0.1, 255);
+  visit("frozen_ticks", d.frozen_ticks, 2, 100000);
+  visit("noise_factor", d.noise_factor, 1, 1000);
+  visit("detect_offset", d.detect_offset, 0, 1);
+  visit("tilt_window_ticks", d.tilt_window_ticks, 50, 1600);  // 2..64 judgements of 25 ticks
+  visit("tilt_min_stance_ticks", d.tilt_min_stance_ticks, 1, 100000);
+  visit("offset_tilt_rad", d.offset_tilt_rad, 0.001, 1);
+  visit("offset_other_leg_ratio", d.offset_other_leg_ratio, 0, 1);
+  visit("offset_other_leg_rad", d.offset_other_leg_rad, 0, 1);
+  visit("tilt_max_rate", d.tilt_max_rate, 0.01, 100);
+  visit("offset_confirm_evaluations", d.offset_confirm_evaluations, 1, 1000);
+  visit("drift_min_rise_c", d.drift_min_rise_c, 0.1, 100);
+  visit("drift_min_r2", d.drift_min_r2, 0, 1);
+}
+
+DetectorConfig detector_from_json(const json& t, DetectorConfig d) {
+  std::set<std::string> keys;
+  detector_keys(d, [&](const char* key, auto&, auto, auto) { keys.insert(key); });
+  only_keys(t, "detector", keys);
+  detector_keys(d, [&](const char* key, auto& member, auto lo, auto hi) {
+    const std::string field = std::string("detector.") + key;
+    using T = std::remove_reference_t<decltype(member)>;
+    if constexpr (std::is_same_v<T, bool>) member = boolean(t, key, field, member);
+    else if constexpr (std::is_same_v<T, int>) member = integer(t, key, field, member, static_cast<int>(lo), static_cast<int>(hi));
+    else member = number(t, key, field, member, lo, hi);
+  });
+  return d;
+}
+
+json detector_to_json(const DetectorConfig& d) {
+  json out = json::object();
+  detector_keys(d, [&](const char* key, const auto& member, auto, auto) { out[key] = member; });
+  return out;
 }
 
 }  // namespace
@@ -125,18 +168,7 @@ DaemonConfig daemon_config_from_json(const json& d) {
     rc.child_nice = integer(r, "nice", "recovery.nice", rc.child_nice, 0, 19);
     rc.work_dir = text(r, "work_dir", "recovery.work_dir", rc.work_dir);
   }
-  if (d.contains("detector")) {
-    const json& t = d["detector"];
-    only_keys(t, "detector", {"window_ticks", "confirm_evaluations", "clear_evaluations", "tracking_error_units",
-                              "frozen_ticks", "noise_factor"});
-    DetectorConfig& dc = c.detector;
-    dc.window_ticks = integer(t, "window_ticks", "detector.window_ticks", dc.window_ticks, 8, 1024);
-    dc.confirm_evaluations = integer(t, "confirm_evaluations", "detector.confirm_evaluations", dc.confirm_evaluations, 1, 1000);
-    dc.clear_evaluations = integer(t, "clear_evaluations", "detector.clear_evaluations", dc.clear_evaluations, 1, 10000);
-    dc.tracking_error_units = number(t, "tracking_error_units", "detector.tracking_error_units", dc.tracking_error_units, 0.1, 255);
-    dc.frozen_ticks = integer(t, "frozen_ticks", "detector.frozen_ticks", dc.frozen_ticks, 2, 100000);
-    dc.noise_factor = number(t, "noise_factor", "detector.noise_factor", dc.noise_factor, 1, 1000);
-  }
+  if (d.contains("detector")) c.detector = detector_from_json(d["detector"], c.detector);
   if (d.contains("api")) c.api = api_config_from_json(d["api"]);
   c.log_level = text(d, "log_level", "log_level", c.log_level);
   try {
@@ -178,11 +210,7 @@ json to_json(const DaemonConfig& c) {
             {"seed", c.recovery.seed}, {"max_restarts", c.recovery.max_restarts},
             {"restart_backoff_s", c.recovery.restart_backoff_s}, {"hang_timeout_s", c.recovery.hang_timeout_s},
             {"nice", c.recovery.child_nice}, {"work_dir", c.recovery.work_dir}}},
-          {"detector",
-           {{"window_ticks", c.detector.window_ticks}, {"confirm_evaluations", c.detector.confirm_evaluations},
-            {"clear_evaluations", c.detector.clear_evaluations},
-            {"tracking_error_units", c.detector.tracking_error_units}, {"frozen_ticks", c.detector.frozen_ticks},
-            {"noise_factor", c.detector.noise_factor}}},
+          {"detector", detector_to_json(c.detector)},
           {"api",
            {{"enabled", c.api.enabled}, {"bind_address", c.api.bind_address}, {"port", c.api.port},
             {"token_file", c.api.token_file}, {"body_limit_bytes", c.api.body_limit_bytes},

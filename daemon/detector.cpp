@@ -132,7 +132,8 @@ void Detector::observe_tilt(const hal::Frame& frame, bool upright) noexcept {
   for (int j = 0; j < hal::kJointCount; ++j) angles[j] = model_->joints[j].angle_of(frame.joints[j].position_units);
   const LegChain& c = chains_[stance];
   const auto pred = predicted_tilt(c.joints.data(), c.n, axis_, angles);
-  const double dr = frame.imu.orientation[0] - pred[0], dp = frame.imu.orientation[1] - pred[1];
+  const double dr = frame.imu.orientation[0] - pred[0] - expected_tilt_[stance * 2].load(std::memory_order_relaxed);
+  const double dp = frame.imu.orientation[1] - pred[1] - expected_tilt_[stance * 2 + 1].load(std::memory_order_relaxed);
   tilt_now_.roll[stance] += dr;
   tilt_now_.pitch[stance] += dp;
   tilt_now_.roll2[stance] += dr * dr;
@@ -281,6 +282,13 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
 }
 
 void Detector::forget_all() noexcept { forget_requested_.store(true, std::memory_order_release); }
+
+void Detector::expect_tilt(const TiltProfile& profile) noexcept {
+  for (int f = 0; f < hal::kMaxFeet; ++f) {
+    expected_tilt_[f * 2].store(profile.roll[f], std::memory_order_relaxed);
+    expected_tilt_[f * 2 + 1].store(profile.pitch[f], std::memory_order_relaxed);
+  }
+}
 
 void Detector::observe(const hal::Frame& frame, const hal::Command& last_command) noexcept {
   const int w = config_.window_ticks;
@@ -470,8 +478,19 @@ void Detector::judge(std::uint64_t sequence) noexcept {
       const bool candidate = k == 0 ? limp : k == 1 ? locked : weak;
       // a diagnosed fault is kept until the joint shows it is healthy
       const bool hold = v.diagnosed && !candidate && (keep && !healthy);
+      const int confirm = k == 2 ? config_.weak_confirm_evaluations : config_.confirm_evaluations;
+      // One joint is one of limp, locked, weak: a diagnosis about to be made supersedes
+      // one of another kind (limp, then locked once the servo is seen pushing), cleared
+      // first, rather than both standing until the older one clears by itself.
+      if (candidate && !v.diagnosed && v.hits + 1 >= confirm)
+        for (int other = 0; other < kJointKinds; ++other) {
+          Verdict& o = joint_verdicts_[j * kJointKinds + other];
+          if (other == k || !o.diagnosed) continue;
+          o = Verdict{};
+          push({DetectorEvent::Type::cleared, j, kJointKind[other], 0, false, 0, sequence, e});
+        }
       verdict(v, candidate || hold, j, kJointKind[k], k == 1 ? lock_units : weak_factor, k != 0, conf, e, sequence,
-              k == 2 ? config_.weak_confirm_evaluations : config_.confirm_evaluations);
+              confirm);
     }
   }
   // offset / drift: not on a leg with a joint that does not follow or a sensor that

@@ -103,6 +103,13 @@ struct Evidence {
   double drift_r2 = 0;              // drift: share of the residual's variance the rise explains
 };
 
+// The tilt residual a controller's gait shows on an intact body, per foot (model order):
+// a gait that rolls its stance foot onto an edge leaves a residual every step, and that
+// is the gait's, not a fault's. daemon/tilt_profile.hpp measures it in simulation.
+struct TiltProfile {
+  std::array<double, hal::kMaxFeet> roll{}, pitch{};  // rad, mean over single support
+};
+
 struct DetectorEvent {
   enum class Type : std::uint8_t { diagnosed, cleared } type = Type::diagnosed;
   int target = -1;   // joint index (joint kinds) or channel index (sensor kinds)
@@ -123,6 +130,9 @@ class Detector final : public FrameObserver {
   // Any thread: from the next frame on, every diagnosis is forgotten without a clearing
   // event (a fault the operator cleared); faults still there are diagnosed afresh.
   void forget_all() noexcept;
+  // Any thread: the residual the running controller's gait leaves on a healthy body;
+  // from the next frame on, residuals are judged against it (default: none).
+  void expect_tilt(const TiltProfile& profile) noexcept;
   // The consumer's side: events since the last call, oldest first.
   std::vector<DetectorEvent> take_events();
   // The fault a detector event names, with its estimated parameters.
@@ -241,6 +251,7 @@ class Detector final : public FrameObserver {
   std::atomic<std::uint64_t> dropped_{0};
   std::atomic<std::uint64_t> judgements_{0};
   std::atomic<bool> forget_requested_{false};
+  std::array<std::atomic<double>, hal::kMaxFeet * 2> expected_tilt_{};  // foot * 2 + axis (0 roll)
 };
 
 }  // namespace regait::daemon

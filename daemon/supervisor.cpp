@@ -12,6 +12,7 @@
 #include "daemon/log.hpp"
 #include "daemon/run_config.hpp"
 #include "daemon/run_recorder.hpp"
+#include "daemon/tilt_profile.hpp"
 #include "models/faults.hpp"
 
 namespace regait::daemon {
@@ -22,6 +23,14 @@ using Clock = std::chrono::steady_clock;
 using json = nlohmann::json;
 
 std::string short_hash(const std::string& h) { return h.substr(0, 12); }
+
+// How long a child has after SIGTERM before SIGKILL. At shutdown it finishes its batch of
+// tournaments (a nice-19 process on busy cores: seconds; 2 s was seen to be too short)
+// and writes its summary and archive rows, within the unit's TimeoutStopSec of 15 s. When
+// the body condition changes its work is obsolete, and the supervisor thread should not
+// wait long for it.
+constexpr int kChildStopGraceMs = 8000;
+constexpr int kChildReplaceGraceMs = 2000;
 
 std::string fixed(double v, int digits = 3) {
   char buffer[64];
@@ -105,7 +114,15 @@ std::vector<evolution::Genome> Supervisor::archived_candidates(const models::Fau
 void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason) {
   const double before = running_ ? running_outcome_.fitness : 0.0;
   const bool had = running_.has_value();
-  loop_.deploy(std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_layout(*model_)));
+  auto controller = std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_layout(*model_));
+  // What this gait does to the detector's tilt residual on the intact body (a gait on
+  // its foot edges is not an offset); simulated before the swap, set right after it.
+  const TiltProfile tilt = simulate_tilt_profile(model_, *controller, detector_.config());
+  loop_.deploy(std::move(controller));
+  detector_.expect_tilt(tilt);
+  log::debug("detector.tilt_profile", {{"genome", evolution::content_hash(genome).substr(0, 12)},
+                                      {"roll_foot0_rad", fixed(tilt.roll[0], 4)}, {"roll_foot1_rad", fixed(tilt.roll[1], 4)},
+                                      {"pitch_foot0_rad", fixed(tilt.pitch[0], 4)}, {"pitch_foot1_rad", fixed(tilt.pitch[1], 4)}});
   running_ = genome;
   running_outcome_ = outcome;
   const std::string hash = evolution::content_hash(genome);
@@ -167,7 +184,7 @@ void Supervisor::stop() {
   stop_ = true;
   if (thread_.joinable()) thread_.join();
   if (child_) {
-    const int status = child_->stop(2000);
+    const int status = child_->stop(kChildStopGraceMs);
     log::info("recovery.child_stopped", {{"pid", std::to_string(child_->pid())}, {"how", describe_wait_status(status)}});
     child_.reset();
   }
@@ -348,10 +365,12 @@ void Supervisor::on_detector_events() {
     changed = true;
   }
   if (!changed) return;
-  // Several faults at once are one body condition; a contradicting one (say weak after
-  // locked on one joint) is left out.
+  // Several faults at once are one body condition. Of two that contradict each other
+  // (limp, then locked on one joint, before the limp verdict has cleared), the newer
+  // diagnosis is the detector's better view: it stays, the older one is left out.
   models::FaultSet condition;
-  for (const models::Fault& f : diagnosed_) {
+  for (auto it = diagnosed_.rbegin(); it != diagnosed_.rend(); ++it) {
+    const models::Fault& f = *it;
     try {
       const models::FaultSet next = condition.with(models::FaultSet({f}));
       models::validate_faults(*model_, next);
@@ -384,7 +403,7 @@ void Supervisor::end_recovery(storage::RunStatus status) {
 
 void Supervisor::on_condition_changed(const models::FaultSet& condition) {
   if (child_) {
-    child_->stop(2000);
+    child_->stop(kChildReplaceGraceMs);
     child_.reset();
   }
   restart_pending_ = false;

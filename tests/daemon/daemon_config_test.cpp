@@ -45,7 +45,11 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
     "recovery": {"budget_minutes": 2.0, "margin": 0.1, "threads": 2, "population": 64, "seed": 9,
                  "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "nice": 10},
     "detector": {"window_ticks": 100, "confirm_evaluations": 4, "clear_evaluations": 30,
-                 "tracking_error_units": 5.0, "frozen_ticks": 70, "noise_factor": 6.0},
+                 "tracking_error_units": 5.0, "frozen_ticks": 70, "noise_factor": 6.0,
+                 "detect_offset": false, "tilt_window_ticks": 500, "tilt_min_stance_ticks": 60,
+                 "offset_tilt_rad": 0.05, "offset_other_leg_ratio": 0.4, "offset_other_leg_rad": 0.1,
+                 "tilt_max_rate": 0.8, "offset_confirm_evaluations": 6, "drift_min_rise_c": 2.0,
+                 "drift_min_r2": 0.9},
     "api": {"enabled": true, "bind_address": "127.0.0.2", "port": 8181, "token_file": "t.token",
             "body_limit_bytes": 1000, "header_limit_bytes": 2000, "request_timeout_s": 3.0, "threads": 1,
             "max_connections": 8},
@@ -56,6 +60,11 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
 TEST(DaemonConfig, BadValuesAreRefusedNamingTheField) {
   EXPECT_EQ(refusal(R"({"rate_hz": 0})"), "daemon config: rate_hz: expected a number in 1..2000, got 0");
   EXPECT_EQ(refusal(R"({"rate": 1})"), "daemon config: rate: unknown key");
+  EXPECT_EQ(refusal(R"({"detector": {"offset_tilt_rad": 2}})"),
+            "daemon config: detector.offset_tilt_rad: expected a number in 0.001..1, got 2");
+  EXPECT_EQ(refusal(R"({"detector": {"detect_offset": 1}})"),
+            "daemon config: detector.detect_offset: expected true or false, got 1");
+  EXPECT_EQ(refusal(R"({"detector": {"tilt_window": 250}})"), "daemon config: detector.tilt_window: unknown key");
   EXPECT_EQ(refusal(R"({"recovery": {"margin": -1}})"),
             "daemon config: recovery.margin: expected a number in 0..1e+06, got -1");
   EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel"}})"),

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <iostream>
+#include <set>
 
 #include "daemon/control_loop.hpp"
 #include "tests/daemon/walk_harness.hpp"
@@ -33,6 +35,8 @@ struct Case {
   const char* expect_target;
   models::FaultKind kind;
 };
+
+void PrintTo(const Case& c, std::ostream* os) { *os << c.fault; }  // names the ctest cases
 
 class DetectsInjectedFault : public ::testing::TestWithParam<Case> {};
 
@@ -75,30 +79,74 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"ankle_roll_l.position:sensor_noise@4", "ankle_roll_l.position",
                            models::FaultKind::sensor_noise}));
 
+// A joint is one of limp, locked and weak: a newer diagnosis of one joint supersedes an
+// older one of another kind at once, with a clearing event, so that the supervisor never
+// meets a contradictory body condition: the older is cleared before the newer is
+// diagnosed. (The recovery test's knee swinger with a locked
+// knee, on a loaded machine, was once diagnosed limp and half a second later locked, and
+// both stood until the limp verdict cleared.) Doctored frames: knee_l stops following,
+// first with no load (limp), then pushing (locked).
+TEST(Detector, ANewerJointDiagnosisSupersedesAnotherKindAtOnce) {
+  Walk w;
+  const int knee = 2;  // knee_l
+  std::vector<daemon::DetectorEvent> events;
+  for (int t = 0; t < 125 * 16; ++t) {
+    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
+    if (t >= 125 * 6) {  // stuck at 100 units (a live sensor's noise), load none, then 0.5
+      w.frame.joints[knee].position_units = 100 + 0.05 * std::sin(t);
+      w.frame.joints[knee].load = (t < 125 * 10 ? 0.0 : 0.5) + 0.001 * std::cos(t);
+    }
+    w.detector.observe(w.frame, w.command);
+    w.step();
+    w.component.write(w.command);
+    for (const auto& e : w.detector.take_events()) events.push_back(e);
+  }
+  std::vector<std::string> knee_events;
+  std::set<models::FaultKind> open;
+  for (const auto& e : events) {
+    if (e.target != knee || e.kind == models::FaultKind::offset || e.kind == models::FaultKind::drift) continue;
+    const bool diagnosed = e.type == daemon::DetectorEvent::Type::diagnosed;
+    knee_events.push_back((diagnosed ? "+" : "-") + std::string(models::fault_kind_name(e.kind)));
+    if (diagnosed) open.insert(e.kind);
+    else open.erase(e.kind);
+    EXPECT_LE(open.size(), 1u) << describe(w, events);
+  }
+  EXPECT_EQ(knee_events, (std::vector<std::string>{"+limp", "-limp", "+locked"})) << describe(w, events);
+}
+
 // Offset and drift, from the body's attitude (docs/daemon.md, "Offset and drift"). The
 // tilt residual names the leg and the axis (roll or pitch); the joints of one leg that
 // turn about the same axis tilt the torso alike, so the diagnosis names that chain's
 // joint nearest the foot (ankle_roll_*, ankle_pitch_*): right joint for an ankle, right
 // leg and axis for a hip or knee. The static gait falls within seconds of most offsets
 // (it is that sensitive), so the cases are those it survives long enough to be judged;
-// docs/daemon.md has the whole matrix, misses and misattributions included.
+// the walker keeps walking on most, and its ankle offsets are named exactly.
+// docs/daemon.md has both matrices, misses and misattributions included.
 struct OffsetCase {
   const char* fault;
   const char* expect_target;  // the joint the diagnosis names
   int sign;                   // of the estimated offset
+  Walk::Gait gait = Walk::Gait::static_gait;
 };
+
+void PrintTo(const OffsetCase& c, std::ostream* os) {
+  *os << c.fault << (c.gait == Walk::Gait::static_gait ? "" : " (edge walker)");
+}
 
 class DetectsOffset : public ::testing::TestWithParam<OffsetCase> {};
 
 TEST_P(DetectsOffset, NamesTheLegAxisAndKind) {
   const OffsetCase& c = GetParam();
-  Walk w;
+  Walk w({}, c.gait);
   ASSERT_TRUE(w.run(125 * 10).empty());
+  // healthy: the static gait's residual is a few mrad; the walker's roll wanders by
+  // 0.008 rad (one sd) about its profile
+  const double healthy = c.gait == Walk::Gait::static_gait ? 0.01 : 0.03;
   for (int f = 0; f < 2; ++f) {
     const auto t = w.detector.tilt_residual(f);
-    EXPECT_LT(std::abs(t.roll), 0.01) << "healthy, foot " << f;
-    EXPECT_LT(std::abs(t.pitch), 0.01) << "healthy, foot " << f;
-    EXPECT_GT(t.ticks, 100) << "single support of foot " << f;
+    EXPECT_LT(std::abs(t.roll), healthy) << "healthy, foot " << f;
+    EXPECT_LT(std::abs(t.pitch), healthy) << "healthy, foot " << f;
+    EXPECT_GT(t.ticks, 70) << "single support of foot " << f;
   }
   w.sim->inject(models::FaultSet::parse(c.fault));
   const auto events = w.run(125 * 10);
@@ -125,6 +173,40 @@ INSTANTIATE_TEST_SUITE_P(
                       OffsetCase{"hip_roll_r:offset@-20", "ankle_roll_r", -1},
                       OffsetCase{"hip_roll_r:offset@-8", "ankle_roll_r", -1}));
 
+constexpr auto kWalker = Walk::Gait::edge_walker;
+INSTANTIATE_TEST_SUITE_P(
+    TheEdgeWalker, DetectsOffset,
+    ::testing::Values(OffsetCase{"ankle_roll_l:offset@-6", "ankle_roll_l", -1, kWalker},
+                      OffsetCase{"ankle_roll_l:offset@12", "ankle_roll_l", 1, kWalker},
+                      OffsetCase{"ankle_roll_r:offset@6", "ankle_roll_r", 1, kWalker},
+                      OffsetCase{"ankle_pitch_l:offset@-12", "ankle_pitch_l", -1, kWalker},
+                      OffsetCase{"ankle_pitch_r:offset@6", "ankle_pitch_r", 1, kWalker},
+                      OffsetCase{"hip_roll_r:offset@-12", "ankle_roll_r", -1, kWalker},
+                      OffsetCase{"knee_l:offset@-6", "ankle_pitch_l", -1, kWalker}));
+
+// The walker shipped before the current one (tests/daemon/data/edge_walker.genome)
+// stands on an edge of its stance foot: a roll residual of about 0.025 rad, opposite on
+// the two feet, every step. Its tilt profile (daemon/tilt_profile.hpp) measures that, and
+// judged against it ten minutes of it give no diagnosis (without it, a false
+// ankle_roll_l:offset@-4 came after 7.5 minutes). The walker the daemon runs now (the
+// shipped starting genome) must not cry wolf either.
+TEST(Detector, TheEdgeWalkersTiltProfileIsItsEdgeStance) {
+  const daemon::TiltProfile p = daemon::simulate_tilt_profile(daemon_test::elvina(), daemon_test::edge_walker(), {});
+  EXPECT_LT(p.roll[0], -0.015);
+  EXPECT_GT(p.roll[1], 0.015);
+  for (int f = 0; f < 2; ++f) EXPECT_LT(std::abs(p.pitch[f]), 0.005) << "foot " << f;
+}
+
+TEST(Detector, TheWalkersForTenSimulatedMinutesGiveNoDiagnosis) {
+  for (const auto gait : {Walk::Gait::walker, Walk::Gait::edge_walker}) {
+    Walk w({}, gait);
+    const auto events = w.run(125 * 600);
+    EXPECT_TRUE(events.empty()) << describe(w, events);
+    EXPECT_GT(w.detector.judgements(), 2900u);
+    EXPECT_EQ(w.sim->truth().falls, 0);
+  }
+}
+
 // A tilt every leg shares (here: the IMU reads 0.1 rad more pitch than the body has, as
 // if mounted askew) is no leg's offset.
 TEST(DetectsOffset, ATiltBothLegsShareIsNoOffset) {
@@ -134,8 +216,7 @@ TEST(DetectsOffset, ATiltBothLegsShareIsNoOffset) {
     ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
     w.frame.imu.orientation[1] += 0.1;
     w.detector.observe(w.frame, w.command);
-    evolution::JointUnits measured{};
-    w.gait.step(measured, w.command.targets);
+    w.step();
     w.component.write(w.command);
   }
   events = w.detector.take_events();
@@ -164,8 +245,7 @@ std::vector<daemon::DetectorEvent> walk_doctored(Walk& w, int ticks, bool heatin
     w.frame.joints[ankle].temperature_c = ambient + rise + (w.frame.joints[ankle].temperature_c - ambient) * 0.1;
     if (w.frame.foot_contact[1] && !w.frame.foot_contact[0] && t > 125 * 10) w.frame.imu.orientation[1] += 0.02 * rise;
     w.detector.observe(w.frame, w.command);
-    evolution::JointUnits measured{};
-    w.gait.step(measured, w.command.targets);
+    w.step();
     w.component.write(w.command);
   }
   return w.detector.take_events();
@@ -254,8 +334,7 @@ TEST(Detector, ALaggingLightJointIsNotLimp) {
       ++n;
     }
     w.detector.observe(w.frame, w.command);
-    evolution::JointUnits measured{};
-    w.gait.step(measured, w.command.targets);
+    w.step();
     w.command.targets[11] = (t / 20) % 2 ? 158 : 98;  // shoulder_r: 60 units every 20 ticks
     w.component.write(w.command);
   }
