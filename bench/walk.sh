@@ -72,7 +72,7 @@ hz = 125.0  # control ticks per second (elvina)
 def load(p):
     return json.load(open(p))
 head = ("seed", "distance_m", "lateral_m", "slip_m", "steps", "steps/s", "fell(20s)", "fell(60s)",
-        "best@tournament", "robust: f0.8 / f1.2 / m1.1 (m, F = fell)")
+        "best@tournament", "robust: f0.8 / f1.2 / m1.1 (m, F = fell)", "bar")
 rows = []
 for s in seeds:
     d = f"{runs}/walk-{s}"
@@ -83,14 +83,20 @@ for s in seeds:
         r = load(f"{d}/robust/{v}.replay.json")
         rob.append(f'{r["distance_m"]:.2f}{"F" if r["fell"] else ""}')
     best = summ.get("best", {})
+    # issue 2's bar: >= 0.5 m in 20 s, no fall, real steps, lateral < 1/4 and slip < 1/2 of it
+    dist = r20["distance_m"]
+    bar = (dist >= 0.5 and not r20["fell"] and r20["steps"] > 0 and r20["lateral_m"] < dist / 4
+           and r20["slip_m"] < dist / 2)
     rows.append((s, f'{r20["distance_m"]:.3f}', f'{r20["lateral_m"]:.3f}', f'{r20["slip_m"]:.3f}',
                  str(r20["steps"]), f'{r20["steps"] / secs:.2f}', "yes" if r20["fell"] else "no",
-                 "yes" if r60["fell"] else "no", str(best.get("tournament", "-")), " / ".join(rob)))
+                 "yes" if r60["fell"] else "no", str(best.get("tournament", "-")), " / ".join(rob),
+                 "meets" if bar else "misses"))
 widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
 line = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))
 print(line(head))
 for r in rows:
     print(line(r))
 print("steps = foot lift-offs followed by touch-downs (foot-contact changes = 2 x steps);"
-      " 20-s replay unless noted; robust = 20-s replays on model copies")
+      " 20-s replay unless noted; robust = 20-s replays on model copies;\n"
+      "bar = issue 2's: >= 0.5 m, no fall, steps, lateral < 1/4 and slip < 1/2 of the distance")
 EOF

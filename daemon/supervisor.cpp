@@ -118,14 +118,14 @@ void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcom
   // What this gait does to the detector's tilt residual on the intact body (a gait on
   // its foot edges is not an offset); simulated before the swap, set right after it.
   const TiltProfile tilt = simulate_tilt_profile(model_, *controller, detector_.config());
+  const std::string hash = controller->hash;
   loop_.deploy(std::move(controller));
   detector_.expect_tilt(tilt);
-  log::debug("detector.tilt_profile", {{"genome", evolution::content_hash(genome).substr(0, 12)},
+  log::debug("detector.tilt_profile", {{"genome", short_hash(hash)},
                                       {"roll_foot0_rad", fixed(tilt.roll[0], 4)}, {"roll_foot1_rad", fixed(tilt.roll[1], 4)},
                                       {"pitch_foot0_rad", fixed(tilt.pitch[0], 4)}, {"pitch_foot1_rad", fixed(tilt.pitch[1], 4)}});
   running_ = genome;
   running_outcome_ = outcome;
-  const std::string hash = evolution::content_hash(genome);
   archive_evaluation(genome, condition_, outcome);
   try {
     storage::NewDeployment d;

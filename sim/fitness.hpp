@@ -35,7 +35,8 @@ struct FitnessConfig {
   double paper_w = 10.0;          // W of eq. 2
   // walk fitness (docs/decisions.md, "The default fitness"):
   double step_length_m = 0.06;    // forward credit per step at most, m
-  double slip_weight = 1.0;       // per m of foot slip
+  double slip_weight = 2.5;       // per m of foot slip: forward progress pays only while
+                                  // the feet slip less than 1/2.5 of it (docs/decisions.md)
   double lateral_weight = 1.0;    // per m of sideways drift of the feet (a torso that
                                   // falls sideways is the fall penalty's business)
   double heading_weight = 0.2;    // m per rad of heading change
