@@ -80,12 +80,11 @@ INSTANTIATE_TEST_SUITE_P(
                            models::FaultKind::sensor_noise}));
 
 // A joint is one of limp, locked and weak: a newer diagnosis of one joint supersedes an
-// older one of another kind at once, with a clearing event, so that the supervisor never
-// meets a contradictory body condition: the older is cleared before the newer is
-// diagnosed. (The recovery test's knee swinger with a locked
-// knee, on a loaded machine, was once diagnosed limp and half a second later locked, and
-// both stood until the limp verdict cleared.) Doctored frames: knee_l stops following,
-// first with no load (limp), then pushing (locked).
+// older one of another kind at once, the older cleared before the newer is diagnosed, so
+// the supervisor never meets a contradictory body condition. (The recovery test's knee
+// swinger with a locked knee, on a loaded machine, was once diagnosed limp and half a
+// second later locked, and both stood until the limp verdict cleared.) Doctored frames:
+// knee_l stops following, first with no load (limp), then pushing (locked).
 TEST(Detector, ANewerJointDiagnosisSupersedesAnotherKindAtOnce) {
   Walk w;
   const int knee = 2;  // knee_l
@@ -120,7 +119,7 @@ TEST(Detector, ANewerJointDiagnosisSupersedesAnotherKindAtOnce) {
 // joint nearest the foot (ankle_roll_*, ankle_pitch_*): right joint for an ankle, right
 // leg and axis for a hip or knee. The static gait falls within seconds of most offsets
 // (it is that sensitive), so the cases are those it survives long enough to be judged;
-// the walker keeps walking on most, and its ankle offsets are named exactly.
+// the edge walker keeps walking on most, and its ankle offsets are named exactly.
 // docs/daemon.md has both matrices, misses and misattributions included.
 struct OffsetCase {
   const char* fault;
@@ -139,7 +138,7 @@ TEST_P(DetectsOffset, NamesTheLegAxisAndKind) {
   const OffsetCase& c = GetParam();
   Walk w({}, c.gait);
   ASSERT_TRUE(w.run(125 * 10).empty());
-  // healthy: the static gait's residual is a few mrad; the walker's roll wanders by
+  // healthy: the static gait's residual is a few mrad; the edge walker's roll wanders by
   // 0.008 rad (one sd) about its profile
   const double healthy = c.gait == Walk::Gait::static_gait ? 0.01 : 0.03;
   for (int f = 0; f < 2; ++f) {
