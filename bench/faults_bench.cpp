@@ -17,6 +17,7 @@
 
 #include "evolution/controller.hpp"
 #include "models/robot_model.hpp"
+#include "sim/evaluation.hpp"
 #include "sim/sim_state.hpp"
 
 namespace {
@@ -62,9 +63,7 @@ const evolution::GaitTable& gait() {
 double walk(const ModelPtr& model, bool read_sensors) {
   sim::SimState state(model);
   evolution::GaitController controller(gait());
-  evolution::JointUnits start{};
-  for (int j = 0; j < sim::kJointCount; ++j) start[j] = model->joints[j].start_units;
-  controller.reset(start);
+  controller.reset(sim::start_pose(*model));
   sim::ServoTargets targets{};
   double sum = 0;
   for (int t = 0; t < kTicks; ++t) {

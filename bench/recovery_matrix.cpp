@@ -130,9 +130,7 @@ int main(int argc, char** argv) try {
       daemon::LoopConfig lc;
       lc.time_scale = scale;
       lc.realtime = false;
-      evolution::JointUnits stand{};
-      for (int j = 0; j < hal::kJointCount; ++j) stand[j] = model->joints[j].start_units;
-      daemon::ControlLoop loop(hw, &detector, lc, stand);
+      daemon::ControlLoop loop(hw, &detector, lc, sim::start_pose(*model));
       daemon::RecoveryConfig rc;
       rc.budget_minutes = budget;
       rc.population = population;

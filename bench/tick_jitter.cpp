@@ -142,9 +142,7 @@ int main(int argc, char** argv) try {
   config.rate_hz = rate;
   config.time_scale = 1;
   config.realtime = !args.has("no-realtime");
-  evolution::JointUnits stand{};
-  for (int j = 0; j < hal::kJointCount; ++j) stand[j] = model->joints[j].start_units;
-  daemon::ControlLoop loop(hardware, &detector, config, stand);
+  daemon::ControlLoop loop(hardware, &detector, config, sim::start_pose(*model));
   loop.deploy(std::make_shared<const daemon::DeployedController>(evolution::load_genome_file(genome_path), evaluation,
                                                                  sim::joint_layout(*model)));
 

@@ -145,6 +145,7 @@ json ApiFacade::status() {
           {"tick_rate_hz", tick_rate_hz(s.ticks)},
           {"target_tick_rate_hz", config.rate_hz * config.time_scale},
           {"deadline_misses", s.deadline_misses},
+          {"falls", s.falls},
           {"max_tick_us", s.max_tick_us},
           {"realtime", s.realtime},
           {"hal", s.hal_state},
@@ -369,6 +370,7 @@ web::MetricsSnapshot ApiFacade::metrics() {
   m.hal_errors = s.hal_errors;
   m.hal_recoveries = s.recoveries;
   m.fallback_ticks = s.fallback_ticks;
+  m.falls = s.falls;
   m.controller_swaps = s.swaps;
   m.tick_bucket_bounds_us.assign(kTickBucketsUs.begin(), kTickBucketsUs.end());
   m.tick_bucket_counts.assign(s.tick_histogram.begin(), s.tick_histogram.end());

@@ -141,9 +141,7 @@ int cmd_daemon(int argc, char** argv) {
   hal::SimHal* sim = sim_backend.get();
   hal::HardwareComponent hardware(std::move(sim_backend));
   daemon::Detector detector(model, config.detector);
-  evolution::JointUnits stand{};
-  for (int j = 0; j < hal::kJointCount; ++j) stand[j] = model->joints[j].start_units;
-  daemon::ControlLoop loop(hardware, &detector, config.loop, stand);
+  daemon::ControlLoop loop(hardware, &detector, config.loop, sim::start_pose(*model));
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, config.recovery);
 
   log::info("daemon.start", {{"pid", std::to_string(::getpid())}, {"model", model->name},

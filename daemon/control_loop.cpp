@@ -5,6 +5,7 @@
 #include <time.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 
@@ -52,6 +53,7 @@ const char* to_string(LoopMode mode) noexcept {
     case LoopMode::starting: return "starting";
     case LoopMode::running: return "running";
     case LoopMode::fallback: return "fallback";
+    case LoopMode::fallen: return "fallen";
     case LoopMode::hal_error: return "hal_error";
     case LoopMode::stopped: return "stopped";
   }
@@ -69,6 +71,7 @@ ControlLoop::ControlLoop(hal::HardwareComponent& hardware, FrameObserver* observ
   if (!(config_.time_scale >= 0)) throw std::invalid_argument("time_scale must be >= 0");
   for (int j = 0; j < hal::kJointCount; ++j) fallback_command_.targets[j] = evolution::to_servo_units(stand_pose_[j]);
   fallback_command_.torque_enabled = config_.fallback == FallbackPolicy::hold_stand;
+  cos_fall_tilt_ = std::cos(config_.fall_tilt_rad);
   command_ = fallback_command_;
   command_.torque_enabled = true;
   for (int j = 0; j < hal::kJointCount; ++j) last_targets_[j].store(command_.targets[j]);
@@ -149,6 +152,7 @@ LoopStatus ControlLoop::status() const {
   s.hal_errors = hal_errors_.load();
   s.recoveries = recoveries_.load();
   s.fallback_ticks = fallback_ticks_.load();
+  s.falls = falls_.load();
   s.swaps = swaps_.load();
   for (std::size_t b = 0; b < histogram_.size(); ++b) s.tick_histogram[b] = histogram_[b].load();
   s.tick_sum_us = tick_sum_us_.load();
@@ -210,6 +214,25 @@ void ControlLoop::take_pending() noexcept {
   swaps_.fetch_add(1, std::memory_order_relaxed);
 }
 
+// True while the robot is down (or not yet upright for resume_upright_ticks again).
+bool ControlLoop::track_fall() noexcept {
+  if (!frame_.imu.present) return false;
+  // tilt of the body's up axis from vertical, from roll and pitch
+  const bool tilted =
+      std::cos(frame_.imu.orientation[0]) * std::cos(frame_.imu.orientation[1]) < cos_fall_tilt_;
+  if (tilted) {
+    if (!fallen_) falls_.fetch_add(1, std::memory_order_relaxed);
+    fallen_ = true;
+    upright_ticks_ = 0;
+    return true;
+  }
+  if (!fallen_) return false;
+  if (++upright_ticks_ < config_.resume_upright_ticks) return true;
+  fallen_ = false;
+  if (controller_) controller_->reset(stand_pose_);
+  return false;
+}
+
 void ControlLoop::write_fallback() noexcept {
   command_ = fallback_command_;
   fallback_ticks_.fetch_add(1, std::memory_order_relaxed);
@@ -256,7 +279,10 @@ void ControlLoop::tick() noexcept {
   }
   if (observer_) observer_->observe(frame_, command_);
   publish_frame();
-  if (hold_ticks_ > 0 || !controller_) {
+  if (track_fall()) {
+    mode_.store(LoopMode::fallen, std::memory_order_relaxed);
+    write_fallback();
+  } else if (hold_ticks_ > 0 || !controller_) {
     if (hold_ticks_ > 0 && --hold_ticks_ == 0 && controller_) controller_->reset(stand_pose_);
     mode_.store(LoopMode::fallback, std::memory_order_relaxed);
     write_fallback();

@@ -10,6 +10,11 @@
 // On a HAL error the loop holds its declared fallback (the standing pose, or torque off):
 // it tries to recover the hardware every recovery_interval_ticks, and after a recovery
 // it sends the fallback for fallback_hold_ticks before the controller starts again.
+// A robot that falls (the IMU's tilt beyond fall_tilt_rad) gets the fallback too: a gait
+// run on the floor only strains the servos. Once it has been upright again for
+// resume_upright_ticks (stood up by a person, or by the SimHal), the controller starts
+// afresh from the stand pose, as on its first tick: a controller resumed mid-stride from
+// the stand pose jerks the robot into the next fall.
 #pragma once
 
 #include <array>
@@ -54,6 +59,8 @@ struct LoopConfig {
   int recovery_interval_ticks = 125;  // ticks between attempts to recover the HAL
   int fallback_hold_ticks = 125;      // ticks of fallback after a recovery
   int stop_fallback_ticks = 13;       // ticks of fallback written before stopping
+  double fall_tilt_rad = 1.0471975511965976;  // IMU tilt from vertical beyond this: fallen (60°)
+  int resume_upright_ticks = 125;     // upright this long after a fall: the controller starts again
 };
 
 // Sees every frame on the tick (the fault detector). Must be allocation-free and fast.
@@ -66,7 +73,7 @@ class FrameObserver {
 // Upper bounds of the tick duration histogram's buckets, µs (the last bucket is +Inf).
 inline constexpr std::array<double, 9> kTickBucketsUs = {50, 100, 200, 500, 1000, 2000, 4000, 8000, 16000};
 
-enum class LoopMode { starting, running, fallback, hal_error, stopped };
+enum class LoopMode { starting, running, fallback, fallen, hal_error, stopped };
 const char* to_string(LoopMode mode) noexcept;
 
 struct LoopStatus {
@@ -78,6 +85,7 @@ struct LoopStatus {
   std::uint64_t hal_errors = 0;
   std::uint64_t recoveries = 0;
   std::uint64_t fallback_ticks = 0;  // ticks that sent (or held) the fallback
+  std::uint64_t falls = 0;           // times the robot fell (IMU tilt beyond fall_tilt_rad)
   std::uint64_t swaps = 0;           // controllers taken up
   std::array<std::uint64_t, kTickBucketsUs.size() + 1> tick_histogram{};  // counts per bucket
   double tick_sum_us = 0;            // µs, over all ticks (for a Prometheus histogram)
@@ -122,6 +130,7 @@ class ControlLoop {
   void write_fallback() noexcept;
   void publish_frame() noexcept;
   void take_pending() noexcept;
+  bool track_fall() noexcept;
   void free_retired();
   void record_duration(double us) noexcept;
   void set_realtime();
@@ -163,11 +172,14 @@ class ControlLoop {
   hal::Command command_{};
   int hold_ticks_ = 0;
   std::uint64_t error_ticks_ = 0;
+  bool fallen_ = false;
+  int upright_ticks_ = 0;  // since the IMU's tilt came back under fall_tilt_rad
+  double cos_fall_tilt_ = 0.5;
 
   // counters (written by the tick, read by status())
   std::atomic<LoopMode> mode_{LoopMode::starting};
   std::atomic<std::uint64_t> ticks_{0}, misses_{0}, hal_errors_{0}, recoveries_{0}, fallback_ticks_{0},
-      swaps_{0};
+      swaps_{0}, falls_{0};
   std::array<std::atomic<std::uint64_t>, kTickBucketsUs.size() + 1> histogram_{};
   std::atomic<double> tick_sum_us_{0}, max_tick_us_{0};
   std::array<std::atomic<std::uint8_t>, hal::kJointCount> last_targets_{};

@@ -80,6 +80,8 @@ void detector_keys(Config& d, Visit&& visit) {
   visit("offset_confirm_evaluations", d.offset_confirm_evaluations, 1, 1000);
   visit("drift_min_rise_c", d.drift_min_rise_c, 0.1, 100);
   visit("drift_min_r2", d.drift_min_r2, 0, 1);
+  visit("drift_min_epochs", d.drift_min_epochs, 3, 64);
+  visit("drift_decide_epochs", d.drift_decide_epochs, 0, 64);
 }
 
 DetectorConfig detector_from_json(const json& t, DetectorConfig d) {

@@ -94,6 +94,7 @@ Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConf
     }
     chains_[foot] = chain;
   }
+  tilt_onset_.fill(-1);
 }
 
 // The torso's roll and pitch (robot frame, as the IMU reports them) when `chain`'s foot
@@ -188,6 +189,7 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
   if (++drift_since_ >= epoch_judgements && temperature_count_ > 0) {
     drift_since_ = 0;
     DriftEpoch& e = drift_epochs_[drift_head_];
+    e.id = drift_epoch_id_++;
     for (int j = 0; j < hal::kJointCount; ++j) e.temperature[j] = temperature_sum_[j] / temperature_count_;
     for (int f = 0; f < chain_count_; ++f)
       for (int a = 0; a < 2; ++a) {
@@ -228,57 +230,122 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
       e.other_leg_residual_rad = theirs;
       e.stance_ticks = r[f].ticks;
 
-      // drift: does the residual follow the temperature of one of the chain's servos on
-      // this axis? r = b * (T - ambient), against r = constant.
-      bool drift = false;
-      double drift_units_per_c = 0;
-      int drift_joint = joint;
-      if (candidate && drift_filled_ >= 4) {
-        const double ambient = model_->world.ambient_c;
-        double best_r2 = 0;
-        for (int k = 0; k < c.n; ++k) {
-          const int j = c.joints[k];
-          const bool on_axis = a == 0 ? std::abs(axis_[j][1]) > 0.9 : std::abs(axis_[j][0]) > 0.9;
-          if (!on_axis) continue;
-          double n = 0, sr = 0, srr = 0, sdt = 0, sdd = 0, tmin = 1e300, tmax = -1e300;
-          for (int q = 0; q < drift_filled_; ++q) {
-            const DriftEpoch& ep = drift_epochs_[q];
-            if (!ep.valid[f][a]) continue;
-            const double rr = ep.residual_rad[f][a], dt = ep.temperature[j] - ambient;
-            n += 1;
-            sr += rr;
-            srr += rr * rr;
-            sdt += rr * dt;
-            sdd += dt * dt;
-            tmin = std::min(tmin, ep.temperature[j]);
-            tmax = std::max(tmax, ep.temperature[j]);
-          }
-          if (n < 4 || !(sdd > 0) || tmax - tmin < config_.drift_min_rise_c) continue;
-          const double sse_const = srr - sr * sr / n;  // about the mean
-          const double b = sdt / sdd;
-          const double sse_prop = srr - b * sdt;       // r = b dT, through the origin
-          const double r2 = sse_const > 1e-12 ? 1.0 - sse_prop / sse_const : 0.0;
-          if (r2 > best_r2) {
-            best_r2 = r2;
-            drift_joint = j;
-            drift_units_per_c = offset_units_of(j, a, b);
-            e.temperature_rise_c = tmax - tmin;
-          }
-        }
-        e.drift_r2 = best_r2;
-        drift = best_r2 >= config_.drift_min_r2;
-      }
+      // The residual's onset (the epoch it became a candidate), for how long an
+      // undecided offset has waited.
+      const int k = f * 2 + a;
+      Verdict& ov = offset_verdicts_[k];
+      Verdict& dv = drift_verdicts_[k];
+      const bool healthy = std::abs(mine) < 0.5 * config_.offset_tilt_rad;
+      if (candidate && tilt_onset_[k] < 0) tilt_onset_[k] = static_cast<std::int64_t>(drift_epoch_id_);
+      if (healthy && !ov.diagnosed && !dv.diagnosed) tilt_onset_[k] = -1;
+
+      // Offset or drift: over the drift history, is the residual a step (an offset
+      // appearing) or a ramp that follows a servo's temperature (a drift)? docs/daemon.md.
+      const DriftFit fit = candidate ? fit_drift(c, f, a) : DriftFit{};
+      e.drift_r2 = fit.r2;
+      e.temperature_rise_c = fit.rise_c;
+      const bool telling = fit.joint >= 0 && fit.rise_c >= config_.drift_min_rise_c &&
+                           fit.epochs >= config_.drift_min_epochs;
+      const bool drift = telling && fit.r2 >= config_.drift_min_r2;
+      // A ramp that fits better than a step, but not yet clearly: the offset waits for
+      // more epochs (at most drift_decide_epochs since the residual's onset).
+      const std::int64_t since_onset =
+          tilt_onset_[k] < 0 ? 0 : static_cast<std::int64_t>(drift_epoch_id_) - tilt_onset_[k];
+      const bool undecided = !drift && fit.joint >= 0 && fit.rise_c >= config_.drift_min_rise_c && fit.r2 > 0 &&
+                             since_onset < config_.drift_decide_epochs;
       const double units = offset_units_of(joint, a, mine);
       const double conf = confidence_of(std::abs(mine), config_.offset_tilt_rad);
-      Verdict& ov = offset_verdicts_[f * 2 + a];
-      Verdict& dv = drift_verdicts_[f * 2 + a];
-      verdict(ov, candidate && !drift, joint, models::FaultKind::offset, std::clamp(std::round(units), -64.0, 64.0),
-              true, conf, e, sequence, config_.offset_confirm_evaluations);
-      verdict(dv, candidate && drift, drift_joint, models::FaultKind::drift,
-              std::clamp(std::round(drift_units_per_c * 100) / 100, -2.0, 2.0), true, conf, e, sequence,
+      // A drift is kept while the chain's residual stays (a drifting leg tilts the gait,
+      // and the other leg's residual rises too); an offset and a drift of one chain
+      // exclude each other, the drift superseding the offset.
+      const bool drift_candidate = (candidate && drift) || (dv.diagnosed && !healthy);
+      if (drift_candidate && !dv.diagnosed && dv.hits + 1 >= config_.offset_confirm_evaluations && ov.diagnosed) {
+        push({DetectorEvent::Type::cleared, ov.target, models::FaultKind::offset, 0, false, 0, sequence, e});
+        ov = Verdict{};
+      }
+      verdict(ov, candidate && !drift && !undecided && !dv.diagnosed, joint, models::FaultKind::offset,
+              std::clamp(std::round(units), -64.0, 64.0), true, conf, e, sequence, config_.offset_confirm_evaluations);
+      verdict(dv, drift_candidate, fit.joint >= 0 ? fit.joint : joint, models::FaultKind::drift,
+              std::clamp(std::round(fit.units_per_c * 100) / 100, -2.0, 2.0), true, conf, e, sequence,
               config_.offset_confirm_evaluations);
     }
   }
+}
+
+// The servos of `chain` that turn about `axis` (0 roll, 1 pitch).
+bool Detector::on_axis(int joint, int axis) const noexcept {
+  return axis == 0 ? std::abs(axis_[joint][1]) > 0.9 : std::abs(axis_[joint][0]) > 0.9;
+}
+
+// Two hypotheses of one shape: the residual is 0 (the gait's own, profile subtracted)
+// until some epoch s, then either a constant c (an offset: a step) or b (T_j - ambient)
+// for one of the chain's servos j on the axis (a drift: through the origin of the
+// temperature rise, so a drift that appears on a servo already warm steps as well, then
+// climbs). Each is fitted by least squares at every s; the drift's r2 is the share of the
+// step's unexplained residual that the ramp explains: 1 - sse_ramp / sse_step.
+Detector::DriftFit Detector::fit_drift(const LegChain& c, int foot, int axis) const noexcept {
+  std::array<double, kDriftEpochs> r{};
+  std::array<std::array<double, kDriftEpochs>, kMaxChain> dt{};
+  std::array<int, kMaxChain> joints{};
+  int m = 0;
+  for (int k = 0; k < c.n; ++k)
+    if (on_axis(c.joints[k], axis)) joints[m++] = c.joints[k];
+  int n = 0;
+  const double ambient = model_->world.ambient_c;
+  for (int q = 0; q < drift_filled_; ++q) {  // oldest first
+    const DriftEpoch& ep = drift_epochs_[(drift_head_ + kDriftEpochs - drift_filled_ + q) % kDriftEpochs];
+    if (!ep.valid[foot][axis]) continue;
+    r[n] = ep.residual_rad[foot][axis];
+    for (int i = 0; i < m; ++i) dt[i][n] = ep.temperature[joints[i]] - ambient;
+    ++n;
+  }
+  DriftFit best;
+  if (n < 4 || m == 0) return best;
+  // the step, from suffix sums: post = epochs s..n-1, at least 3
+  std::array<double, kDriftEpochs + 1> pre_rr{};  // sum of r^2 before s
+  for (int q = 0; q < n; ++q) pre_rr[q + 1] = pre_rr[q] + r[q] * r[q];
+  double sse_step = 1e300;
+  {
+    double sr = 0, srr = 0;
+    for (int s = n - 1; s >= 0; --s) {
+      sr += r[s];
+      srr += r[s] * r[s];
+      const int post = n - s;
+      if (post >= 3) sse_step = std::min(sse_step, pre_rr[s] + srr - sr * sr / post);
+    }
+  }
+  const int reported = axis == 0 ? c.roll_joint : c.pitch_joint;
+  std::array<DriftFit, kMaxChain> fits{};
+  std::array<double, kMaxChain> sse{};
+  for (int i = 0; i < m; ++i) {
+    double srd = 0, sdd = 0, srr = 0, dmin = 1e300, dmax = -1e300;
+    sse[i] = 1e300;
+    for (int s = n - 1; s >= 0; --s) {
+      srd += r[s] * dt[i][s];
+      sdd += dt[i][s] * dt[i][s];
+      srr += r[s] * r[s];
+      dmin = std::min(dmin, dt[i][s]);
+      dmax = std::max(dmax, dt[i][s]);
+      if (n - s < 3 || !(sdd > 0)) continue;
+      const double e = pre_rr[s] + srr - srd * srd / sdd;
+      if (e < sse[i]) {
+        sse[i] = e;
+        fits[i] = {joints[i], 0, dmax - dmin, offset_units_of(joints[i], axis, srd / sdd), n - s};
+      }
+    }
+  }
+  // The torso cannot tell the chain's joints apart, and the servos of a walking leg heat
+  // much alike: the joint the chain's offsets are reported on is named unless another's
+  // temperature explains the residual clearly better.
+  int pick = -1;
+  for (int i = 0; i < m; ++i)
+    if (fits[i].joint >= 0 && (pick < 0 || sse[i] < sse[pick])) pick = i;
+  for (int i = 0; i < m; ++i)
+    if (fits[i].joint == reported && pick >= 0 && sse[i] <= 1.2 * sse[pick]) pick = i;
+  if (pick < 0) return best;
+  best = fits[pick];
+  best.r2 = sse_step > 1e-18 ? 1.0 - sse[pick] / sse_step : 0.0;
+  return best;
 }
 
 void Detector::forget_all() noexcept { forget_requested_.store(true, std::memory_order_release); }
@@ -297,6 +364,7 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
       for (Verdict& v : *list) v = Verdict{};
     offset_verdicts_ = {};
     drift_verdicts_ = {};
+    tilt_onset_.fill(-1);
   }
   for (int j = 0; j < hal::kJointCount; ++j) {
     JointWindow& win = windows_[j];
@@ -523,6 +591,7 @@ void Detector::verdict(Verdict& v, bool candidate, int target, models::FaultKind
     v.misses = 0;
     if (!v.diagnosed && ++v.hits >= confirm) {
       v.diagnosed = true;
+      v.target = target;
       push({DetectorEvent::Type::diagnosed, target, kind, param, has_param, confidence, sequence, evidence});
     }
   } else {
@@ -530,7 +599,7 @@ void Detector::verdict(Verdict& v, bool candidate, int target, models::FaultKind
     if (v.diagnosed && ++v.misses >= config_.clear_evaluations) {
       v.diagnosed = false;
       v.misses = 0;
-      push({DetectorEvent::Type::cleared, target, kind, 0, false, 0, sequence, evidence});
+      push({DetectorEvent::Type::cleared, v.target, kind, 0, false, 0, sequence, evidence});
     }
   }
 }

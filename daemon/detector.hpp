@@ -79,9 +79,14 @@ struct DetectorConfig {
   double offset_other_leg_rad = 0.08;  // ... and at most this: both off means feet not flat
   double tilt_max_rate = 1.0;          // rad/s, roll and pitch rate: beyond, the feet are not flat
   int offset_confirm_evaluations = 5;
-  // drift: the residual's regression on the servo's temperature rise over the history
-  double drift_min_rise_c = 1.5;       // the temperature must have moved this much
-  double drift_min_r2 = 0.8;           // residual explained by the temperature rise
+  // drift or offset: over the history (64 epochs of tilt_window_ticks), is the residual a
+  // step (offset) or a ramp with one of the chain's servo temperatures (drift)?
+  double drift_min_rise_c = 1.5;       // the temperature must have moved this much on the ramp
+  int drift_min_epochs = 5;            // ... over at least this many epochs
+  double drift_min_r2 = 0.5;           // share of the step's unexplained residual the ramp explains
+  // A ramp that fits better than a step, not yet by drift_min_r2: the offset waits this
+  // many epochs since the residual's onset before it is diagnosed.
+  int drift_decide_epochs = 15;
 };
 
 // One detected fault, as plain numbers (the tick cannot build strings).
@@ -169,6 +174,7 @@ class Detector final : public FrameObserver {
     std::array<int, hal::kMaxFeet> count{};
   };
   struct DriftEpoch {  // per foot and axis: the mean tilt residual (rad); mean temperatures
+    std::uint64_t id = 0;  // epochs since construction
     std::array<std::array<double, 2>, hal::kMaxFeet> residual_rad{};
     std::array<std::array<bool, 2>, hal::kMaxFeet> valid{};
     std::array<double, hal::kJointCount> temperature{};
@@ -182,6 +188,14 @@ class Detector final : public FrameObserver {
     int hits = 0;
     int misses = 0;
     bool diagnosed = false;
+    int target = -1;  // the target diagnosed (a drift's joint is the best fit of its chain's)
+  };
+  struct DriftFit {  // an axis's residual as a ramp with a servo's temperature (fit_drift)
+    int joint = -1;
+    double r2 = 0;           // 1 - sse of the ramp / sse of the best step
+    double rise_c = 0;       // the temperature's range over the ramp's epochs
+    double units_per_c = 0;  // the ramp's slope as the joint's drift coefficient
+    int epochs = 0;          // epochs since the ramp's onset
   };
   struct JointWindow {
     mutable std::array<double, kMaxWindow> scratch{};  // for the median
@@ -200,6 +214,8 @@ class Detector final : public FrameObserver {
   void observe_tilt(const hal::Frame& frame, bool upright) noexcept;
   void judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy,
                      const std::array<Evidence, hal::kJointCount>& evidence) noexcept;
+  bool on_axis(int joint, int axis) const noexcept;  // turns about roll (0) or pitch (1)
+  DriftFit fit_drift(const LegChain& chain, int foot, int axis) const noexcept;
   // residual (roll, pitch) in rad -> the reported joint's offset in units
   double offset_units_of(int joint, int axis, double residual_rad) const noexcept;
   Evidence evidence_of(int joint) const noexcept;
@@ -241,6 +257,9 @@ class Detector final : public FrameObserver {
   int temperature_count_ = 0;
   std::array<DriftEpoch, kDriftEpochs> drift_epochs_{};
   int drift_head_ = 0, drift_filled_ = 0, drift_since_ = 0;
+  std::uint64_t drift_epoch_id_ = 0;  // the next epoch's id
+  // per foot * 2 + axis: the id of the first epoch of the current residual (-1: none)
+  std::array<std::int64_t, hal::kMaxFeet * 2> tilt_onset_{};
   std::array<Verdict, hal::kMaxFeet * 2> offset_verdicts_{};  // foot * 2 + axis (0 roll, 1 pitch)
   std::array<Verdict, hal::kMaxFeet * 2> drift_verdicts_{};
 

@@ -146,7 +146,8 @@ WatchdogFeeder::WatchdogFeeder(ServiceNotifier& notifier, std::chrono::microseco
     : notifier_(notifier), period_(period) {}
 
 bool WatchdogFeeder::healthy(std::uint64_t ticks_at_last_ping, const LoopStatus& loop) noexcept {
-  return loop.ticks > ticks_at_last_ping && (loop.mode == LoopMode::running || loop.mode == LoopMode::fallback);
+  return loop.ticks > ticks_at_last_ping &&
+         (loop.mode == LoopMode::running || loop.mode == LoopMode::fallback || loop.mode == LoopMode::fallen);
 }
 
 bool WatchdogFeeder::poll(Clock::time_point now, const LoopStatus& loop) {

@@ -13,12 +13,9 @@ TiltProfile simulate_tilt_profile(std::shared_ptr<const models::RobotModel> mode
   twin.activate();
   Detector detector(model, config);
   evolution::VrmController vrm(controller.program, controller.settings, controller.mirror);
-  evolution::JointUnits start{};
+  const evolution::JointUnits start = sim::start_pose(*model);
   hal::Command command;
-  for (int j = 0; j < hal::kJointCount; ++j) {
-    start[j] = model->joints[j].start_units;
-    command.targets[j] = evolution::to_servo_units(start[j]);
-  }
+  for (int j = 0; j < hal::kJointCount; ++j) command.targets[j] = evolution::to_servo_units(start[j]);
   vrm.reset(start);
 
   const double hz = model->world.control_hz;

@@ -98,7 +98,9 @@ void SimHal::stand_up() noexcept {
   try {
     forward_before_m_ += -(state_->body_position(model_->torso_body).y() - torso_y_start_);
     const models::FaultSet injected = state_->injected_faults();
+    const auto thermal = state_->servo_thermal();  // standing up does not cool the servos
     state_ = std::make_unique<sim::SimState>(model_);
+    state_->set_servo_thermal(thermal);
     state_->inject_faults(injected);
     torso_y_start_ = state_->body_position(model_->torso_body).y();
   } catch (...) {

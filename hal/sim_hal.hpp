@@ -30,8 +30,8 @@ namespace regait::hal {
 
 struct SimHalOptions {
   // A robot that has fallen (torso tilt over 60 degrees or head below half its start
-  // height) for this long is stood up again at the start pose, faults kept, as a
-  // person would on the bench. 0: never.
+  // height) for this long is stood up again at the start pose, faults and the servos'
+  // heat kept, as a person would on the bench. 0: never.
   double reset_after_fall_s = 2.0;
 };
 

@@ -135,13 +135,13 @@ bool at_rest(const SimState& s, const EvaluationConfig& c) {
   return true;
 }
 
+}  // namespace
+
 evolution::JointUnits start_pose(const models::RobotModel& model) {
   evolution::JointUnits start{};
   for (int k = 0; k < kJointCount; ++k) start[k] = model.joints[k].start_units;
   return start;
 }
-
-}  // namespace
 
 EvaluationConfig without_early_stops(EvaluationConfig config) {
   config.stop_at_rest = false;

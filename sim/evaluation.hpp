@@ -67,6 +67,10 @@ EvaluationResult run_evaluation(const std::shared_ptr<const models::RobotModel>&
 // Throws std::invalid_argument for a model without exactly 12 joints.
 evolution::JointLayout joint_layout(const models::RobotModel& model);
 
+// The model's start pose (every joint's start_units): where a controller starts from and
+// the stand pose the daemon falls back to.
+evolution::JointUnits start_pose(const models::RobotModel& model);
+
 // The VRM controller of `genome` with the configuration's settings on `model`'s joints.
 evolution::VrmController make_vrm_controller(const evolution::Genome& genome, const EvaluationConfig& config,
                                              const models::RobotModel& model);

@@ -79,6 +79,10 @@ class SimState {
   // ---- servos: true state (the simulator's view) ----
   double servo_temperature(int joint) const noexcept { return thermal_[joint].temperature_c; }  // °C
   bool servo_shut_down(int joint) const noexcept { return thermal_[joint].shut_down; }
+  // The servos' thermal state, to carry over to a new world of the same robot (a robot
+  // stood up again keeps its servos' heat: hal::SimHal).
+  const std::array<ServoThermal, kJointCount>& servo_thermal() const noexcept { return thermal_; }
+  void set_servo_thermal(const std::array<ServoThermal, kJointCount>& thermal) noexcept { thermal_ = thermal; }
   // Servo units the joint is off its command by: offset fault plus thermal drift.
   double servo_error_units(int joint) const noexcept;
   // Electrical load, fraction of the effective stall torque, signed, -1..1.

@@ -37,6 +37,7 @@ struct MetricsSnapshot {
   std::uint64_t hal_errors = 0;
   std::uint64_t hal_recoveries = 0;
   std::uint64_t fallback_ticks = 0;
+  std::uint64_t falls = 0;
   std::uint64_t controller_swaps = 0;
   std::vector<double> tick_bucket_bounds_us;       // upper bounds, ascending (+Inf implied)
   std::vector<std::uint64_t> tick_bucket_counts;   // per bucket, not cumulative; bounds + 1

@@ -80,6 +80,8 @@ std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::ui
   e.one("regait_hal_recoveries_total", "counter", "HAL recoveries after an error.", static_cast<double>(m.hal_recoveries));
   e.one("regait_fallback_ticks_total", "counter", "Ticks that sent or held the fallback posture.",
         static_cast<double>(m.fallback_ticks));
+  e.one("regait_falls_total", "counter", "Times the robot fell (IMU tilt beyond the loop's fall_tilt_rad).",
+        static_cast<double>(m.falls));
   e.one("regait_controller_swaps_total", "counter", "Controllers taken up by the control loop.",
         static_cast<double>(m.controller_swaps));
   e.one("regait_realtime", "gauge", "1 if the control loop runs SCHED_FIFO.", m.realtime ? 1 : 0);

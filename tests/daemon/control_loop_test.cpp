@@ -5,6 +5,8 @@
 #include <chrono>
 #include <thread>
 
+#include "hal/sim_hal.hpp"
+#include "tests/daemon/walk_harness.hpp"
 #include "tests/hal/test_backends.hpp"
 
 namespace {
@@ -168,6 +170,48 @@ TEST(ControlLoop, PacedAtItsRateAndSaysWhetherItIsRealTime) {
   std::uint64_t counted = 0;
   for (auto n : s.tick_histogram) counted += n;
   EXPECT_EQ(counted, s.ticks);
+}
+
+// A walker that falls is held in the stand pose while it is down; stood up again (here by
+// the SimHal, after reset_after_fall_s) and upright for resume_upright_ticks, it starts
+// its gait afresh and walks on. (Resumed mid-stride instead, a walker is jerked from the
+// stand pose into its next fall.) The fall: a limp knee, cleared while the robot is down.
+TEST(ControlLoop, AFallenWalkerIsHeldAndStartsAfreshOnceStoodUp) {
+  const auto model = daemon_test::elvina();
+  auto backend = std::make_unique<hal::SimHal>(model);
+  hal::SimHal* sim = backend.get();
+  hal::HardwareComponent hw(std::move(backend));
+  daemon::LoopConfig config;
+  config.time_scale = 0;
+  config.realtime = false;
+  daemon::ControlLoop loop(hw, nullptr, config, sim::start_pose(*model));
+  loop.deploy(std::make_shared<const daemon::DeployedController>(daemon_test::walker()));
+  loop.start();
+  const auto wait_ticks = [&](std::uint64_t n) {
+    const std::uint64_t until = sim->truth().ticks + n;
+    while (sim->truth().ticks < until) std::this_thread::sleep_for(1ms);
+  };
+  wait_ticks(125 * 5);
+  EXPECT_EQ(loop.status().falls, 0u) << "walks";
+  sim->inject(models::FaultSet::parse("knee_l:limp;knee_r:limp"));
+  const auto deadline = std::chrono::steady_clock::now() + 60s;
+  while (loop.status().mode != daemon::LoopMode::fallen && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(1ms);
+  ASSERT_EQ(loop.status().mode, daemon::LoopMode::fallen) << "two limp knees topple it";
+  sim->clear_all();
+  const std::uint64_t fallback_before = loop.status().fallback_ticks;
+  while (loop.status().mode != daemon::LoopMode::running && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(1ms);
+  ASSERT_EQ(loop.status().mode, daemon::LoopMode::running) << "walks again once stood up";
+  EXPECT_GE(loop.status().fallback_ticks - fallback_before, static_cast<std::uint64_t>(config.resume_upright_ticks))
+      << "held while down and until upright for resume_upright_ticks";
+  const double forward = sim->truth().forward_m;
+  wait_ticks(125 * 60);
+  const auto s = loop.status();
+  loop.stop();
+  EXPECT_EQ(s.falls, 1u);
+  EXPECT_EQ(sim->truth().falls, 1);
+  EXPECT_GT(sim->truth().forward_m - forward, 1.5) << "a minute of walking after the stand-up";
 }
 
 }  // namespace

@@ -273,6 +273,47 @@ TEST(DetectsDrift, TheSameResidualAtASteadyTemperatureIsAnOffset) {
   EXPECT_NEAR(f.params[0], -0.08 / 0.01232, 1.5) << describe(w, events);
 }
 
+
+// Injected into the SimHal mid-walk, with the walker the daemon runs: its servos heat (an
+// ankle pitch servo +5 °C in the first minute), a drift's residual climbs with the
+// temperature, and the detector tells that ramp from an offset's step (docs/daemon.md,
+// "Offset and drift"). The cases: five different joints, each named exactly, with the
+// sign and about the size of the drift coefficient. (Pitch drifts of a hip or knee are
+// mostly named on another joint of their chain: the servos of a leg heat much alike.)
+struct DriftCase {
+  const char* fault;
+  double units_per_c;
+};
+
+void PrintTo(const DriftCase& c, std::ostream* os) { *os << c.fault; }
+
+class DetectsInjectedDrift : public ::testing::TestWithParam<DriftCase> {};
+
+TEST_P(DetectsInjectedDrift, NamesTheJointKindAndCoefficient) {
+  const DriftCase& c = GetParam();
+  Walk w({}, Walk::Gait::walker);
+  ASSERT_TRUE(w.run(125 * 10).empty());
+  const models::FaultSet injected = models::FaultSet::parse(c.fault);
+  w.sim->inject(injected);
+  const auto events = w.run(125 * 100);
+  ASSERT_FALSE(events.empty()) << c.fault << ": nothing diagnosed";
+  const models::Fault f = w.detector.fault_of(events.front());
+  EXPECT_EQ(events.front().type, daemon::DetectorEvent::Type::diagnosed);
+  EXPECT_EQ(f.target, injected.faults().front().target) << describe(w, events);
+  EXPECT_EQ(f.kind, models::FaultKind::drift) << describe(w, events);
+  ASSERT_EQ(f.params.size(), 1u);
+  EXPECT_NEAR(f.params[0], c.units_per_c, 0.3) << describe(w, events);
+  EXPECT_GE(events.front().confidence, 0.5);
+  std::cerr << c.fault << " -> " << describe(w, events);
+}
+
+INSTANTIATE_TEST_SUITE_P(FiveJoints, DetectsInjectedDrift,
+                         ::testing::Values(DriftCase{"ankle_pitch_l:drift@0.5", 0.5},
+                                           DriftCase{"ankle_pitch_r:drift@-1", -1},
+                                           DriftCase{"hip_roll_l:drift@1", 1},
+                                           DriftCase{"hip_roll_r:drift@-0.5", -0.5},
+                                           DriftCase{"knee_r:drift@1", 1}));
+
 }  // namespace
 
 namespace {
@@ -294,9 +335,7 @@ TEST(DetectsOffset, FeetOnTheirEdgesAreNoOffset) {
   evolution::VrmController c(std::make_shared<const evolution::Program>(
                                  evolution::load_genome_file(REGAIT_SOURCE_DIR "/tests/daemon/data/splayed.genome")),
                              settings);
-  evolution::JointUnits start{};
-  for (int j = 0; j < hal::kJointCount; ++j) start[j] = daemon_test::elvina()->joints[j].start_units;
-  c.reset(start);
+  c.reset(sim::start_pose(*daemon_test::elvina()));
   double max_residual = 0;
   for (int t = 0; t < 125 * 60; ++t) {
     ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);

@@ -56,8 +56,7 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   daemon::LoopConfig loop_config;
   loop_config.time_scale = 8;
   loop_config.realtime = false;
-  evolution::JointUnits stand{};
-  for (int j = 0; j < 12; ++j) stand[j] = model->joints[j].start_units;
+  const evolution::JointUnits stand = sim::start_pose(*model);
   daemon::ControlLoop loop(hw, &detector, loop_config, stand);
   daemon::RecoveryConfig rc;
   rc.budget_minutes = 0.4;

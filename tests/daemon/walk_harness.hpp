@@ -92,8 +92,7 @@ struct Walk {
     }
     component.configure();
     component.activate();
-    evolution::JointUnits start{};
-    for (int j = 0; j < hal::kJointCount; ++j) start[j] = elvina()->joints[j].start_units;
+    const evolution::JointUnits start = sim::start_pose(*elvina());
     gait->reset(start);
     for (int j = 0; j < hal::kJointCount; ++j) command.targets[j] = evolution::to_servo_units(start[j]);
   }

@@ -15,12 +15,6 @@ inline std::shared_ptr<const models::RobotModel> elvina() {
   return model;
 }
 
-inline evolution::JointUnits start_units(const models::RobotModel& m) {
-  evolution::JointUnits u{};
-  for (int j = 0; j < kJointCount; ++j) u[j] = m.joints[j].start_units;
-  return u;
-}
-
 // Runs a gait table given as text on the model for `ticks`.
 inline EvaluationResult run_gait(const std::string& gait_text, int ticks,
                                  std::shared_ptr<const models::RobotModel> model = elvina(),
