@@ -75,4 +75,34 @@ TEST(SimHal, AFallenRobotIsStoodUpAgain) {
   EXPECT_EQ(f.sequence, 500u) << "the frames go on through a stand-up";
 }
 
+// A robot stood up again keeps its servos' heat (it cools with the servos' time constant,
+// not at once): a drift that follows the temperature goes on after a fall. The heat: a
+// locked hip pushed against for 10 s.
+TEST(SimHal, AStoodUpRobotKeepsItsServosHeat) {
+  auto hal = std::make_unique<SimHal>(elvina(), SimHalOptions{.reset_after_fall_s = 1.0});
+  SimHal* sim = hal.get();
+  HardwareComponent c(std::move(hal));
+  ASSERT_TRUE(c.configure() && c.activate());
+  const int hip = 1;  // hip_pitch_l
+  ASSERT_EQ(elvina()->joints[hip].name, "hip_pitch_l");
+  sim->inject(models::FaultSet::parse("hip_pitch_l:locked"));
+  Frame f;
+  Command cmd = stand(*elvina());
+  cmd.targets[hip] = static_cast<std::uint8_t>(cmd.targets[hip] + 60);
+  for (int t = 0; t < 125 * 10; ++t) {
+    ASSERT_EQ(c.read(f), Status::ok);
+    ASSERT_EQ(c.write(cmd), Status::ok);
+  }
+  const double ambient = elvina()->world.ambient_c;
+  const double heated = f.joints[hip].temperature_c;
+  ASSERT_GT(heated, ambient + 4) << "pushing against the lock heats the servo";
+  sim->inject(models::FaultSet::parse("knee_l:limp;knee_r:limp"));
+  for (int t = 0; t < 125 * 4; ++t) {
+    ASSERT_EQ(c.read(f), Status::ok);
+    ASSERT_EQ(c.write(cmd), Status::ok);
+  }
+  ASSERT_GE(sim->truth().falls, 1);
+  EXPECT_GT(f.joints[hip].temperature_c, heated - 2) << "stood up, still warm";
+}
+
 }  // namespace
