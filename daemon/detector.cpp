@@ -189,7 +189,7 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
   if (++drift_since_ >= epoch_judgements && temperature_count_ > 0) {
     drift_since_ = 0;
     DriftEpoch& e = drift_epochs_[drift_head_];
-    e.id = drift_epoch_id_++;
+    ++drift_epoch_id_;
     for (int j = 0; j < hal::kJointCount; ++j) e.temperature[j] = temperature_sum_[j] / temperature_count_;
     for (int f = 0; f < chain_count_; ++f)
       for (int a = 0; a < 2; ++a) {
@@ -519,8 +519,13 @@ void Detector::judge(std::uint64_t sequence) noexcept {
     // reading says nothing about the joint)
     const bool judged = !position_dead && !noisy && e.command_range_units >= config_.moving_command_units;
     const bool not_following = judged && e.tracking_error_units >= config_.tracking_error_units;
-    const bool limp = not_following && e.mean_abs_load < config_.limp_load;
-    const bool locked = not_following && !limp && e.reading_range_units < config_.locked_range_units;
+    // A locked joint the controller commands near where it is stuck pushes little: low
+    // load alone does not make it limp; a limp one moves (seen after a recovery genome
+    // was deployed for a locked knee: diagnosed limp, and recovered for the wrong body).
+    const bool still = e.reading_range_units < config_.locked_range_units;
+    const bool was_locked = joint_verdicts_[j * kJointKinds + 1].diagnosed;
+    const bool limp = not_following && e.mean_abs_load < config_.limp_load && !(was_locked && still);
+    const bool locked = not_following && !limp && still;
     const bool weak = judged && settled && !limp && !locked && not_following_joints == 0 && !tilted &&
                       e.reading_range_units >= config_.locked_range_units &&
                       e.saturated_fraction >= config_.weak_saturated_fraction;

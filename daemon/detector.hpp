@@ -19,7 +19,8 @@
 //                 stance leg's readings predict for a flat foot; a residual on one leg
 //                 only names that leg's roll or pitch chain (reported on its joint nearest
 //                 the foot: the torso cannot tell the chain's joints apart)
-//   drift         ... a residual that follows one of the chain's servo temperatures
+//   drift         ... a residual that climbs with one of the chain's servo temperatures
+//                 (a ramp) rather than appearing at once (an offset's step)
 // A candidate must hold for confirm_evaluations judgements in a row to become a
 // diagnosis, and a diagnosed fault is cleared after clear_evaluations healthy ones.
 // weak is judged only while the robot is upright (IMU), because a fallen robot's limbs
@@ -174,7 +175,6 @@ class Detector final : public FrameObserver {
     std::array<int, hal::kMaxFeet> count{};
   };
   struct DriftEpoch {  // per foot and axis: the mean tilt residual (rad); mean temperatures
-    std::uint64_t id = 0;  // epochs since construction
     std::array<std::array<double, 2>, hal::kMaxFeet> residual_rad{};
     std::array<std::array<bool, 2>, hal::kMaxFeet> valid{};
     std::array<double, hal::kJointCount> temperature{};
@@ -257,8 +257,8 @@ class Detector final : public FrameObserver {
   int temperature_count_ = 0;
   std::array<DriftEpoch, kDriftEpochs> drift_epochs_{};
   int drift_head_ = 0, drift_filled_ = 0, drift_since_ = 0;
-  std::uint64_t drift_epoch_id_ = 0;  // the next epoch's id
-  // per foot * 2 + axis: the id of the first epoch of the current residual (-1: none)
+  std::uint64_t drift_epoch_id_ = 0;  // epochs recorded since construction
+  // per foot * 2 + axis: drift_epoch_id_ when the current residual became a candidate (-1: none)
   std::array<std::int64_t, hal::kMaxFeet * 2> tilt_onset_{};
   std::array<Verdict, hal::kMaxFeet * 2> offset_verdicts_{};  // foot * 2 + axis (0 roll, 1 pitch)
   std::array<Verdict, hal::kMaxFeet * 2> drift_verdicts_{};

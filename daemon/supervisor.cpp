@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -14,6 +15,7 @@
 #include "daemon/run_recorder.hpp"
 #include "daemon/tilt_profile.hpp"
 #include "models/faults.hpp"
+#include "sim/sim_state.hpp"
 
 namespace regait::daemon {
 
@@ -116,9 +118,13 @@ void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcom
   const bool had = running_.has_value();
   auto controller = std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_layout(*model_));
   // What this gait does to the detector's tilt residual on the intact body (a gait on
-  // its foot edges is not an offset); simulated before the swap, set right after it.
-  const TiltProfile tilt = simulate_tilt_profile(model_, *controller, detector_.config());
+  // its foot edges is not an offset); simulated before the swap (once per genome: it is
+  // deterministic), set right after it.
   const std::string hash = controller->hash;
+  auto cached = tilt_profiles_.find(hash);
+  if (cached == tilt_profiles_.end())
+    cached = tilt_profiles_.emplace(hash, simulate_tilt_profile(model_, *controller, detector_.config())).first;
+  const TiltProfile tilt = cached->second;
   loop_.deploy(std::move(controller));
   detector_.expect_tilt(tilt);
   log::debug("detector.tilt_profile", {{"genome", short_hash(hash)},
@@ -332,7 +338,9 @@ void Supervisor::on_detector_events() {
     changed = true;
   }
   for (const DetectorEvent& event : detector_.take_events()) {
-    const models::Fault fault = detector_.fault_of(event);
+    models::Fault fault = detector_.fault_of(event);
+    if (event.type == DetectorEvent::Type::diagnosed && fault.kind == models::FaultKind::weak)
+      fault = calibrate_weak(fault, event.evidence);
     const std::pair<std::string, std::string> key{fault.target, std::string(models::fault_kind_name(fault.kind))};
     if (event.type == DetectorEvent::Type::diagnosed) {
       storage::NewFaultEvent e;
@@ -380,6 +388,73 @@ void Supervisor::on_detector_events() {
     }
   }
   if (condition.to_string() != condition_.to_string()) on_condition_changed(condition);
+}
+
+namespace {
+// One servo's mean |load| and share of ticks at its limit over an evaluation, after its
+// first seconds.
+class LoadMeter final : public sim::TickObserver {
+ public:
+  LoadMeter(int joint, int skip_ticks) : joint_(joint), skip_(skip_ticks) {}
+  void on_tick(const sim::SimState& state, const sim::ServoTargets&) override {
+    if (skip_ > 0) {
+      --skip_;
+      return;
+    }
+    const double load = std::abs(state.servo_load(joint_));
+    sum_ += load;
+    saturated_ += load >= sim::kSaturatedLoad;
+    ++n_;
+  }
+  int ticks() const noexcept { return n_; }
+  double mean() const noexcept { return n_ > 0 ? sum_ / n_ : 0.0; }
+  double saturated_fraction() const noexcept { return n_ > 0 ? static_cast<double>(saturated_) / n_ : 0.0; }
+
+ private:
+  int joint_, skip_;
+  double sum_ = 0;
+  int saturated_ = 0, n_ = 0;
+};
+}  // namespace
+
+// The detector's torque factor of a weak servo comes from the share of ticks at its
+// limit alone, a coarse estimate (off by up to 0.4 for the walker). How a weak servo's
+// load is spread depends on its factor through the gait: so the running controller is
+// simulated on the diagnosed body with the servo at each factor 0.1 .. 0.9, and the
+// factor whose simulated mean |load| and share at the limit (after the first 2 s, until
+// the end or a fall) are nearest the diagnosis window's (the sum of both differences) is
+// the diagnosis's (docs/daemon.md, "Recovery"). About 0.4 s of one core.
+models::Fault Supervisor::calibrate_weak(const models::Fault& weak, const Evidence& observed) {
+  const int joint = model_->joint_index(weak.target);
+  if (!running_ || joint < 0) return weak;
+  models::Fault best = weak;
+  double best_gap = 1e300;
+  const models::FaultSet others = condition_.without(models::FaultSet({weak}));
+  for (int tenth = 1; tenth <= 9; ++tenth) {
+    models::Fault candidate = weak;
+    candidate.params = {tenth / 10.0};
+    try {
+      const models::FaultSet body = others.with(models::FaultSet({candidate}));
+      const auto damaged = std::make_shared<const models::RobotModel>(models::apply(*model_, body));
+      LoadMeter meter(joint, static_cast<int>(2 * model_->world.control_hz));
+      auto controller = sim::make_vrm_controller(*running_, evaluation_, *model_);
+      sim::run_evaluation(damaged, controller, evaluation_, &meter);
+      if (meter.ticks() == 0) continue;  // fell at once
+      const double gap = std::abs(meter.mean() - observed.mean_abs_load) +
+                         std::abs(meter.saturated_fraction() - observed.saturated_fraction);
+      if (gap < best_gap) {
+        best_gap = gap;
+        best = candidate;
+      }
+    } catch (const std::exception&) {
+      // a contradictory body (the joint is also something else): no calibration
+    }
+  }
+  if (best.params != weak.params)
+    log::info("diagnosis.calibrated", {{"fault", models::to_string(weak)}, {"calibrated", models::to_string(best)},
+                                       {"observed_mean_load", fixed(observed.mean_abs_load, 3)},
+                                       {"observed_saturated", fixed(observed.saturated_fraction, 3)}});
+  return best;
 }
 
 void Supervisor::end_recovery(storage::RunStatus status) {

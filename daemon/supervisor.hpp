@@ -116,6 +116,8 @@ class Supervisor {
   void start_child();
   void poll_child();
   void end_recovery(storage::RunStatus status);
+  // A `weak` diagnosis with its torque factor calibrated by simulation.
+  models::Fault calibrate_weak(const models::Fault& weak, const Evidence& observed);
   void handle_line(const std::string& line);
   void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
   void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
@@ -150,6 +152,7 @@ class Supervisor {
   bool restart_pending_ = false;
   int restarts_ = 0;
   std::string child_dir_;
+  std::map<std::string, TiltProfile> tilt_profiles_;  // genome hash -> its gait's (deploy)
 
   std::mutex requests_mutex_;  // requests_: work other threads hand to the supervisor thread
   std::deque<std::function<void()>> requests_;

@@ -113,6 +113,31 @@ TEST(Detector, ANewerJointDiagnosisSupersedesAnotherKindAtOnce) {
   EXPECT_EQ(knee_events, (std::vector<std::string>{"+limp", "-limp", "+locked"})) << describe(w, events);
 }
 
+// A locked joint that the controller then commands near where it is stuck pushes little:
+// that is no limp joint (a limp one moves). Seen in the recovery bench: a genome deployed
+// for a locked knee left it alone, the knee was diagnosed limp, and the recovery started
+// again for the wrong body. Doctored frames: knee_l stuck at 100 units pushing, then not.
+TEST(Detector, ALockedJointThatStopsPushingStaysLocked) {
+  Walk w;
+  const int knee = 2;  // knee_l
+  std::vector<std::string> knee_events;
+  for (int t = 0; t < 125 * 16; ++t) {
+    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
+    if (t >= 125 * 6) {  // stuck at 100 units (a live sensor's noise), load 0.5, then none
+      w.frame.joints[knee].position_units = 100 + 0.05 * std::sin(t);
+      w.frame.joints[knee].load = (t < 125 * 10 ? 0.5 : 0.0) + 0.001 * std::cos(t);
+    }
+    w.detector.observe(w.frame, w.command);
+    w.step();
+    w.component.write(w.command);
+    for (const auto& e : w.detector.take_events())
+      if (e.target == knee && e.kind != models::FaultKind::offset && e.kind != models::FaultKind::drift)
+        knee_events.push_back((e.type == daemon::DetectorEvent::Type::diagnosed ? "+" : "-") +
+                              std::string(models::fault_kind_name(e.kind)));
+  }
+  EXPECT_EQ(knee_events, (std::vector<std::string>{"+locked"}));
+}
+
 // Offset and drift, from the body's attitude (docs/daemon.md, "Offset and drift"). The
 // tilt residual names the leg and the axis (roll or pitch); the joints of one leg that
 // turn about the same axis tilt the torso alike, so the diagnosis names that chain's

@@ -13,6 +13,8 @@
 #include <iostream>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "daemon/supervisor.hpp"
 #include "models/faults.hpp"
 #include "tests/daemon/walk_harness.hpp"
@@ -146,6 +148,54 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   EXPECT_GT(after.verified, 0) << "the child reported no improvement to check";
   EXPECT_EQ(archive.check(), "ok");
 }
+
+// A weak servo's torque factor: the detector's estimate (from the share of ticks at the
+// limit) is coarse; the supervisor calibrates it by simulating the running controller at
+// each factor and matching the servo's mean load. Measured with the walker: hip_pitch_r
+// at 0.5 was estimated 0.8, knee_l at 0.3 0.2 or 0.3; calibrated, both within 0.1.
+class WeakCalibration : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {
+  const std::string fault = GetParam();
+  const fs::path dir = scratch("weak-" + fault.substr(0, fault.find(':')));
+  const auto model = daemon_test::elvina();
+  storage::Archive archive((dir / "archive.db").string());
+  auto backend = std::make_unique<hal::SimHal>(model);
+  hal::SimHal* sim = backend.get();
+  hal::HardwareComponent hw(std::move(backend));
+  daemon::Detector detector(model);
+  daemon::LoopConfig loop_config;
+  loop_config.time_scale = 8;
+  loop_config.realtime = false;
+  daemon::ControlLoop loop(hw, &detector, loop_config, sim::start_pose(*model));
+  daemon::RecoveryConfig rc;
+  rc.budget_minutes = 0.1;
+  rc.population = 16;
+  rc.regait_binary = REGAIT_BINARY;
+  rc.work_dir = (dir / "recovery").string();
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, cli::run_preset("default").evaluation, rc);
+  supervisor.deploy_intact(daemon_test::walker().genome);
+  loop.start();
+  supervisor.start();
+  ASSERT_TRUE(wait_for([&] { return loop.status().ticks > 125 * 8; }, 20s));
+  const models::Fault injected = models::FaultSet::parse(fault).faults().front();
+  supervisor.inject(models::FaultSet({injected}));
+  std::optional<double> factor;
+  ASSERT_TRUE(wait_for(
+      [&] {
+        for (const auto& e : archive.fault_events())
+          if (e.source == "detected" && e.joint_or_sensor == injected.target && e.kind == "weak")
+            factor = nlohmann::json::parse(e.params_json).at(0).get<double>();
+        return factor.has_value();
+      },
+      60s))
+      << fault << ": no weak diagnosis";
+  supervisor.stop();
+  loop.stop();
+  EXPECT_NEAR(*factor, injected.params[0], 0.1 + 1e-9) << fault;
+}
+
+INSTANTIATE_TEST_SUITE_P(Walker, WeakCalibration, ::testing::Values("hip_pitch_r:weak@0.5", "knee_l:weak@0.3"));
 
 TEST(DaemonBinary, SigtermStopsCleanly) {
   const fs::path dir = scratch("sigterm");
