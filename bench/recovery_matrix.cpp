@@ -152,6 +152,7 @@ int main(int argc, char** argv) try {
       const double inject_robot_s = robot_s();
       bool diagnosed = false;
       auto diagnosed_at = Clock::now();
+      auto idle_since = Clock::now();
       while (true) {
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
         const auto c = supervisor.counters();
@@ -162,9 +163,12 @@ int main(int argc, char** argv) try {
         if (row.first_deploy_s < 0 && c.deployments > deployments_before)
           row.first_deploy_s = std::chrono::duration<double>(Clock::now() - injected_at).count();
         if (!diagnosed && robot_s() - inject_robot_s > detect_timeout) break;
-        // the recovery ends when its budget is spent
-        if (diagnosed && !c.recover_run && !c.child_pid &&
-            std::chrono::duration<double>(Clock::now() - diagnosed_at).count() > 5)
+        // the recovery ends when its budget is spent; a new diagnosis ends one and starts
+        // the next a moment later: done when none has run for 2 s
+        const bool idle = diagnosed && !c.recover_run && !c.child_pid;
+        if (!idle) idle_since = Clock::now();
+        if (idle && std::chrono::duration<double>(Clock::now() - diagnosed_at).count() > 5 &&
+            std::chrono::duration<double>(Clock::now() - idle_since).count() > 2)
           break;
         if (std::chrono::duration<double>(Clock::now() - injected_at).count() > budget * 60 + detect_timeout / scale + 60)
           break;

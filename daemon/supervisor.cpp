@@ -113,23 +113,36 @@ std::vector<evolution::Genome> Supervisor::archived_candidates(const models::Fau
   return out;
 }
 
+// What a gait does to the detector's tilt residual (a gait on its foot edges is not an
+// offset): simulated on the body as diagnosed, its offsets and drifts left out (they are
+// what the residual is to show), so that a controller evolved for a locked knee is judged
+// by how it stands on that knee. Deterministic: once per genome and body.
+TiltProfile Supervisor::tilt_profile(const DeployedController& controller) {
+  models::FaultSet body;
+  for (const models::Fault& f : condition_.faults())
+    if (f.kind != models::FaultKind::offset && f.kind != models::FaultKind::drift) body = body.with(models::FaultSet({f}));
+  const std::string key = controller.hash + "|" + body.to_string();
+  auto cached = tilt_profiles_.find(key);
+  if (cached == tilt_profiles_.end()) {
+    auto model = body.empty() ? model_ : std::make_shared<const models::RobotModel>(models::apply(*model_, body));
+    cached = tilt_profiles_.emplace(key, simulate_tilt_profile(model, controller, detector_.config())).first;
+    const TiltProfile& t = cached->second;
+    log::debug("detector.tilt_profile", {{"genome", short_hash(controller.hash)}, {"body", body.to_string()},
+                                        {"roll_foot0_rad", fixed(t.roll[0], 4)}, {"roll_foot1_rad", fixed(t.roll[1], 4)},
+                                        {"pitch_foot0_rad", fixed(t.pitch[0], 4)}, {"pitch_foot1_rad", fixed(t.pitch[1], 4)}});
+  }
+  return cached->second;
+}
+
 void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason) {
   const double before = running_ ? running_outcome_.fitness : 0.0;
   const bool had = running_.has_value();
   auto controller = std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_layout(*model_));
-  // What this gait does to the detector's tilt residual on the intact body (a gait on
-  // its foot edges is not an offset); simulated before the swap (once per genome: it is
-  // deterministic), set right after it.
+  // The gait's own tilt residual, simulated before the swap, set right after it.
   const std::string hash = controller->hash;
-  auto cached = tilt_profiles_.find(hash);
-  if (cached == tilt_profiles_.end())
-    cached = tilt_profiles_.emplace(hash, simulate_tilt_profile(model_, *controller, detector_.config())).first;
-  const TiltProfile tilt = cached->second;
+  const TiltProfile tilt = tilt_profile(*controller);
   loop_.deploy(std::move(controller));
   detector_.expect_tilt(tilt);
-  log::debug("detector.tilt_profile", {{"genome", short_hash(hash)},
-                                      {"roll_foot0_rad", fixed(tilt.roll[0], 4)}, {"roll_foot1_rad", fixed(tilt.roll[1], 4)},
-                                      {"pitch_foot0_rad", fixed(tilt.pitch[0], 4)}, {"pitch_foot1_rad", fixed(tilt.pitch[1], 4)}});
   running_ = genome;
   running_outcome_ = outcome;
   archive_evaluation(genome, condition_, outcome);
@@ -496,6 +509,8 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
     std::lock_guard lock(mutex_);
     counters_.condition = condition.to_string();
   }
+  // the running gait's residual on the new body (until something else is deployed)
+  if (const auto running = loop_.deployed()) detector_.expect_tilt(tilt_profile(*running));
   if (condition.empty()) {
     log::info("recovery.intact", {{"note", "faults cleared: back to the best intact-body genome"}});
     deploy_intact(running_);

@@ -121,6 +121,7 @@ class Supervisor {
   void handle_line(const std::string& line);
   void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
   void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
+  TiltProfile tilt_profile(const DeployedController& controller);
   std::int64_t condition_id(const models::FaultSet& faults);
   void archive_evaluation(const evolution::Genome& genome, const models::FaultSet& faults,
                           const evolution::Outcome& outcome);
@@ -152,7 +153,7 @@ class Supervisor {
   bool restart_pending_ = false;
   int restarts_ = 0;
   std::string child_dir_;
-  std::map<std::string, TiltProfile> tilt_profiles_;  // genome hash -> its gait's (deploy)
+  std::map<std::string, TiltProfile> tilt_profiles_;  // genome hash | body -> its gait's
 
   std::mutex requests_mutex_;  // requests_: work other threads hand to the supervisor thread
   std::deque<std::function<void()>> requests_;
