@@ -133,8 +133,15 @@ void Detector::observe_tilt(const hal::Frame& frame, bool upright) noexcept {
   for (int j = 0; j < hal::kJointCount; ++j) angles[j] = model_->joints[j].angle_of(frame.joints[j].position_units);
   const LegChain& c = chains_[stance];
   const auto pred = predicted_tilt(c.joints.data(), c.n, axis_, angles);
-  const double dr = frame.imu.orientation[0] - pred[0] - expected_tilt_[stance * 2].load(std::memory_order_relaxed);
-  const double dp = frame.imu.orientation[1] - pred[1] - expected_tilt_[stance * 2 + 1].load(std::memory_order_relaxed);
+  const double dr = frame.imu.orientation[0] - pred[0] - expected_tilt_[stance * 2].load(std::memory_order_relaxed) -
+                    tilt_correction_[stance * 2];
+  const double dp = frame.imu.orientation[1] - pred[1] - expected_tilt_[stance * 2 + 1].load(std::memory_order_relaxed) -
+                    tilt_correction_[stance * 2 + 1];
+  if (observed_ >= baseline_from_ && baselining()) {
+    baseline_sum_[stance * 2] += dr;
+    baseline_sum_[stance * 2 + 1] += dp;
+    ++baseline_count_[stance];
+  }
   tilt_now_.roll[stance] += dr;
   tilt_now_.pitch[stance] += dp;
   tilt_now_.roll2[stance] += dr * dr;
@@ -216,7 +223,8 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
       if (g != f && chains_[g].n > 0 && (other < 0 || r[g].ticks > r[other].ticks)) other = g;
     if (other < 0) continue;
     const bool enough = r[f].ticks >= config_.tilt_min_stance_ticks && r[other].ticks >= config_.tilt_min_stance_ticks;
-    if (!enough || !settled || chain_busy) continue;  // no judgement: the verdicts stay as they are
+    // no judgement: the verdicts stay as they are
+    if (!enough || !settled || chain_busy || baselining()) continue;
     for (int a = 0; a < 2; ++a) {
       const int joint = a == 0 ? c.roll_joint : c.pitch_joint;
       if (joint < 0) continue;
@@ -355,6 +363,29 @@ void Detector::expect_tilt(const TiltProfile& profile) noexcept {
     expected_tilt_[f * 2].store(profile.roll[f], std::memory_order_relaxed);
     expected_tilt_[f * 2 + 1].store(profile.pitch[f], std::memory_order_relaxed);
   }
+  rebaseline_requested_.store(true, std::memory_order_release);
+}
+
+// The simulated profile is the gait's from the start pose on a simulated body; a gait
+// swapped in mid-walk, on the robot's real body, can stand differently (a recovery
+// stander for a locked knee leaned on a foot edge the simulation did not show, and was
+// diagnosed an ankle offset). Its measured mean residual becomes part of the expectation,
+// and the tilt history starts again.
+void Detector::finish_baseline() noexcept {
+  for (int f = 0; f < chain_count_; ++f)
+    for (int a = 0; a < 2; ++a) {
+      const int k = f * 2 + a;
+      const bool diagnosed = offset_verdicts_[k].diagnosed || drift_verdicts_[k].diagnosed;
+      if (!diagnosed && baseline_count_[f] >= config_.tilt_min_stance_ticks)
+        tilt_correction_[k] = baseline_sum_[k] / baseline_count_[f];
+      if (!offset_verdicts_[k].diagnosed) offset_verdicts_[k].hits = 0;
+      if (!drift_verdicts_[k].diagnosed) drift_verdicts_[k].hits = 0;
+    }
+  tilt_now_ = {};
+  tilt_blocks_ = {};
+  tilt_filled_ = 0;
+  drift_filled_ = 0;
+  tilt_onset_.fill(-1);
 }
 
 void Detector::observe(const hal::Frame& frame, const hal::Command& last_command) noexcept {
@@ -365,6 +396,13 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
     offset_verdicts_ = {};
     drift_verdicts_ = {};
     tilt_onset_.fill(-1);
+  }
+  if (rebaseline_requested_.exchange(false, std::memory_order_acq_rel) && config_.tilt_baseline_ticks > 0) {
+    baseline_from_ = observed_ + static_cast<std::uint64_t>(config_.tilt_settle_ticks);
+    baseline_until_ = baseline_from_ + static_cast<std::uint64_t>(config_.tilt_baseline_ticks);
+    baseline_sum_ = {};
+    baseline_count_ = {};
+    tilt_correction_ = {};
   }
   for (int j = 0; j < hal::kJointCount; ++j) {
     JointWindow& win = windows_[j];
@@ -410,6 +448,7 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
   observe_tilt(frame, upright && upright_ticks_ >= config_.upright_settle_ticks);
 
   ++observed_;
+  if (baseline_until_ > 0 && observed_ == baseline_until_) finish_baseline();
   if (++since_judgement_ >= config_.evaluate_every && filled_ >= w && observed_ >= 2 * static_cast<std::uint64_t>(w)) {
     since_judgement_ = 0;
     judge(frame.sequence);

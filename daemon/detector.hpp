@@ -88,6 +88,12 @@ struct DetectorConfig {
   // A ramp that fits better than a step, not yet by drift_min_r2: the offset waits this
   // many epochs since the residual's onset before it is diagnosed.
   int drift_decide_epochs = 15;
+  // A new gait's own residual on the robot: after expect_tilt (a deployment, a new body
+  // condition), offsets and drifts are not judged for tilt_settle_ticks +
+  // tilt_baseline_ticks; the residual measured over the latter becomes part of the
+  // expectation, except on a leg and axis with a diagnosed offset or drift (0: none).
+  int tilt_settle_ticks = 500;
+  int tilt_baseline_ticks = 500;
 };
 
 // One detected fault, as plain numbers (the tick cannot build strings).
@@ -137,7 +143,8 @@ class Detector final : public FrameObserver {
   // event (a fault the operator cleared); faults still there are diagnosed afresh.
   void forget_all() noexcept;
   // Any thread: the residual the running controller's gait leaves on a healthy body;
-  // from the next frame on, residuals are judged against it (default: none).
+  // from the next frame on, residuals are judged against it (default: none), and against
+  // what the gait shows on the robot after tilt_settle_ticks, over tilt_baseline_ticks.
   void expect_tilt(const TiltProfile& profile) noexcept;
   // The consumer's side: events since the last call, oldest first.
   std::vector<DetectorEvent> take_events();
@@ -212,6 +219,8 @@ class Detector final : public FrameObserver {
                int confirm) noexcept;
   void push(const DetectorEvent& event) noexcept;
   void observe_tilt(const hal::Frame& frame, bool upright) noexcept;
+  void finish_baseline() noexcept;
+  bool baselining() const noexcept { return observed_ < baseline_until_; }
   void judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy,
                      const std::array<Evidence, hal::kJointCount>& evidence) noexcept;
   bool on_axis(int joint, int axis) const noexcept;  // turns about roll (0) or pitch (1)
@@ -262,6 +271,11 @@ class Detector final : public FrameObserver {
   std::array<std::int64_t, hal::kMaxFeet * 2> tilt_onset_{};
   std::array<Verdict, hal::kMaxFeet * 2> offset_verdicts_{};  // foot * 2 + axis (0 roll, 1 pitch)
   std::array<Verdict, hal::kMaxFeet * 2> drift_verdicts_{};
+  // the running gait's residual measured on the robot (expect_tilt), per foot * 2 + axis
+  std::uint64_t baseline_from_ = 0, baseline_until_ = 0;  // frames (observed_)
+  std::array<double, hal::kMaxFeet * 2> baseline_sum_{}, tilt_correction_{};
+  std::array<int, hal::kMaxFeet> baseline_count_{};
+  std::atomic<bool> rebaseline_requested_{false};
 
   static constexpr std::size_t kRing = 256;
   std::array<DetectorEvent, kRing> ring_{};

@@ -231,6 +231,37 @@ TEST(Detector, TheWalkersForTenSimulatedMinutesGiveNoDiagnosis) {
   }
 }
 
+// A gait deployed mid-walk stands as it does on the robot, which its simulated profile
+// need not show (a recovery stander for a locked knee leaned on a foot edge and was
+// diagnosed an ankle offset). After expect_tilt its residual is measured on the robot
+// and expected: doctored frames lean the right stance 0.06 rad in pitch from the moment a
+// new gait is deployed; the same lean without a deployment is an offset.
+TEST(DetectsOffset, ANewGaitsOwnLeanIsNoOffset) {
+  for (const bool deployed : {true, false}) {
+    Walk w({}, Walk::Gait::walker);
+    ASSERT_TRUE(w.run(125 * 10).empty());
+    if (deployed) w.detector.expect_tilt(daemon::simulate_tilt_profile(daemon_test::elvina(), daemon_test::walker(), {}));
+    std::vector<daemon::DetectorEvent> events;
+    for (int t = 0; t < 125 * 30; ++t) {
+      ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
+      if (w.frame.foot_contact[1] && !w.frame.foot_contact[0]) w.frame.imu.orientation[1] += 0.06;
+      w.detector.observe(w.frame, w.command);
+      w.step();
+      w.component.write(w.command);
+      for (const auto& e : w.detector.take_events()) events.push_back(e);
+    }
+    std::erase_if(events, [](const daemon::DetectorEvent& e) {
+      return e.kind != models::FaultKind::offset && e.kind != models::FaultKind::drift;
+    });
+    if (deployed) {
+      EXPECT_TRUE(events.empty()) << describe(w, events);
+    } else {
+      ASSERT_FALSE(events.empty()) << "the lean is an offset's signature";
+      EXPECT_EQ(w.detector.fault_of(events.front()).target, "ankle_pitch_r") << describe(w, events);
+    }
+  }
+}
+
 // A tilt every leg shares (here: the IMU reads 0.1 rad more pitch than the body has, as
 // if mounted askew) is no leg's offset.
 TEST(DetectsOffset, ATiltBothLegsShareIsNoOffset) {

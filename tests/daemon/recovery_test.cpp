@@ -47,27 +47,49 @@ bool wait_for(F&& condition, std::chrono::seconds timeout) {
   return condition();
 }
 
+// The daemon's machinery in process, as `regait daemon` builds it: a real archive in
+// `dir`, the SimHal, the detector, the control loop at 8x robot time (not real-time).
+struct Machinery {
+  explicit Machinery(const fs::path& dir)
+      : archive((dir / "archive.db").string()), hw(make_sim(sim)), loop(hw, &detector, fast(), sim::start_pose(*model)) {}
+
+  static std::unique_ptr<hal::Backend> make_sim(hal::SimHal*& sim) {
+    auto backend = std::make_unique<hal::SimHal>(daemon_test::elvina());
+    sim = backend.get();
+    return backend;
+  }
+  static daemon::LoopConfig fast() {
+    daemon::LoopConfig c;
+    c.time_scale = 8;
+    c.realtime = false;
+    return c;
+  }
+  daemon::RecoveryConfig recovery(const fs::path& dir) const {
+    daemon::RecoveryConfig rc;
+    rc.regait_binary = REGAIT_BINARY;
+    rc.work_dir = (dir / "recovery").string();
+    return rc;
+  }
+
+  std::shared_ptr<const models::RobotModel> model = daemon_test::elvina();
+  storage::Archive archive;
+  hal::SimHal* sim = nullptr;
+  hal::HardwareComponent hw;
+  daemon::Detector detector{model};
+  daemon::ControlLoop loop;
+};
+
 TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   const fs::path dir = scratch("recovery");
-  const auto model = daemon_test::elvina();
-  storage::Archive archive((dir / "archive.db").string());
-  auto backend = std::make_unique<hal::SimHal>(model);
-  hal::SimHal* sim = backend.get();
-  hal::HardwareComponent hw(std::move(backend));
-  daemon::Detector detector(model);
-  daemon::LoopConfig loop_config;
-  loop_config.time_scale = 8;
-  loop_config.realtime = false;
+  Machinery m(dir);
+  auto& [model, archive, sim, hw, detector, loop] = m;
   const evolution::JointUnits stand = sim::start_pose(*model);
-  daemon::ControlLoop loop(hw, &detector, loop_config, stand);
-  daemon::RecoveryConfig rc;
+  daemon::RecoveryConfig rc = m.recovery(dir);
   rc.budget_minutes = 0.4;
   rc.margin = 0.0;
   rc.population = 32;
   rc.restart_backoff_s = 0.2;
   rc.hang_timeout_s = 30;
-  rc.regait_binary = REGAIT_BINARY;
-  rc.work_dir = (dir / "recovery").string();
   // The knee swinger moves one knee: no mirror (it would swing both), no flat feet (the
   // ankle would follow), its registers in 24-unit steps (a 24-unit swing).
   sim::EvaluationConfig evaluation;
@@ -158,21 +180,11 @@ class WeakCalibration : public ::testing::TestWithParam<const char*> {};
 TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {
   const std::string fault = GetParam();
   const fs::path dir = scratch("weak-" + fault.substr(0, fault.find(':')));
-  const auto model = daemon_test::elvina();
-  storage::Archive archive((dir / "archive.db").string());
-  auto backend = std::make_unique<hal::SimHal>(model);
-  hal::SimHal* sim = backend.get();
-  hal::HardwareComponent hw(std::move(backend));
-  daemon::Detector detector(model);
-  daemon::LoopConfig loop_config;
-  loop_config.time_scale = 8;
-  loop_config.realtime = false;
-  daemon::ControlLoop loop(hw, &detector, loop_config, sim::start_pose(*model));
-  daemon::RecoveryConfig rc;
+  Machinery m(dir);
+  auto& [model, archive, sim, hw, detector, loop] = m;
+  daemon::RecoveryConfig rc = m.recovery(dir);
   rc.budget_minutes = 0.1;
   rc.population = 16;
-  rc.regait_binary = REGAIT_BINARY;
-  rc.work_dir = (dir / "recovery").string();
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, cli::run_preset("default").evaluation, rc);
   supervisor.deploy_intact(daemon_test::walker().genome);
   loop.start();
