@@ -224,7 +224,8 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
     if (other < 0) continue;
     const bool enough = r[f].ticks >= config_.tilt_min_stance_ticks && r[other].ticks >= config_.tilt_min_stance_ticks;
     // no judgement: the verdicts stay as they are
-    if (!enough || !settled || chain_busy || baselining()) continue;
+    const bool judged = tilt_judged_.load(std::memory_order_relaxed);
+    if (!enough || !settled || chain_busy || baselining() || !judged) continue;
     for (int a = 0; a < 2; ++a) {
       const int joint = a == 0 ? c.roll_joint : c.pitch_joint;
       if (joint < 0) continue;

@@ -146,6 +146,10 @@ class Detector final : public FrameObserver {
   // from the next frame on, residuals are judged against it (default: none), and against
   // what the gait shows on the robot after tilt_settle_ticks, over tilt_baseline_ticks.
   void expect_tilt(const TiltProfile& profile) noexcept;
+  // Any thread: whether offsets and drifts are judged at all (the flat-foot prediction
+  // needs a gait that steps regularly; a recovery stander that falls or shuffles breaks
+  // it). Diagnoses standing stay while not judged. Default: judged.
+  void judge_tilt(bool judged) noexcept { tilt_judged_.store(judged, std::memory_order_relaxed); }
   // The consumer's side: events since the last call, oldest first.
   std::vector<DetectorEvent> take_events();
   // The fault a detector event names, with its estimated parameters.
@@ -276,6 +280,7 @@ class Detector final : public FrameObserver {
   std::array<double, hal::kMaxFeet * 2> baseline_sum_{}, tilt_correction_{};
   std::array<int, hal::kMaxFeet> baseline_count_{};
   std::atomic<bool> rebaseline_requested_{false};
+  std::atomic<bool> tilt_judged_{true};
 
   static constexpr std::size_t kRing = 256;
   std::array<DetectorEvent, kRing> ring_{};

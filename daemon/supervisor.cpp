@@ -20,6 +20,12 @@
 namespace regait::daemon {
 
 namespace {
+// A gait judged for offsets and drifts walks at least this far in an evaluation on the
+// body as diagnosed, without falling.
+constexpr double kTiltGaitMinDistanceM = 0.2;
+}  // namespace
+
+namespace {
 
 using Clock = std::chrono::steady_clock;
 using json = nlohmann::json;
@@ -120,7 +126,8 @@ std::vector<evolution::Genome> Supervisor::archived_candidates(const models::Fau
 TiltProfile Supervisor::tilt_profile(const DeployedController& controller) {
   models::FaultSet body;
   for (const models::Fault& f : condition_.faults())
-    if (f.kind != models::FaultKind::offset && f.kind != models::FaultKind::drift) body = body.with(models::FaultSet({f}));
+    if (f.kind != models::FaultKind::offset && f.kind != models::FaultKind::drift)
+      body = body.with(models::FaultSet({f}));
   const std::string key = controller.hash + "|" + body.to_string();
   auto cached = tilt_profiles_.find(key);
   if (cached == tilt_profiles_.end()) {
@@ -134,6 +141,17 @@ TiltProfile Supervisor::tilt_profile(const DeployedController& controller) {
   return cached->second;
 }
 
+// Offsets and drifts are told from the tilt of a stance on a flat foot: judged only with
+// a gait that walks on the body as diagnosed (recovery standers that fall or shuffle gave
+// ankle offsets that came and went, each restarting the recovery).
+void Supervisor::judge_tilt_for(const std::string& hash, const evolution::Outcome& outcome) {
+  const bool walks = !outcome.fell && outcome.distance_m >= kTiltGaitMinDistanceM;
+  detector_.judge_tilt(walks);
+  if (!walks)
+    log::info("detector.tilt_suspended", {{"genome", short_hash(hash)}, {"distance_m", fixed(outcome.distance_m, 3)},
+                                          {"fell", outcome.fell ? "true" : "false"}});
+}
+
 void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason) {
   const double before = running_ ? running_outcome_.fitness : 0.0;
   const bool had = running_.has_value();
@@ -143,6 +161,7 @@ void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcom
   const TiltProfile tilt = tilt_profile(*controller);
   loop_.deploy(std::move(controller));
   detector_.expect_tilt(tilt);
+  judge_tilt_for(hash, outcome);
   running_ = genome;
   running_outcome_ = outcome;
   archive_evaluation(genome, condition_, outcome);
@@ -352,9 +371,12 @@ void Supervisor::on_detector_events() {
   }
   for (const DetectorEvent& event : detector_.take_events()) {
     models::Fault fault = detector_.fault_of(event);
-    if (event.type == DetectorEvent::Type::diagnosed && fault.kind == models::FaultKind::weak)
-      fault = calibrate_weak(fault, event.evidence);
     const std::pair<std::string, std::string> key{fault.target, std::string(models::fault_kind_name(fault.kind))};
+    if (event.type == DetectorEvent::Type::diagnosed && fault.kind == models::FaultKind::weak) {
+      const std::optional<models::Fault> calibrated = calibrate_weak(fault, event.evidence);
+      if (!calibrated) continue;  // dismissed: neither recorded nor recovered for (nor its clearing)
+      fault = *calibrated;
+    }
     if (event.type == DetectorEvent::Type::diagnosed) {
       storage::NewFaultEvent e;
       e.joint_or_sensor = fault.target;
@@ -376,7 +398,10 @@ void Supervisor::on_detector_events() {
       std::optional<std::int64_t> id;
       {
         std::lock_guard lock(mutex_);
-        if (auto it = open_events_.find(key); it != open_events_.end()) id = it->second, open_events_.erase(it);
+        const auto it = open_events_.find(key);
+        if (it == open_events_.end()) continue;  // a dismissed diagnosis
+        id = it->second;
+        open_events_.erase(it);
         ++counters_.clearings;
       }
       if (id) archive_.clear_fault_event(*id);
@@ -433,21 +458,22 @@ class LoadMeter final : public sim::TickObserver {
 // The detector's torque factor of a weak servo comes from the share of ticks at its
 // limit alone, a coarse estimate (off by up to 0.4 for the walker). How a weak servo's
 // load is spread depends on its factor through the gait: so the running controller is
-// simulated on the diagnosed body with the servo at each factor 0.1 .. 0.9, and the
-// factor whose simulated mean |load| and share at the limit (after the first 2 s, until
-// the end or a fall) are nearest the diagnosis window's (the sum of both differences) is
-// the diagnosis's (docs/daemon.md, "Recovery"). About 0.4 s of one core.
-models::Fault Supervisor::calibrate_weak(const models::Fault& weak, const Evidence& observed) {
+// simulated on the diagnosed body with the servo at each factor 0.1 .. 0.9, and at full
+// strength, and the factor whose simulated mean |load| and share at the limit (after the
+// first 2 s, until the end or a fall) are nearest the diagnosis window's (the sum of both
+// differences) is the diagnosis's; full strength nearest: the gait's own strain, no fault
+// (docs/daemon.md, "Recovery"). About 0.4 s of one core.
+std::optional<models::Fault> Supervisor::calibrate_weak(const models::Fault& weak, const Evidence& observed) {
   const int joint = model_->joint_index(weak.target);
   if (!running_ || joint < 0) return weak;
-  models::Fault best = weak;
+  std::optional<models::Fault> best = weak;
   double best_gap = 1e300;
   const models::FaultSet others = condition_.without(models::FaultSet({weak}));
-  for (int tenth = 1; tenth <= 9; ++tenth) {
+  for (int tenth = 1; tenth <= 10; ++tenth) {
     models::Fault candidate = weak;
     candidate.params = {tenth / 10.0};
     try {
-      const models::FaultSet body = others.with(models::FaultSet({candidate}));
+      const models::FaultSet body = tenth == 10 ? others : others.with(models::FaultSet({candidate}));
       const auto damaged = std::make_shared<const models::RobotModel>(models::apply(*model_, body));
       LoadMeter meter(joint, static_cast<int>(2 * model_->world.control_hz));
       auto controller = sim::make_vrm_controller(*running_, evaluation_, *model_);
@@ -457,16 +483,17 @@ models::Fault Supervisor::calibrate_weak(const models::Fault& weak, const Eviden
                          std::abs(meter.saturated_fraction() - observed.saturated_fraction);
       if (gap < best_gap) {
         best_gap = gap;
-        best = candidate;
+        best = tenth == 10 ? std::nullopt : std::optional(candidate);
       }
     } catch (const std::exception&) {
       // a contradictory body (the joint is also something else): no calibration
     }
   }
-  if (best.params != weak.params)
-    log::info("diagnosis.calibrated", {{"fault", models::to_string(weak)}, {"calibrated", models::to_string(best)},
-                                       {"observed_mean_load", fixed(observed.mean_abs_load, 3)},
-                                       {"observed_saturated", fixed(observed.saturated_fraction, 3)}});
+  if (best != weak)
+    log::info(best ? "diagnosis.calibrated" : "diagnosis.dismissed",
+              {{"fault", models::to_string(weak)}, {"calibrated", best ? models::to_string(*best) : "the gait's own strain"},
+               {"observed_mean_load", fixed(observed.mean_abs_load, 3)},
+               {"observed_saturated", fixed(observed.saturated_fraction, 3)}});
   return best;
 }
 
@@ -517,7 +544,10 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
     return;
   }
   // 1. instant: how the running genome does on the damaged body, and the archive's best
-  if (running_) running_outcome_ = evaluate(*running_, condition);
+  if (running_) {
+    running_outcome_ = evaluate(*running_, condition);
+    judge_tilt_for(evolution::content_hash(*running_), running_outcome_);
+  }
   log::info("recovery.start", {{"condition", condition.to_string()},
                                {"running_fitness", running_ ? fixed(running_outcome_.fitness) : "-"},
                                {"running_distance_m", running_ ? fixed(running_outcome_.distance_m) : "-"}});

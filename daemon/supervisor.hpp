@@ -116,12 +116,14 @@ class Supervisor {
   void start_child();
   void poll_child();
   void end_recovery(storage::RunStatus status);
-  // A `weak` diagnosis with its torque factor calibrated by simulation.
-  models::Fault calibrate_weak(const models::Fault& weak, const Evidence& observed);
+  // A `weak` diagnosis with its torque factor calibrated by simulation; none when the
+  // servo at full strength explains the load best (the gait's own strain).
+  std::optional<models::Fault> calibrate_weak(const models::Fault& weak, const Evidence& observed);
   void handle_line(const std::string& line);
   void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
   void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
   TiltProfile tilt_profile(const DeployedController& controller);
+  void judge_tilt_for(const std::string& genome_hash, const evolution::Outcome& outcome);
   std::int64_t condition_id(const models::FaultSet& faults);
   void archive_evaluation(const evolution::Genome& genome, const models::FaultSet& faults,
                           const evolution::Outcome& outcome);
