@@ -18,7 +18,9 @@ if(REGAIT_SANITIZE STREQUAL "address")
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 elseif(REGAIT_SANITIZE STREQUAL "thread")
-  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  # GCC 12 warns that TSan does not model std::atomic_thread_fence, which Boost.Asio's
+  # handler completion uses (std_fenced_block): a warning about the tool, not the code.
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer -Wno-tsan)
   add_link_options(-fsanitize=thread)
 elseif(NOT REGAIT_SANITIZE STREQUAL "")
   message(FATAL_ERROR "REGAIT_SANITIZE must be empty, address or thread, not '${REGAIT_SANITIZE}'")

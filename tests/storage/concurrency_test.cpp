@@ -29,7 +29,7 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
   const std::int64_t condition = reader.find_body_condition("model", "")->id;
   ArchiveCounts last;
   double last_best = -1.0;
-  int snapshots = 0;
+  int snapshots = 0, partial_snapshots = 0;  // partial: taken while the writers wrote
   int statuses[2] = {-1, -1};
   // Reaps a finished writer into `status` (-1 while it runs).
   auto running = [](testing::Child& child, int& status) {
@@ -58,6 +58,7 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
     }
     last = now;
     ++snapshots;
+    partial_snapshots += now.evaluations > 0 && now.evaluations < 2 * kTournaments;
     const bool first_running = running(first, statuses[0]);
     const bool second_running = running(second, statuses[1]);
     if (!first_running && !second_running) break;
@@ -76,7 +77,9 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
   const ArchiveCounts end = reader.counts();
   EXPECT_EQ(end.evaluations, 2 * kTournaments);
   EXPECT_EQ(end.run_stats, 2 * kTournaments);
-  EXPECT_GT(snapshots, 10);
+  // The reader saw the writers at work (how often depends on the machine: under
+  // ThreadSanitizer a snapshot took as long as the writers' whole runs).
+  EXPECT_GE(partial_snapshots, 1) << snapshots << " snapshots";
   EXPECT_EQ(reader.check(), "ok");
 }
 
