@@ -50,8 +50,11 @@ bool wait_for(F&& condition, std::chrono::seconds timeout) {
 // The daemon's machinery in process, as `regait daemon` builds it: a real archive in
 // `dir`, the SimHal, the detector, the control loop at 8x robot time (not real-time).
 struct Machinery {
-  explicit Machinery(const fs::path& dir)
-      : archive((dir / "archive.db").string()), hw(make_sim(sim)), loop(hw, &detector, fast(), sim::start_pose(*model)) {}
+  explicit Machinery(const fs::path& dir, daemon::DetectorConfig detect = {})
+      : archive((dir / "archive.db").string()),
+        hw(make_sim(sim)),
+        detector(model, detect),
+        loop(hw, &detector, fast(), sim::start_pose(*model)) {}
 
   static std::unique_ptr<hal::Backend> make_sim(hal::SimHal*& sim) {
     auto backend = std::make_unique<hal::SimHal>(daemon_test::elvina());
@@ -75,13 +78,20 @@ struct Machinery {
   storage::Archive archive;
   hal::SimHal* sim = nullptr;
   hal::HardwareComponent hw;
-  daemon::Detector detector{model};
+  daemon::Detector detector;
   daemon::ControlLoop loop;
 };
 
 TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   const fs::path dir = scratch("recovery");
-  Machinery m(dir);
+  // Only the joint kinds that are not weak: the knee swinger on a locked knee, and the
+  // genomes evolved for it, strain the other servos and tilt the robot, and a second
+  // diagnosis (seen: hip_roll_r weak, on a loaded machine) starts a new recovery in the
+  // middle of the child-kill check below. Diagnosing those is the detector tests' job.
+  daemon::DetectorConfig detect;
+  detect.weak_saturated_fraction = 2.0;  // never
+  detect.detect_offset = false;
+  Machinery m(dir, detect);
   auto& [model, archive, sim, hw, detector, loop] = m;
   const evolution::JointUnits stand = sim::start_pose(*model);
   daemon::RecoveryConfig rc = m.recovery(dir);
