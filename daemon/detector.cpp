@@ -231,9 +231,7 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
       if (joint < 0) continue;
       const double mine = a == 0 ? r[f].roll : r[f].pitch;
       const double theirs = a == 0 ? r[other].roll : r[other].pitch;
-      const bool candidate = std::abs(mine) >= config_.offset_tilt_rad &&
-                             std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine) &&
-                             std::abs(theirs) <= config_.offset_other_leg_rad;
+      const bool candidate = offset_pattern(mine, theirs);
       Evidence e = evidence[joint];
       e.tilt_residual_rad = mine;
       e.other_leg_residual_rad = theirs;
@@ -279,6 +277,14 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
               config_.offset_confirm_evaluations);
     }
   }
+}
+
+// One leg's mean residual on an axis against the other leg's: an offset's signature is a
+// residual on this leg only (one both share is a floor, the IMU, a push; both large, feet
+// not flat).
+bool Detector::offset_pattern(double mine, double theirs) const noexcept {
+  return std::abs(mine) >= config_.offset_tilt_rad && std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine) &&
+         std::abs(theirs) <= config_.offset_other_leg_rad;
 }
 
 // The servos of `chain` that turn about `axis` (0 roll, 1 pitch).
@@ -531,9 +537,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
       if (g == f) continue;
       const TiltResidual o = tilt_residual(g);
       for (const auto& [mine, theirs] : {std::pair{t.roll, o.roll}, std::pair{t.pitch, o.pitch}})
-        tilted |= t.ticks >= config_.tilt_min_stance_ticks && std::abs(mine) >= config_.offset_tilt_rad &&
-                  std::abs(theirs) <= config_.offset_other_leg_ratio * std::abs(mine) &&
-                  std::abs(theirs) <= config_.offset_other_leg_rad;
+        tilted |= t.ticks >= config_.tilt_min_stance_ticks && offset_pattern(mine, theirs);
     }
   }
   for (int j = 0; j < hal::kJointCount; ++j) {

@@ -228,6 +228,7 @@ class Detector final : public FrameObserver {
   void judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy,
                      const std::array<Evidence, hal::kJointCount>& evidence) noexcept;
   bool on_axis(int joint, int axis) const noexcept;  // turns about roll (0) or pitch (1)
+  bool offset_pattern(double mine, double theirs) const noexcept;
   DriftFit fit_drift(const LegChain& chain, int foot, int axis) const noexcept;
   // residual (roll, pitch) in rad -> the reported joint's offset in units
   double offset_units_of(int joint, int axis, double residual_rad) const noexcept;

@@ -74,15 +74,16 @@ std::int64_t Supervisor::condition_id(const models::FaultSet& faults) {
   return archive_.ensure_body_condition(model_hash_, model_->name, faults.to_string());
 }
 
-evolution::Outcome Supervisor::evaluate(const evolution::Genome& genome, const models::FaultSet& faults) {
+evolution::Outcome Supervisor::evaluate(const evolution::Genome& genome, const models::FaultSet& faults,
+                                        sim::TickObserver* observer) {
   const std::string key = evolution::content_hash(genome) + "|" + faults.to_string();
-  {
+  if (observer == nullptr) {
     std::lock_guard lock(mutex_);
     if (auto it = outcomes_.find(key); it != outcomes_.end()) return it->second;
   }
   const auto damaged = std::make_shared<const models::RobotModel>(models::apply(*model_, faults));
   auto controller = sim::make_vrm_controller(genome, evaluation_, *model_);
-  const evolution::Outcome outcome = sim::run_evaluation(damaged, controller, evaluation_).outcome;
+  const evolution::Outcome outcome = sim::run_evaluation(damaged, controller, evaluation_, observer).outcome;
   std::lock_guard lock(mutex_);
   outcomes_[key] = outcome;
   return outcome;
@@ -474,10 +475,8 @@ std::optional<models::Fault> Supervisor::calibrate_weak(const models::Fault& wea
     candidate.params = {tenth / 10.0};
     try {
       const models::FaultSet body = tenth == 10 ? others : others.with(models::FaultSet({candidate}));
-      const auto damaged = std::make_shared<const models::RobotModel>(models::apply(*model_, body));
       LoadMeter meter(joint, static_cast<int>(2 * model_->world.control_hz));
-      auto controller = sim::make_vrm_controller(*running_, evaluation_, *model_);
-      sim::run_evaluation(damaged, controller, evaluation_, &meter);
+      evaluate(*running_, body, &meter);  // cached: the recovery evaluates it on the body chosen
       if (meter.ticks() == 0) continue;  // fell at once
       const double gap = std::abs(meter.mean() - observed.mean_abs_load) +
                          std::abs(meter.saturated_fraction() - observed.saturated_fraction);

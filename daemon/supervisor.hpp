@@ -105,8 +105,10 @@ class Supervisor {
   // Any thread (SIGHUP reload): `next` is used from the next recovery on; a recovery
   // under way keeps the settings it started with. work_dir and regait_binary are kept.
   void set_recovery_config(const RecoveryConfig& next);
-  // The outcome of `genome` on `faults` (cached; deterministic).
-  evolution::Outcome evaluate(const evolution::Genome& genome, const models::FaultSet& faults);
+  // The outcome of `genome` on `faults` (cached; deterministic). With an observer the
+  // evaluation is run whatever the cache holds (the observer sees its ticks).
+  evolution::Outcome evaluate(const evolution::Genome& genome, const models::FaultSet& faults,
+                              sim::TickObserver* observer = nullptr);
 
  private:
   void run();
