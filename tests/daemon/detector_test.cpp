@@ -79,6 +79,24 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"ankle_roll_l.position:sensor_noise@4", "ankle_roll_l.position",
                            models::FaultKind::sensor_noise}));
 
+// Doctored frames for the joint-kind tests below: 16 s of the static gait, knee_l stuck
+// at 100 units (a live sensor's noise) from 6 s, its load `first` until 10 s, then `then`.
+// Returns knee_l's limp/locked/weak events ("+limp", "-limp", ...), oldest first.
+std::vector<std::string> stuck_knee_events(Walk& w, double first, double then) {
+  const int knee = 2;  // knee_l
+  const auto events = w.run(125 * 16, [&](int t, hal::Frame& frame) {
+    if (t < 125 * 6) return;
+    frame.joints[knee].position_units = 100 + 0.05 * std::sin(t);
+    frame.joints[knee].load = (t < 125 * 10 ? first : then) + 0.001 * std::cos(t);
+  });
+  std::vector<std::string> out;
+  for (const auto& e : events)
+    if (e.target == knee && e.kind != models::FaultKind::offset && e.kind != models::FaultKind::drift)
+      out.push_back((e.type == daemon::DetectorEvent::Type::diagnosed ? "+" : "-") +
+                    std::string(models::fault_kind_name(e.kind)));
+  return out;
+}
+
 // A joint is one of limp, locked and weak: a newer diagnosis of one joint supersedes an
 // older one of another kind at once, the older cleared before the newer is diagnosed, so
 // the supervisor never meets a contradictory body condition. (The recovery test's knee
@@ -87,30 +105,14 @@ INSTANTIATE_TEST_SUITE_P(
 // knee_l stops following, first with no load (limp), then pushing (locked).
 TEST(Detector, ANewerJointDiagnosisSupersedesAnotherKindAtOnce) {
   Walk w;
-  const int knee = 2;  // knee_l
-  std::vector<daemon::DetectorEvent> events;
-  for (int t = 0; t < 125 * 16; ++t) {
-    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
-    if (t >= 125 * 6) {  // stuck at 100 units (a live sensor's noise), load none, then 0.5
-      w.frame.joints[knee].position_units = 100 + 0.05 * std::sin(t);
-      w.frame.joints[knee].load = (t < 125 * 10 ? 0.0 : 0.5) + 0.001 * std::cos(t);
-    }
-    w.detector.observe(w.frame, w.command);
-    w.step();
-    w.component.write(w.command);
-    for (const auto& e : w.detector.take_events()) events.push_back(e);
+  const auto knee_events = stuck_knee_events(w, 0.0, 0.5);
+  std::set<std::string> open;
+  for (const auto& e : knee_events) {
+    if (e[0] == '+') open.insert(e.substr(1));
+    else open.erase(e.substr(1));
+    EXPECT_LE(open.size(), 1u) << ::testing::PrintToString(knee_events);
   }
-  std::vector<std::string> knee_events;
-  std::set<models::FaultKind> open;
-  for (const auto& e : events) {
-    if (e.target != knee || e.kind == models::FaultKind::offset || e.kind == models::FaultKind::drift) continue;
-    const bool diagnosed = e.type == daemon::DetectorEvent::Type::diagnosed;
-    knee_events.push_back((diagnosed ? "+" : "-") + std::string(models::fault_kind_name(e.kind)));
-    if (diagnosed) open.insert(e.kind);
-    else open.erase(e.kind);
-    EXPECT_LE(open.size(), 1u) << describe(w, events);
-  }
-  EXPECT_EQ(knee_events, (std::vector<std::string>{"+limp", "-limp", "+locked"})) << describe(w, events);
+  EXPECT_EQ(knee_events, (std::vector<std::string>{"+limp", "-limp", "+locked"}));
 }
 
 // A locked joint that the controller then commands near where it is stuck pushes little:
@@ -119,23 +121,7 @@ TEST(Detector, ANewerJointDiagnosisSupersedesAnotherKindAtOnce) {
 // again for the wrong body. Doctored frames: knee_l stuck at 100 units pushing, then not.
 TEST(Detector, ALockedJointThatStopsPushingStaysLocked) {
   Walk w;
-  const int knee = 2;  // knee_l
-  std::vector<std::string> knee_events;
-  for (int t = 0; t < 125 * 16; ++t) {
-    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
-    if (t >= 125 * 6) {  // stuck at 100 units (a live sensor's noise), load 0.5, then none
-      w.frame.joints[knee].position_units = 100 + 0.05 * std::sin(t);
-      w.frame.joints[knee].load = (t < 125 * 10 ? 0.5 : 0.0) + 0.001 * std::cos(t);
-    }
-    w.detector.observe(w.frame, w.command);
-    w.step();
-    w.component.write(w.command);
-    for (const auto& e : w.detector.take_events())
-      if (e.target == knee && e.kind != models::FaultKind::offset && e.kind != models::FaultKind::drift)
-        knee_events.push_back((e.type == daemon::DetectorEvent::Type::diagnosed ? "+" : "-") +
-                              std::string(models::fault_kind_name(e.kind)));
-  }
-  EXPECT_EQ(knee_events, (std::vector<std::string>{"+locked"}));
+  EXPECT_EQ(stuck_knee_events(w, 0.5, 0.0), (std::vector<std::string>{"+locked"}));
 }
 
 // Offset and drift, from the body's attitude (docs/daemon.md, "Offset and drift"). The
@@ -241,15 +227,9 @@ TEST(DetectsOffset, ANewGaitsOwnLeanIsNoOffset) {
     Walk w({}, Walk::Gait::walker);
     ASSERT_TRUE(w.run(125 * 10).empty());
     if (deployed) w.detector.expect_tilt(daemon::simulate_tilt_profile(daemon_test::elvina(), daemon_test::walker(), {}));
-    std::vector<daemon::DetectorEvent> events;
-    for (int t = 0; t < 125 * 30; ++t) {
-      ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
-      if (w.frame.foot_contact[1] && !w.frame.foot_contact[0]) w.frame.imu.orientation[1] += 0.06;
-      w.detector.observe(w.frame, w.command);
-      w.step();
-      w.component.write(w.command);
-      for (const auto& e : w.detector.take_events()) events.push_back(e);
-    }
+    auto events = w.run(125 * 30, [](int, hal::Frame& frame) {
+      if (frame.foot_contact[1] && !frame.foot_contact[0]) frame.imu.orientation[1] += 0.06;
+    });
     std::erase_if(events, [](const daemon::DetectorEvent& e) {
       return e.kind != models::FaultKind::offset && e.kind != models::FaultKind::drift;
     });
@@ -266,15 +246,7 @@ TEST(DetectsOffset, ANewGaitsOwnLeanIsNoOffset) {
 // if mounted askew) is no leg's offset.
 TEST(DetectsOffset, ATiltBothLegsShareIsNoOffset) {
   Walk w;
-  std::vector<daemon::DetectorEvent> events;
-  for (int t = 0; t < 125 * 30; ++t) {
-    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
-    w.frame.imu.orientation[1] += 0.1;
-    w.detector.observe(w.frame, w.command);
-    w.step();
-    w.component.write(w.command);
-  }
-  events = w.detector.take_events();
+  const auto events = w.run(125 * 30, [](int, hal::Frame& frame) { frame.imu.orientation[1] += 0.1; });
   EXPECT_TRUE(events.empty()) << describe(w, events);
   EXPECT_NEAR(w.detector.tilt_residual(0).pitch, 0.1, 0.02);
   EXPECT_NEAR(w.detector.tilt_residual(1).pitch, 0.1, 0.02);
@@ -294,16 +266,11 @@ namespace {
 std::vector<daemon::DetectorEvent> walk_doctored(Walk& w, int ticks, bool heating) {
   const int ankle = 8;  // ankle_pitch_r
   const double ambient = daemon_test::elvina()->world.ambient_c;
-  for (int t = 0; t < ticks; ++t) {
-    EXPECT_EQ(w.component.read(w.frame), hal::Status::ok);
+  return w.run(ticks, [&](int t, hal::Frame& frame) {
     const double rise = heating ? 6.0 * t / ticks : 4.0;
-    w.frame.joints[ankle].temperature_c = ambient + rise + (w.frame.joints[ankle].temperature_c - ambient) * 0.1;
-    if (w.frame.foot_contact[1] && !w.frame.foot_contact[0] && t > 125 * 10) w.frame.imu.orientation[1] += 0.02 * rise;
-    w.detector.observe(w.frame, w.command);
-    w.step();
-    w.component.write(w.command);
-  }
-  return w.detector.take_events();
+    frame.joints[ankle].temperature_c = ambient + rise + (frame.joints[ankle].temperature_c - ambient) * 0.1;
+    if (frame.foot_contact[1] && !frame.foot_contact[0] && t > 125 * 10) frame.imu.orientation[1] += 0.02 * rise;
+  });
 }
 
 TEST(DetectsDrift, AResidualThatFollowsTheTemperatureIsDrift) {

@@ -7,6 +7,9 @@
 // supervisor sets it on every deployment.
 #pragma once
 
+#include <gtest/gtest.h>
+
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -49,11 +52,16 @@ struct Walk {
   // A genome's controller, judged against its tilt profile (as the supervisor deploys it).
   Walk(daemon::DetectorConfig config, const daemon::DeployedController& controller) : Walk(config, &controller) {}
 
-  // Runs `ticks` ticks; returns the detector's events of them.
-  std::vector<daemon::DetectorEvent> run(int ticks) {
+  // Runs `ticks` ticks; returns the detector's events of them. `doctor`, if given, alters
+  // each frame (tick t of the run) between the HAL's read and the detector.
+  std::vector<daemon::DetectorEvent> run(int ticks, const std::function<void(int t, hal::Frame&)>& doctor = {}) {
     std::vector<daemon::DetectorEvent> events;
     for (int t = 0; t < ticks; ++t) {
-      if (component.read(frame) != hal::Status::ok) break;
+      if (component.read(frame) != hal::Status::ok) {
+        ADD_FAILURE() << "the SimHal failed to read at tick " << t << " of the run";
+        break;
+      }
+      if (doctor) doctor(t, frame);
       detector.observe(frame, command);
       step();
       component.write(command);
@@ -66,7 +74,7 @@ struct Walk {
     events.insert(events.end(), e.begin(), e.end());
     return events;
   }
-  // The controller's next targets into `command` (for tests that doctor frames).
+  // The controller's next targets into `command` (for tests that doctor the command).
   void step() {
     evolution::JointUnits measured{};
     gait->step(measured, command.targets);
