@@ -40,6 +40,7 @@ find_package(GTest REQUIRED)
 # The simulator's identity: archived fitness is only comparable within one.
 set(REGAIT_SIM_VERSION "regait-${PROJECT_VERSION}/ode-${ODE_VERSION}")
 
+add_subdirectory(base)
 add_subdirectory(models)
 add_subdirectory(evolution)
 add_subdirectory(sim)
@@ -47,6 +48,7 @@ add_subdirectory(storage)
 add_subdirectory(hal)
 add_subdirectory(web)
 add_subdirectory(daemon)
+add_subdirectory(cli)
 add_subdirectory(packaging)
 
 enable_testing()

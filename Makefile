@@ -22,7 +22,7 @@ else
   CMAKE_ARGS :=
 endif
 
-REGAIT := $(BUILD_DIR)/daemon/regait
+REGAIT := $(BUILD_DIR)/regait
 
 .PHONY: all deps configure build run test bench clean install uninstall
 

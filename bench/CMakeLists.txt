@@ -19,11 +19,11 @@ target_compile_definitions(faults_bench PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOU
 # Control-loop tick jitter with an evolution child beside it (issue 5; a plain program,
 # it runs in real time for minutes: `tick_jitter --minutes 10`).
 add_executable(tick_jitter tick_jitter.cpp)
-target_link_libraries(tick_jitter PRIVATE regait_daemon)
+target_link_libraries(tick_jitter PRIVATE regait_cli)
 target_compile_definitions(tick_jitter PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The fault matrix of bench/recovery.sh (issue 5): the daemon's machinery in process,
 # real evolution children.
 add_executable(recovery_matrix recovery_matrix.cpp)
-target_link_libraries(recovery_matrix PRIVATE regait_daemon)
+target_link_libraries(recovery_matrix PRIVATE regait_cli)
 target_compile_definitions(recovery_matrix PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

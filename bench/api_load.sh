@@ -11,7 +11,7 @@
 set -euo pipefail
 
 build=${1:-build}
-regait="$build/daemon/regait"
+regait="$build/regait"
 [[ -x "$regait" ]] || { echo "api_load.sh: $regait not found (build first)" >&2; exit 2; }
 command -v wrk >/dev/null || { echo "api_load.sh: wrk not installed (packaging/install-deps.sh)" >&2; exit 2; }
 seconds=${API_LOAD_SECONDS:-20}

@@ -20,7 +20,7 @@
 set -euo pipefail
 
 build=${1:-build}
-regait="$build/daemon/regait"
+regait="$build/regait"
 [[ -x "$regait" ]] || { echo "archive_overhead.sh: $regait not found (build the regait target)" >&2; exit 2; }
 seed=${SEED:-1}
 tournaments=${TOURNAMENTS:-400}

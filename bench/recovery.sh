@@ -13,7 +13,7 @@
 #   JOINTS=knee_l,hip_pitch_r,ankle_pitch_l
 #   KINDS=locked,limp,weak,offset,drift,sensor_dead,sensor_noise
 #   TIME_SCALE=8  BUDGET_MINUTES=0.5  DETECT_TIMEOUT=30 (robot s)  POPULATION=64
-#   BUILD=build   the build directory (bench/recovery_matrix and daemon/regait)
+#   BUILD=build   the build directory (bench/recovery_matrix and regait)
 #
 # Sensor kinds are injected on JOINT.position. Distances are only meaningful for a genome
 # that walks: with the placeholder start genome (0.01 m) the fractions print n/a.
@@ -23,9 +23,9 @@ cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
 BIN="$BUILD/bench/recovery_matrix"
 [[ -x "$BIN" ]] || { echo "recovery.sh: $BIN not found; build first (BUILD=dir overrides)" >&2; exit 2; }
-[[ -x "$BUILD/daemon/regait" ]] || { echo "recovery.sh: $BUILD/daemon/regait not found" >&2; exit 2; }
+[[ -x "$BUILD/regait" ]] || { echo "recovery.sh: $BUILD/regait not found" >&2; exit 2; }
 
-exec nice -n 5 "$BIN" --regait "$BUILD/daemon/regait" \
+exec nice -n 5 "$BIN" --regait "$BUILD/regait" \
   --genome "${GENOME:-models/genomes/start.genome}" \
   --joints "${JOINTS:-knee_l,hip_pitch_r,ankle_pitch_l}" \
   --kinds "${KINDS:-locked,limp,weak,offset,drift,sensor_dead,sensor_noise}" \

@@ -23,10 +23,10 @@
 #include <sstream>
 #include <thread>
 
-#include "daemon/cli_args.hpp"
-#include "daemon/run_config.hpp"
+#include "cli/cli_args.hpp"
 #include "daemon/supervisor.hpp"
 #include "models/faults.hpp"
+#include "sim/run_config.hpp"
 
 namespace {
 
@@ -77,7 +77,7 @@ int main(int argc, char** argv) try {
       .option("budget-minutes", "M", "recovery budget per fault, wall minutes (default 0.5)")
       .option("population", "N", "the child's population (default 64)")
       .option("threads", "N", "the child's threads (default 1)")
-      .option("regait", "BIN", "the regait binary (default: build/daemon/regait)")
+      .option("regait", "BIN", "the regait binary (default: build/regait)")
       .option("work", "DIR", "scratch directory (default: a temp dir, removed)");
   if (!args.parse(argc - 1, argv + 1)) return 0;
   const auto self = fs::read_symlink("/proc/self/exe");
@@ -104,7 +104,7 @@ int main(int argc, char** argv) try {
   }
 
   const auto model = models::load_model_file(REGAIT_SOURCE_DIR "/models/elvina.json");
-  const sim::EvaluationConfig evaluation = cli::load_run_config("default").evaluation;
+  const sim::EvaluationConfig evaluation = sim::load_run_config("default").evaluation;
   const evolution::Genome genome = evolution::load_genome_file(genome_path);
   const double rate = model->world.control_hz;
   std::printf("recovery_matrix: genome %s (%s), time scale %.1f, budget %.2f min, population %d, threads %d\n",

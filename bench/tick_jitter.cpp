@@ -32,14 +32,14 @@
 #include <thread>
 #include <vector>
 
+#include "cli/cli_args.hpp"
 #include "daemon/child_process.hpp"
-#include "daemon/cli_args.hpp"
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
-#include "daemon/run_config.hpp"
 #include "evolution/genome.hpp"
 #include "hal/sim_hal.hpp"
 #include "models/robot_model.hpp"
+#include "sim/run_config.hpp"
 
 namespace {
 
@@ -117,7 +117,7 @@ int main(int argc, char** argv) try {
   args.positional("", "", 0, 0)
       .option("minutes", "M", "wall minutes to measure (default 10)")
       .option("genome", "FILE", "genome the loop runs (default models/genomes/start.genome)")
-      .option("regait", "BIN", "the regait binary for the child (default: build/daemon/regait next to this)")
+      .option("regait", "BIN", "the regait binary for the child (default: build/regait next to this)")
       .option("child-threads", "N", "the child's --threads (default 2)")
       .option("rate", "HZ", "control rate (default 125)")
       .flag("no-child", "no evolution child (the idle baseline)")
@@ -132,7 +132,7 @@ int main(int argc, char** argv) try {
   const long long child_threads = args.get_int("child-threads", 2, 1, 64);
 
   const auto model = models::load_model_file(REGAIT_SOURCE_DIR "/models/elvina.json");
-  const sim::EvaluationConfig evaluation = cli::load_run_config("default").evaluation;
+  const sim::EvaluationConfig evaluation = sim::load_run_config("default").evaluation;
   const auto ticks_expected = static_cast<std::size_t>(minutes * 60 * rate);
   auto timed = std::make_unique<TimedBackend>(std::make_unique<hal::SimHal>(model), ticks_expected + 4096);
   TimedBackend* backend = timed.get();

@@ -7,7 +7,7 @@
 #
 #   SEEDS="1 2 3 4 5"  seeds to run (default 1..5)
 #   MINUTES=30         minutes of evolution per seed
-#   BUILD=build        build directory holding daemon/regait
+#   BUILD=build        build directory holding regait
 #   RUNS=runs          where the runs go (RUNS/walk-S)
 #   THREADS=           passed as --threads if set (default: regait's, all cores)
 #   REPLAY_ONLY=1      skip evolution; tabulate existing RUNS/walk-S
@@ -21,7 +21,7 @@ SEEDS=${SEEDS:-"1 2 3 4 5"}
 MINUTES=${MINUTES:-30}
 BUILD=${BUILD:-build}
 RUNS=${RUNS:-runs}
-REGAIT="$BUILD/daemon/regait"
+REGAIT="$BUILD/regait"
 [[ -x "$REGAIT" ]] || { echo "walk.sh: $REGAIT not found; build first (BUILD=dir overrides)" >&2; exit 2; }
 command -v python3 >/dev/null || { echo "walk.sh: python3 is needed" >&2; exit 2; }
 

@@ -1,9 +1,9 @@
 #include "daemon/api_facade.hpp"
 
-#include "daemon/archive_json.hpp"
-#include "daemon/run_recorder.hpp"
 #include "evolution/genome.hpp"
 #include "models/faults.hpp"
+#include "sim/sim_version.hpp"
+#include "storage/record_json.hpp"
 
 namespace regait::daemon {
 
@@ -12,7 +12,7 @@ namespace {
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 using web::ApiError;
-using cli::optional_json;
+using storage::optional_json;
 
 // A JSON text stored by the archive, as JSON again (null if absent or unreadable).
 json stored_json(const std::optional<std::string>& text) {
@@ -36,7 +36,7 @@ json optional_json(const std::optional<pid_t>& v) { return v ? json(*v) : json(n
 }
 
 json outcome_json(const evolution::Outcome& o) {
-  return cli::to_json(storage::EvaluationNumbers{o.fitness, o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks,
+  return storage::to_json(storage::EvaluationNumbers{o.fitness, o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks,
                                                  o.fell, o.steps, o.slip_m, o.energy_j, o.diverged});
 }
 
@@ -294,9 +294,9 @@ json ApiFacade::genomes(const std::string& faults, int limit) {
   try {
     if (const auto found = archive_.find_body_condition(model_hash_, condition)) {
       condition_id = found->id;
-      for (const auto& r : archive_.best({found->id, storage::RankBy::fitness, limit, std::string(cli::sim_version())})) {
-        json g = cli::to_json(r.genome);
-        g["evaluation"] = cli::to_json(r.evaluation);
+      for (const auto& r : archive_.best({found->id, storage::RankBy::fitness, limit, std::string(sim::sim_version())})) {
+        json g = storage::to_json(r.genome);
+        g["evaluation"] = storage::to_json(r.evaluation);
         list.push_back(std::move(g));
       }
     }
@@ -309,11 +309,11 @@ json ApiFacade::genomes(const std::string& faults, int limit) {
 json ApiFacade::genome(const std::string& genome_id) {
   try {
     const storage::GenomeDetail d = archive_.genome_detail(genome_id, 100);
-    json genome = cli::to_json(d.genome);
+    json genome = storage::to_json(d.genome);
     genome["listing"] = evolution::to_listing(evolution::parse_genome(d.genome.text));
     json evaluations = json::array();
-    for (const auto& e : d.evaluations) evaluations.push_back(cli::to_json(e));
-    return {{"genome", genome}, {"evaluations", evaluations}, {"lineage", cli::to_json(d.lineage)}};
+    for (const auto& e : d.evaluations) evaluations.push_back(storage::to_json(e));
+    return {{"genome", genome}, {"evaluations", evaluations}, {"lineage", storage::to_json(d.lineage)}};
   } catch (const storage::StorageError& e) {
     rethrow_storage(e);
   }
@@ -329,7 +329,7 @@ json run_json(const storage::Run& r, const storage::Archive& archive) {
     } catch (const storage::StorageError&) {
     }
   }
-  json j = cli::to_json(r, body);
+  json j = storage::to_json(r, body);
   j["pid"] = optional_json(r.pid);
   return j;
 }

@@ -9,7 +9,7 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "daemon/log.hpp"
+#include "base/log.hpp"
 
 namespace regait::daemon {
 

@@ -6,7 +6,7 @@
 #include <sstream>
 #include <type_traits>
 
-#include "daemon/log.hpp"
+#include "base/log.hpp"
 
 namespace regait::daemon {
 

@@ -4,7 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <utility>
 
-#include "daemon/log.hpp"
+#include "base/log.hpp"
 
 namespace regait::daemon {
 

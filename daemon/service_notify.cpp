@@ -11,7 +11,7 @@
 #include <cstring>
 #include <utility>
 
-#include "daemon/log.hpp"
+#include "base/log.hpp"
 
 namespace regait::daemon {
 

@@ -10,12 +10,12 @@
 #include <nlohmann/json.hpp>
 #include <utility>
 
-#include "daemon/log.hpp"
-#include "daemon/run_config.hpp"
-#include "daemon/run_recorder.hpp"
+#include "base/log.hpp"
 #include "daemon/tilt_profile.hpp"
 #include "models/faults.hpp"
+#include "sim/run_config.hpp"
 #include "sim/sim_state.hpp"
+#include "sim/sim_version.hpp"
 
 namespace regait::daemon {
 
@@ -97,7 +97,7 @@ void Supervisor::archive_evaluation(const evolution::Genome& genome, const model
     record.text = evolution::to_text(genome);
     record.length = static_cast<int>(genome.size());
     archive_.put_genome(record);
-    archive_.put_evaluation({record.hash, condition_id(faults), cli::sim_version(), numbers_of(outcome)});
+    archive_.put_evaluation({record.hash, condition_id(faults), sim::sim_version(), numbers_of(outcome)});
   } catch (const std::exception& e) {
     log::warn("archive.error", {{"what", e.what()}});
   }
@@ -107,7 +107,7 @@ std::vector<evolution::Genome> Supervisor::archived_candidates(const models::Fau
   std::vector<evolution::Genome> out;
   try {
     for (const storage::NearCondition& near : archive_.nearest_body_conditions(model_hash_, faults.to_string(), 3)) {
-      for (const storage::RankedGenome& r : archive_.best({near.condition.id, storage::RankBy::fitness, limit, std::string(cli::sim_version())})) {
+      for (const storage::RankedGenome& r : archive_.best({near.condition.id, storage::RankBy::fitness, limit, std::string(sim::sim_version())})) {
         try {
           out.push_back(evolution::parse_genome(r.genome.text));
         } catch (const std::exception&) {
@@ -616,11 +616,11 @@ void Supervisor::start_child() {
     evolution::save_genome_file(g, path);
     seeds.push_back(path);
   }
-  cli::RunConfig rc = cli::run_preset("default");
+  sim::RunConfig rc = sim::run_preset("default");
   rc.evaluation = evaluation_;
   if (config_.population > 0) rc.evolution.population_size = config_.population;
   const std::string config_path = child_dir_ + "/config.json";
-  std::ofstream(config_path) << cli::to_json(rc).dump(2) << "\n";
+  std::ofstream(config_path) << sim::to_json(rc).dump(2) << "\n";
   std::string seed_list;
   for (const auto& s : seeds) seed_list += (seed_list.empty() ? "" : ",") + s;
   std::vector<std::string> argv = {config_.regait_binary, "evolve",

@@ -25,7 +25,7 @@ else()
 endif()
 set(REGAIT_SYSTEMD_UNIT_DIR "${regait_system_lib}/systemd/system" CACHE PATH "Where the systemd unit goes")
 set(REGAIT_SYSUSERS_DIR "${regait_sysusers_dir}" CACHE PATH "Where the sysusers.d entry goes")
-set(REGAIT_INSTALL_DATA_DIR "${CMAKE_INSTALL_PREFIX}/share/regait")  # = REGAIT_DATA_DIR in daemon/
+set(REGAIT_INSTALL_DATA_DIR "${CMAKE_INSTALL_PREFIX}/share/regait")  # = REGAIT_DATA_DIR in cli/
 
 # The installed unit and config: the packaged ones with their paths replaced.
 function(regait_install_copy source output)

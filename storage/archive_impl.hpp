@@ -1,4 +1,4 @@
-// Archive's private parts, shared by archive.cpp and archive_json.cpp.
+// Archive's private parts, shared by archive.cpp and genome_export.cpp.
 #pragma once
 
 #include <memory>

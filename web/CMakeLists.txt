@@ -15,5 +15,5 @@ add_library(regait_web
   api_server.cpp
 )
 target_include_directories(regait_web PUBLIC ${PROJECT_SOURCE_DIR} PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-# regait_cli for daemon/log.hpp only.
-target_link_libraries(regait_web PUBLIC Boost::headers nlohmann_json::nlohmann_json Threads::Threads PRIVATE regait_cli)
+# base for logging; nothing else of ours (the daemon is reached through daemon_facade.hpp).
+target_link_libraries(regait_web PUBLIC Boost::headers nlohmann_json::nlohmann_json Threads::Threads PRIVATE regait_base)

@@ -2,7 +2,7 @@
 
 #include <boost/asio/ip/address.hpp>
 
-#include "daemon/log.hpp"
+#include "base/log.hpp"
 #include "web/api_token.hpp"
 #include "web/listener.hpp"
 

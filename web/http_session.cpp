@@ -7,7 +7,7 @@
 #include <boost/beast/http/write.hpp>
 #include <chrono>
 
-#include "daemon/log.hpp"
+#include "base/log.hpp"
 
 namespace regait::web {
 

@@ -5,7 +5,7 @@
 #include <boost/beast/core/bind_handler.hpp>
 #include <boost/beast/core/error.hpp>
 
-#include "daemon/log.hpp"
+#include "base/log.hpp"
 #include "web/http_session.hpp"
 
 namespace regait::web {

@@ -195,7 +195,7 @@ TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {
   daemon::RecoveryConfig rc = m.recovery(dir);
   rc.budget_minutes = 0.1;
   rc.population = 16;
-  daemon::Supervisor supervisor(model, archive, loop, detector, sim, cli::run_preset("default").evaluation, rc);
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
   supervisor.deploy_intact(daemon_test::walker().genome);
   loop.start();
   supervisor.start();

@@ -14,11 +14,11 @@
 #include <string>
 
 #include "daemon/detector.hpp"
-#include "daemon/run_config.hpp"
 #include "daemon/tilt_profile.hpp"
 #include "evolution/controller.hpp"
 #include "hal/sim_hal.hpp"
 #include "sim/evaluation.hpp"
+#include "sim/run_config.hpp"
 
 namespace daemon_test {
 
@@ -31,7 +31,7 @@ inline std::shared_ptr<const models::RobotModel> elvina() {
 
 // A genome with the default controller settings (those both walkers were evolved under).
 inline daemon::DeployedController default_controller(const std::string& genome_file) {
-  return daemon::DeployedController(evolution::load_genome_file(genome_file), cli::run_preset("default").evaluation,
+  return daemon::DeployedController(evolution::load_genome_file(genome_file), sim::run_preset("default").evaluation,
                                     sim::joint_layout(*elvina()));
 }
 inline const daemon::DeployedController& walker() {

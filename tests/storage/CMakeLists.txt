@@ -2,7 +2,7 @@ regait_add_test(storage/schema LIBS regait_storage)
 regait_add_test(storage/fault_key LIBS regait_storage)
 regait_add_test(storage/process_marker LIBS regait_storage)
 regait_add_test(storage/archive LIBS regait_storage)
-regait_add_test(storage/archive_json LIBS regait_storage)
+regait_add_test(storage/genome_export LIBS regait_storage)
 regait_add_test(storage/batch_writer LIBS regait_storage)
 
 # The real writer process the crash and concurrency tests start and kill.

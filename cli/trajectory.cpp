@@ -1,4 +1,4 @@
-#include "daemon/trajectory.hpp"
+#include "cli/trajectory.hpp"
 
 #include <stdexcept>
 

@@ -1,4 +1,4 @@
-#include "daemon/cmd_daemon.hpp"
+#include "cli/cmd_daemon.hpp"
 
 #include <pthread.h>
 #include <signal.h>
@@ -9,19 +9,19 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "base/log.hpp"
+#include "cli/cli_args.hpp"
+#include "cli/commands.hpp"
 #include "daemon/api_facade.hpp"
-#include "daemon/cli_args.hpp"
-#include "daemon/commands.hpp"
 #include "daemon/control_loop.hpp"
 #include "daemon/daemon_config.hpp"
 #include "daemon/detector.hpp"
-#include "daemon/log.hpp"
 #include "daemon/reload.hpp"
-#include "daemon/run_config.hpp"
 #include "daemon/service_notify.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
+#include "sim/run_config.hpp"
 #include "storage/archive.hpp"
 #include "web/api_server.hpp"
 #include "web/api_token.hpp"
@@ -128,7 +128,7 @@ int cmd_daemon(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   const auto model = load_model_or_default(config.model_path);
-  const sim::EvaluationConfig evaluation = load_run_config(config.evaluation).evaluation;
+  const sim::EvaluationConfig evaluation = sim::load_run_config(config.evaluation).evaluation;
   if (inject) models::validate_faults(*model, *inject);
   storage::Archive::Options options;
   options.create_directories = default_archive;

@@ -1,7 +1,7 @@
 #include <cstdlib>
 #include <filesystem>
 
-#include "daemon/commands.hpp"
+#include "cli/commands.hpp"
 
 namespace regait::cli {
 

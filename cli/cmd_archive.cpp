@@ -11,13 +11,14 @@
 #include <string>
 #include <vector>
 
-#include "daemon/archive_json.hpp"
-#include "daemon/cli_args.hpp"
-#include "daemon/commands.hpp"
-#include "daemon/run_recorder.hpp"
+#include "cli/cli_args.hpp"
+#include "cli/commands.hpp"
+#include "cli/run_recorder.hpp"
 #include "evolution/genome.hpp"
-#include "storage/archive.hpp"
 #include "models/fault_set.hpp"
+#include "sim/sim_version.hpp"
+#include "storage/archive.hpp"
+#include "storage/record_json.hpp"
 
 namespace regait::cli {
 
@@ -144,13 +145,13 @@ int archive_best(int argc, char** argv) {
       .option("by", "fitness|distance", "rank by fitness (default) or forward distance")
       .option("sim-version", "V|all",
               std::string("evaluations of this simulator version (default: this build's, ") +
-                  sim_version() + "); all merges every version")
+                  sim::sim_version() + "); all merges every version")
       .flag("json", "print a JSON array");
   if (!args.parse(argc, argv)) return 0;
   const int limit = static_cast<int>(args.get_int("limit", 10, 1, 10000));
   const std::string by = args.get_or("by", "fitness");
   if (by != "fitness" && by != "distance") throw UsageError("--by: expected fitness or distance, got '" + by + "'");
-  const std::string version = args.get_or("sim-version", sim_version());
+  const std::string version = args.get_or("sim-version", sim::sim_version());
   const BodyConditionKey body = body_condition_of_options(args);
   const std::string& model_hash = body.model_hash;
   const std::string& faults = body.faults;

@@ -4,11 +4,11 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
-#include "daemon/cli_args.hpp"
-#include "daemon/commands.hpp"
-#include "daemon/run_config.hpp"
-#include "daemon/trajectory.hpp"
+#include "cli/cli_args.hpp"
+#include "cli/commands.hpp"
+#include "cli/trajectory.hpp"
 #include "evolution/controller.hpp"
+#include "sim/run_config.hpp"
 
 namespace regait::cli {
 
@@ -32,13 +32,13 @@ void print_outcome(const evolution::Outcome& o, int ticks, bool as_json) {
 }
 
 // A genome evolved by `regait evolve --out DIR` is replayed with DIR/config.json.
-RunConfig config_for(const ArgParser& args, const std::string& genome_path) {
-  if (const auto name = args.get("config")) return load_run_config(*name);
+sim::RunConfig config_for(const ArgParser& args, const std::string& genome_path) {
+  if (const auto name = args.get("config")) return sim::load_run_config(*name);
   if (!genome_path.empty()) {
     const auto beside = std::filesystem::path(genome_path).parent_path() / "config.json";
-    if (std::filesystem::exists(beside)) return load_run_config(beside.string());
+    if (std::filesystem::exists(beside)) return sim::load_run_config(beside.string());
   }
-  return run_preset("default");
+  return sim::run_preset("default");
 }
 
 }  // namespace
@@ -64,7 +64,7 @@ int cmd_replay(int argc, char** argv) {
     throw UsageError(gait ? "give either FILE or --gait FILE, not both" : "missing FILE (or --gait FILE)");
   const std::string genome_path = gait ? "" : args.positionals()[0];
 
-  RunConfig config = config_for(args, genome_path);
+  sim::RunConfig config = config_for(args, genome_path);
   if (args.has("full")) config.evaluation = sim::without_early_stops(config.evaluation);
   const auto model = load_model_with_faults(args.get_or("model", ""), args.get_or("faults", ""));
   const int ticks = static_cast<int>(args.get_int("ticks", config.evaluation.ticks, 1, 100'000'000));

@@ -9,12 +9,12 @@
 #include "evolution/config.hpp"
 #include "sim/evaluation_config.hpp"
 
-namespace regait::cli {
+namespace regait::sim {
 
 struct RunConfig {
   std::string preset = "default";
   evolution::EvolutionConfig evolution;
-  sim::EvaluationConfig evaluation;
+  EvaluationConfig evaluation;
 };
 
 RunConfig run_preset(const std::string& name);  // throws evolution::ConfigError
@@ -23,4 +23,4 @@ RunConfig load_run_config(const std::string& name_or_path);
 RunConfig run_config_from_json(const nlohmann::json& document);
 nlohmann::json to_json(const RunConfig& config);
 
-}  // namespace regait::cli
+}  // namespace regait::sim

@@ -4,7 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "daemon/commands.hpp"
+#include "cli/commands.hpp"
 #include "models/faults.hpp"
 
 namespace regait::cli {

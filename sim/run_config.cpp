@@ -1,10 +1,10 @@
-#include "daemon/run_config.hpp"
+#include "sim/run_config.hpp"
 
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-namespace regait::cli {
+namespace regait::sim {
 
 using evolution::ConfigError;
 using nlohmann::json;
@@ -28,7 +28,7 @@ RunConfig run_preset(const std::string& name) {
   RunConfig c;
   c.preset = name;
   c.evolution = evolution::evolution_preset(name);
-  c.evaluation = sim::evaluation_preset(name);
+  c.evaluation = evaluation_preset(name);
   return derive_source_registers(c);
 }
 
@@ -47,7 +47,7 @@ RunConfig run_config_from_json(const json& document) {
       if (section.is_object() && !section.contains("preset")) section["preset"] = preset;
       c.evolution = evolution::evolution_config_from_json(section);
     } else if (key == "evaluation") {
-      c.evaluation = sim::evaluation_config_from_json(value, c.evaluation);
+      c.evaluation = evaluation_config_from_json(value, c.evaluation);
     } else {
       throw ConfigError(key + ": unknown key (expected preset, evolution, evaluation)");
     }
@@ -76,7 +76,7 @@ RunConfig load_run_config(const std::string& name_or_path) {
 
 json to_json(const RunConfig& c) {
   json evo = evolution::to_json(c.evolution);
-  return json{{"preset", c.preset}, {"evolution", evo}, {"evaluation", sim::to_json(c.evaluation)}};
+  return json{{"preset", c.preset}, {"evolution", evo}, {"evaluation", to_json(c.evaluation)}};
 }
 
-}  // namespace regait::cli
+}  // namespace regait::sim

@@ -18,8 +18,6 @@
 
 namespace regait::cli {
 
-// The simulator identity of this build (CMake's REGAIT_SIM_VERSION).
-const char* sim_version() noexcept;
 
 // A body condition as the archive keys it: the content hash and name of the model
 // without any faults, and the canonical string of the faults it has.

@@ -1,4 +1,4 @@
-#include "daemon/cli_args.hpp"
+#include "cli/cli_args.hpp"
 
 #include <charconv>
 #include <cstdio>

@@ -1,6 +1,6 @@
-#include "daemon/archive_json.hpp"
+#include "storage/record_json.hpp"
 
-namespace regait::cli {
+namespace regait::storage {
 
 nlohmann::json optional_json(const std::optional<std::string>& value) {
   return value ? nlohmann::json(*value) : nlohmann::json(nullptr);
@@ -9,7 +9,7 @@ nlohmann::json optional_json(const std::optional<std::int64_t>& value) {
   return value ? nlohmann::json(*value) : nlohmann::json(nullptr);
 }
 
-nlohmann::json to_json(const storage::StoredGenome& g) {
+nlohmann::json to_json(const StoredGenome& g) {
   return {{"hash", g.hash},
           {"length", g.length},
           {"text", g.text},
@@ -19,7 +19,7 @@ nlohmann::json to_json(const storage::StoredGenome& g) {
           {"created_at", g.created_at}};
 }
 
-nlohmann::json to_json(const storage::EvaluationNumbers& n) {
+nlohmann::json to_json(const EvaluationNumbers& n) {
   return {{"fitness", n.fitness},       {"distance_m", n.distance_m},
           {"lateral_m", n.lateral_m},   {"heading_deg", n.heading_deg},
           {"survived_ticks", n.survived_ticks}, {"fell", n.fell},
@@ -27,7 +27,7 @@ nlohmann::json to_json(const storage::EvaluationNumbers& n) {
           {"energy_j", n.energy_j},     {"diverged", n.diverged}};
 }
 
-nlohmann::json to_json(const storage::StoredEvaluation& e) {
+nlohmann::json to_json(const StoredEvaluation& e) {
   nlohmann::json j = to_json(e.numbers);
   j["model_hash"] = e.body_condition.model_hash;
   j["model_name"] = e.body_condition.model_name;
@@ -37,9 +37,9 @@ nlohmann::json to_json(const storage::StoredEvaluation& e) {
   return j;
 }
 
-nlohmann::json to_json(const storage::Lineage& lineage) {
+nlohmann::json to_json(const Lineage& lineage) {
   nlohmann::json ancestors = nlohmann::json::array();
-  for (const storage::LineageEntry& a : lineage.ancestors) {
+  for (const LineageEntry& a : lineage.ancestors) {
     ancestors.push_back({{"hash", a.hash},
                          {"depth", a.depth},
                          {"genome", a.genome ? to_json(*a.genome) : nlohmann::json(nullptr)}});
@@ -47,10 +47,10 @@ nlohmann::json to_json(const storage::Lineage& lineage) {
   return {{"ancestors", ancestors}, {"truncated", lineage.truncated}};
 }
 
-nlohmann::json to_json(const storage::Run& run, const std::optional<storage::BodyCondition>& body) {
+nlohmann::json to_json(const Run& run, const std::optional<BodyCondition>& body) {
   nlohmann::json j = {{"id", run.id},
-                      {"kind", storage::to_string(run.kind)},
-                      {"status", storage::to_string(run.status)},
+                      {"kind", to_string(run.kind)},
+                      {"status", to_string(run.status)},
                       {"seed", run.seed},
                       {"started_at", run.started_at},
                       {"ended_at", optional_json(run.ended_at)},
@@ -64,4 +64,4 @@ nlohmann::json to_json(const storage::Run& run, const std::optional<storage::Bod
   return j;
 }
 
-}  // namespace regait::cli
+}  // namespace regait::storage

@@ -5,10 +5,10 @@
 #include <iostream>
 #include <string>
 
-#include "daemon/cli_args.hpp"
-#include "daemon/cmd_daemon.hpp"
-#include "daemon/commands.hpp"
-#include "daemon/log.hpp"
+#include "base/log.hpp"
+#include "cli/cli_args.hpp"
+#include "cli/cmd_daemon.hpp"
+#include "cli/commands.hpp"
 
 namespace {
 

@@ -1,10 +1,11 @@
-#include "daemon/run_recorder.hpp"
+#include "cli/run_recorder.hpp"
 
 #include <iostream>
 
+#include "sim/sim_version.hpp"
+
 namespace regait::cli {
 
-const char* sim_version() noexcept { return REGAIT_SIM_VERSION; }
 
 BodyConditionKey body_condition_of(const models::RobotModel& model) {
   models::RobotModel intact = model;
@@ -80,7 +81,7 @@ storage::GenomeRecord RunRecorder::record_of(
 void RunRecorder::queue_evaluation(const evolution::Genome& genome,
                                    const std::optional<evolution::Parents>& parents,
                                    const evolution::Outcome& outcome) {
-  writer_->add_evaluation(record_of(genome, parents), body_condition_, sim_version(),
+  writer_->add_evaluation(record_of(genome, parents), body_condition_, sim::sim_version(),
                           numbers_of(outcome));
 }
 

@@ -9,13 +9,13 @@
 #include <sstream>
 #include <thread>
 
-#include "daemon/cli_args.hpp"
-#include "daemon/commands.hpp"
-#include "daemon/log.hpp"
-#include "daemon/run_config.hpp"
-#include "daemon/run_recorder.hpp"
+#include "base/log.hpp"
+#include "cli/cli_args.hpp"
+#include "cli/commands.hpp"
+#include "cli/run_recorder.hpp"
 #include "evolution/steady_state.hpp"
 #include "sim/evaluation.hpp"
+#include "sim/run_config.hpp"
 
 namespace regait::cli {
 
@@ -82,7 +82,7 @@ int cmd_evolve(int argc, char** argv) {
   if (args.has("archive") && args.has("no-archive"))
     throw UsageError("give --archive or --no-archive, not both");
 
-  RunConfig config = load_run_config(args.get_or("config", "default"));
+  sim::RunConfig config = sim::load_run_config(args.get_or("config", "default"));
   if (args.has("population"))
     config.evolution.population_size = static_cast<int>(args.get_int("population", 0, 8, 1'000'000));
   evolution::validate(config.evolution);

@@ -9,16 +9,16 @@
 
 #include "storage/archive.hpp"
 
-namespace regait::cli {
+namespace regait::storage {
 
 nlohmann::json optional_json(const std::optional<std::string>& value);
 nlohmann::json optional_json(const std::optional<std::int64_t>& value);
-nlohmann::json to_json(const storage::StoredGenome& genome);
-nlohmann::json to_json(const storage::EvaluationNumbers& numbers);
+nlohmann::json to_json(const StoredGenome& genome);
+nlohmann::json to_json(const EvaluationNumbers& numbers);
 // The numbers, flat, with the body condition and the simulator version.
-nlohmann::json to_json(const storage::StoredEvaluation& evaluation);
-nlohmann::json to_json(const storage::Lineage& lineage);
+nlohmann::json to_json(const StoredEvaluation& evaluation);
+nlohmann::json to_json(const Lineage& lineage);
 // `body`: the run's body condition, if it has one.
-nlohmann::json to_json(const storage::Run& run, const std::optional<storage::BodyCondition>& body);
+nlohmann::json to_json(const Run& run, const std::optional<BodyCondition>& body);
 
-}  // namespace regait::cli
+}  // namespace regait::storage

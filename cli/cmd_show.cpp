@@ -1,7 +1,7 @@
 #include <iostream>
 
-#include "daemon/cli_args.hpp"
-#include "daemon/commands.hpp"
+#include "cli/cli_args.hpp"
+#include "cli/commands.hpp"
 #include "evolution/genome.hpp"
 
 namespace regait::cli {

@@ -7,8 +7,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "daemon/cli_args.hpp"
-#include "daemon/commands.hpp"
+#include "cli/cli_args.hpp"
+#include "cli/commands.hpp"
 #include "models/faults.hpp"
 
 namespace regait::cli {
