@@ -1,4 +1,4 @@
-// Export / import of genomes as JSON files (archive_json.cpp).
+// Export / import of genomes as JSON files (storage/genome_export.cpp).
 #include <gtest/gtest.h>
 
 #include <fstream>
