@@ -1,8 +1,10 @@
 # The daemon runtime (docs/daemon.md): control loop, fault detector, supervisor, its
 # configuration, the API facade. The `regait daemon` command that wires it is in cli/.
 add_library(regait_daemon
+  control_tick.cpp
   control_loop.cpp
   detector.cpp
+  twin_walk.cpp
   tilt_profile.cpp
   child_process.cpp
   supervisor.cpp

@@ -33,48 +33,16 @@ void atomic_max(std::atomic<double>& a, double v) noexcept {
 
 }  // namespace
 
-DeployedController::DeployedController(evolution::Genome g, const sim::EvaluationConfig& config,
-                                       const evolution::JointLayout& joint_layout)
-    : genome(std::move(g)),
-      hash(evolution::content_hash(genome)),
-      program(std::make_shared<const evolution::Program>(genome)),
-      settings(config.controller),
-      mirror(joint_layout) {
-  // the loop builds its controller from these on the tick, where it must not throw
-  evolution::VrmController check(program, settings, mirror);
-}
-
-const char* to_string(FallbackPolicy policy) noexcept {
-  return policy == FallbackPolicy::hold_stand ? "hold_stand" : "torque_off";
-}
-
-const char* to_string(LoopMode mode) noexcept {
-  switch (mode) {
-    case LoopMode::starting: return "starting";
-    case LoopMode::running: return "running";
-    case LoopMode::fallback: return "fallback";
-    case LoopMode::fallen: return "fallen";
-    case LoopMode::hal_error: return "hal_error";
-    case LoopMode::stopped: return "stopped";
-  }
-  return "?";
-}
-
 struct ControlLoop::Slot {
   std::shared_ptr<const DeployedController> controller;  // null: the fallback
 };
 
 ControlLoop::ControlLoop(hal::HardwareComponent& hardware, FrameObserver* observer, LoopConfig config,
                          evolution::JointUnits stand_pose)
-    : hardware_(hardware), observer_(observer), config_(config), stand_pose_(stand_pose) {
+    : hardware_(hardware), observer_(observer), config_(config), tick_(config, stand_pose) {
   if (!(config_.rate_hz > 0)) throw std::invalid_argument("rate_hz must be > 0");
   if (!(config_.time_scale >= 0)) throw std::invalid_argument("time_scale must be >= 0");
-  for (int j = 0; j < hal::kJointCount; ++j) fallback_command_.targets[j] = evolution::to_servo_units(stand_pose_[j]);
-  fallback_command_.torque_enabled = config_.fallback == FallbackPolicy::hold_stand;
-  cos_fall_tilt_ = std::cos(config_.fall_tilt_rad);
-  command_ = fallback_command_;
-  command_.torque_enabled = true;
-  for (int j = 0; j < hal::kJointCount; ++j) last_targets_[j].store(command_.targets[j]);
+  for (int j = 0; j < hal::kJointCount; ++j) last_targets_[j].store(tick_.command().targets[j]);
 }
 
 ControlLoop::~ControlLoop() { stop(); }
@@ -128,7 +96,7 @@ hal::Command ControlLoop::last_command() const noexcept {
 }
 
 void ControlLoop::publish_frame() noexcept {
-  frames_[frame_back_] = frame_;
+  frames_[frame_back_] = tick_.frame();
   frame_back_ = frame_middle_.exchange(static_cast<std::uint8_t>(frame_back_ | kFrameFresh), std::memory_order_acq_rel) &
                 static_cast<std::uint8_t>(kFrameFresh - 1);
 }
@@ -200,8 +168,9 @@ void ControlLoop::take_pending() noexcept {
     const DeployedController& d = *next->controller;
     // No allocation: the controller shares the program the slot keeps alive.
     controller_.emplace(d.program, d.settings, d.mirror);
-    controller_->reset(stand_pose_);
+    tick_.set_controller(&*controller_);
   } else {
+    tick_.set_controller(nullptr);
     controller_.reset();
   }
   // active_ first: once the publisher sees the old slot retired, status() no longer reaches it.
@@ -214,31 +183,6 @@ void ControlLoop::take_pending() noexcept {
   swaps_.fetch_add(1, std::memory_order_relaxed);
 }
 
-// True while the robot is down (or not yet upright for resume_upright_ticks again).
-bool ControlLoop::track_fall() noexcept {
-  if (!frame_.imu.present) return false;
-  // tilt of the body's up axis from vertical, from roll and pitch
-  const bool tilted =
-      std::cos(frame_.imu.orientation[0]) * std::cos(frame_.imu.orientation[1]) < cos_fall_tilt_;
-  if (tilted) {
-    if (!fallen_) falls_.fetch_add(1, std::memory_order_relaxed);
-    fallen_ = true;
-    upright_ticks_ = 0;
-    return true;
-  }
-  if (!fallen_) return false;
-  if (++upright_ticks_ < config_.resume_upright_ticks) return true;
-  fallen_ = false;
-  if (controller_) controller_->reset(stand_pose_);
-  return false;
-}
-
-void ControlLoop::write_fallback() noexcept {
-  command_ = fallback_command_;
-  fallback_ticks_.fetch_add(1, std::memory_order_relaxed);
-  hardware_.write(command_);
-}
-
 void ControlLoop::record_duration(double us) noexcept {
   std::size_t b = 0;
   while (b < kTickBucketsUs.size() && us > kTickBucketsUs[b]) ++b;
@@ -247,58 +191,26 @@ void ControlLoop::record_duration(double us) noexcept {
   atomic_max(max_tick_us_, us);
 }
 
+void ControlLoop::count(const TickReport& r) noexcept {
+  mode_.store(r.mode, std::memory_order_relaxed);
+  if (r.hal_error) hal_errors_.fetch_add(1, std::memory_order_relaxed);
+  if (r.fallback) fallback_ticks_.fetch_add(1, std::memory_order_relaxed);
+  if (r.fell) falls_.fetch_add(1, std::memory_order_relaxed);
+  if (r.recovered) recoveries_.fetch_add(1, std::memory_order_relaxed);
+}
+
 void ControlLoop::tick() noexcept {
   take_pending();
-  if (hardware_.state() != hal::State::active) {
-    // Fallback while the HAL is in error: nothing can be sent; try to recover now and then.
-    mode_.store(LoopMode::hal_error, std::memory_order_relaxed);
-    fallback_ticks_.fetch_add(1, std::memory_order_relaxed);
-    if (error_ticks_++ % static_cast<std::uint64_t>(config_.recovery_interval_ticks) == 0) {
-      // A recovery is a lifecycle transition, not a tick: it may allocate.
-      const bool recovered = hardware_.state() == hal::State::error
-                                 ? hardware_.recover() && hardware_.activate()
-                                 : hardware_.activate();
-      {
-        std::unique_lock lock(publish_mutex_, std::try_to_lock);
-        if (lock.owns_lock()) hal_error_ = hardware_.last_error();
-      }
-      if (recovered) {
-        recoveries_.fetch_add(1, std::memory_order_relaxed);
-        hold_ticks_ = config_.fallback_hold_ticks;
-        error_ticks_ = 0;
-      }
-    }
-    hal_state_.store(hardware_.state(), std::memory_order_relaxed);
-    return;
+  const TickReport report = tick_.run(hardware_, observer_);
+  count(report);
+  if (report.recovery_attempted) {
+    std::unique_lock lock(publish_mutex_, std::try_to_lock);
+    if (lock.owns_lock()) hal_error_ = hardware_.last_error();
   }
-  if (hardware_.read(frame_) != hal::Status::ok) {
-    hal_errors_.fetch_add(1, std::memory_order_relaxed);
-    hal_state_.store(hardware_.state(), std::memory_order_relaxed);
-    mode_.store(LoopMode::hal_error, std::memory_order_relaxed);
-    return;
-  }
-  if (observer_) observer_->observe(frame_, command_);
-  publish_frame();
-  if (track_fall()) {
-    mode_.store(LoopMode::fallen, std::memory_order_relaxed);
-    write_fallback();
-  } else if (hold_ticks_ > 0 || !controller_) {
-    if (hold_ticks_ > 0 && --hold_ticks_ == 0 && controller_) controller_->reset(stand_pose_);
-    mode_.store(LoopMode::fallback, std::memory_order_relaxed);
-    write_fallback();
-  } else {
-    evolution::JointUnits measured;
-    for (int j = 0; j < hal::kJointCount; ++j) measured[j] = frame_.joints[j].position_units;
-    command_.torque_enabled = true;
-    controller_->step(measured, command_.targets);
-    mode_.store(LoopMode::running, std::memory_order_relaxed);
-    if (hardware_.write(command_) != hal::Status::ok) {
-      hal_errors_.fetch_add(1, std::memory_order_relaxed);
-      mode_.store(LoopMode::hal_error, std::memory_order_relaxed);
-    }
-  }
-  for (int j = 0; j < hal::kJointCount; ++j) last_targets_[j].store(command_.targets[j], std::memory_order_relaxed);
-  last_torque_.store(command_.torque_enabled, std::memory_order_relaxed);
+  if (report.read) publish_frame();
+  const hal::Command& command = tick_.command();
+  for (int j = 0; j < hal::kJointCount; ++j) last_targets_[j].store(command.targets[j], std::memory_order_relaxed);
+  last_torque_.store(command.torque_enabled, std::memory_order_relaxed);
   hal_state_.store(hardware_.state(), std::memory_order_relaxed);
 }
 
@@ -338,15 +250,15 @@ void ControlLoop::run() noexcept {
   // End in the fallback pose.
   std::int64_t wake_ns = now_ns();
   for (int t = 0; t < config_.stop_fallback_ticks && hardware_.state() == hal::State::active; ++t) {
-    if (hardware_.read(frame_) == hal::Status::ok) write_fallback();
+    if (tick_.hold_fallback(hardware_)) fallback_ticks_.fetch_add(1, std::memory_order_relaxed);
     if (paced) {
       wake_ns += period_ns;
       const timespec wake = to_timespec(wake_ns);
       clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &wake, nullptr);
     }
   }
-  for (int j = 0; j < hal::kJointCount; ++j) last_targets_[j].store(command_.targets[j]);
-  last_torque_.store(command_.torque_enabled);
+  for (int j = 0; j < hal::kJointCount; ++j) last_targets_[j].store(tick_.command().targets[j]);
+  last_torque_.store(tick_.command().torque_enabled);
   if (hardware_.state() == hal::State::active) hardware_.deactivate();
   hal_state_.store(hardware_.state());
   mode_.store(LoopMode::stopped);

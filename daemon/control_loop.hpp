@@ -7,14 +7,8 @@
 // through an atomic pointer, and the one it replaces goes back through a fixed ring for
 // the publishing side to free (an RCU-style deferred free; docs/daemon.md).
 //
-// On a HAL error the loop holds its declared fallback (the standing pose, or torque off):
-// it tries to recover the hardware every recovery_interval_ticks, and after a recovery
-// it sends the fallback for fallback_hold_ticks before the controller starts again.
-// A robot that falls (the IMU's tilt beyond fall_tilt_rad) gets the fallback too: a gait
-// run on the floor only strains the servos. Once it has been upright again for
-// resume_upright_ticks (stood up by a person, or by the SimHal), the controller starts
-// afresh from the stand pose, as on its first tick: a controller resumed mid-stride from
-// the stand pose jerks the robot into the next fall.
+// What a tick does (fallback on HAL errors, after a recovery, while the robot is down)
+// is ControlTick's (daemon/control_tick.hpp), the one tick function of the project.
 #pragma once
 
 #include <array>
@@ -27,54 +21,14 @@
 #include <thread>
 #include <vector>
 
+#include "daemon/control_tick.hpp"
 #include "evolution/controller.hpp"
-#include "evolution/genome.hpp"
-#include "evolution/program.hpp"
 #include "hal/backend.hpp"
-#include "sim/evaluation.hpp"
 
 namespace regait::daemon {
 
-// What the loop runs: a genome compiled once, with the evaluation's controller settings
-// (so the robot runs exactly what the simulator scored). Immutable once built.
-struct DeployedController {
-  DeployedController(evolution::Genome genome, const sim::EvaluationConfig& config,
-                     const evolution::JointLayout& layout);  // sim::joint_layout of the model
-  evolution::Genome genome;
-  std::string hash;  // content hash
-  std::shared_ptr<const evolution::Program> program;
-  evolution::VrmSettings settings;
-  evolution::JointLayout mirror;
-};
-
-enum class FallbackPolicy { hold_stand, torque_off };
-const char* to_string(FallbackPolicy policy) noexcept;
-
-struct LoopConfig {
-  double rate_hz = 125.0;      // control ticks per second (of robot time)
-  double time_scale = 1.0;     // robot seconds per wall second; 0: as fast as possible
-  FallbackPolicy fallback = FallbackPolicy::hold_stand;
-  bool realtime = true;        // try SCHED_FIFO
-  int realtime_priority = 40;  // 1..99
-  int recovery_interval_ticks = 125;  // ticks between attempts to recover the HAL
-  int fallback_hold_ticks = 125;      // ticks of fallback after a recovery
-  int stop_fallback_ticks = 13;       // ticks of fallback written before stopping
-  double fall_tilt_rad = 1.0471975511965976;  // IMU tilt from vertical beyond this: fallen (60°)
-  int resume_upright_ticks = 125;     // upright this long after a fall: the controller starts again
-};
-
-// Sees every frame on the tick (the fault detector). Must be allocation-free and fast.
-class FrameObserver {
- public:
-  virtual ~FrameObserver() = default;
-  virtual void observe(const hal::Frame& frame, const hal::Command& last_command) noexcept = 0;
-};
-
 // Upper bounds of the tick duration histogram's buckets, µs (the last bucket is +Inf).
 inline constexpr std::array<double, 9> kTickBucketsUs = {50, 100, 200, 500, 1000, 2000, 4000, 8000, 16000};
-
-enum class LoopMode { starting, running, fallback, fallen, hal_error, stopped };
-const char* to_string(LoopMode mode) noexcept;
 
 struct LoopStatus {
   LoopMode mode = LoopMode::starting;
@@ -127,10 +81,9 @@ class ControlLoop {
   struct Slot;  // a deployed controller as the tick sees it
   void run() noexcept;
   void tick() noexcept;
-  void write_fallback() noexcept;
+  void count(const TickReport& report) noexcept;
   void publish_frame() noexcept;
   void take_pending() noexcept;
-  bool track_fall() noexcept;
   void free_retired();
   void record_duration(double us) noexcept;
   void set_realtime();
@@ -138,8 +91,6 @@ class ControlLoop {
   hal::HardwareComponent& hardware_;
   FrameObserver* observer_;
   LoopConfig config_;
-  evolution::JointUnits stand_pose_;
-  hal::Command fallback_command_;
 
   // publishing side (mutex), never touched by the tick
   mutable std::mutex publish_mutex_;
@@ -167,14 +118,8 @@ class ControlLoop {
 
   // the tick's own state
   Slot* running_ = nullptr;
-  std::optional<evolution::VrmController> controller_;
-  hal::Frame frame_{};
-  hal::Command command_{};
-  int hold_ticks_ = 0;
-  std::uint64_t error_ticks_ = 0;
-  bool fallen_ = false;
-  int upright_ticks_ = 0;  // since the IMU's tilt came back under fall_tilt_rad
-  double cos_fall_tilt_ = 0.5;
+  std::optional<evolution::VrmController> controller_;  // the running slot's, built in place
+  ControlTick tick_;
 
   // counters (written by the tick, read by status())
   std::atomic<LoopMode> mode_{LoopMode::starting};

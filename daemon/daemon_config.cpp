@@ -84,6 +84,7 @@ void detector_keys(Config& d, Visit&& visit) {
   visit("drift_decide_epochs", d.drift_decide_epochs, 0, 64);
   visit("tilt_settle_ticks", d.tilt_settle_ticks, 0, 100000);
   visit("tilt_baseline_ticks", d.tilt_baseline_ticks, 0, 100000);
+  visit("tilt_upright_settle_ticks", d.tilt_upright_settle_ticks, 0, 100000);
 }
 
 DetectorConfig detector_from_json(const json& t, DetectorConfig d) {

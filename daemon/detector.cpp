@@ -209,7 +209,7 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
     temperature_count_ = 0;
   }
   if (!config_.detect_offset || chain_count_ < 2) return;
-  const bool settled = upright_ticks_ >= config_.upright_settle_ticks;
+  const bool settled = upright_ticks_ >= config_.tilt_upright_settle_ticks;
 
   for (int f = 0; f < chain_count_; ++f) {
     const LegChain& c = chains_[f];
@@ -411,6 +411,7 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
     baseline_count_ = {};
     tilt_correction_ = {};
   }
+  torque_on_ticks_ = last_command.torque_enabled ? std::min(torque_on_ticks_ + 1, 1 << 30) : 0;
   for (int j = 0; j < hal::kJointCount; ++j) {
     JointWindow& win = windows_[j];
     const double reading = frame.joints[j].position_units;
@@ -452,7 +453,7 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
   const bool upright = !frame.imu.present || (std::abs(frame.imu.orientation[0]) < config_.upright_tilt_rad &&
                                               std::abs(frame.imu.orientation[1]) < config_.upright_tilt_rad);
   upright_ticks_ = upright ? upright_ticks_ + 1 : 0;
-  observe_tilt(frame, upright && upright_ticks_ >= config_.upright_settle_ticks);
+  observe_tilt(frame, upright && upright_ticks_ >= config_.tilt_upright_settle_ticks);
 
   ++observed_;
   if (baseline_until_ > 0 && observed_ == baseline_until_) finish_baseline();
@@ -568,7 +569,13 @@ void Detector::judge(std::uint64_t sequence) noexcept {
     // was deployed for a locked knee: diagnosed limp, and recovered for the wrong body).
     const bool still = e.reading_range_units < config_.locked_range_units;
     const bool was_locked = joint_verdicts_[j * kJointKinds + 1].diagnosed;
-    const bool limp = not_following && e.mean_abs_load < config_.limp_load && !(was_locked && still);
+    // A held command far from the reading with no load is limp too (the fallback's stand
+    // pose on a limp knee: the robot falls at each step and is held standing in between).
+    // Not locked: a healthy joint blocked by the floor while the robot is down looks so.
+    const bool limp_held = !position_dead && !noisy && torque_on_ticks_ >= config_.window_ticks &&
+                           e.command_range_units < config_.moving_command_units &&
+                           e.tracking_error_units >= 2 * config_.tracking_error_units;
+    const bool limp = (not_following || limp_held) && e.mean_abs_load < config_.limp_load && !(was_locked && still);
     const bool locked = not_following && !limp && still;
     const bool weak = judged && settled && !limp && !locked && not_following_joints == 0 && !tilted &&
                       e.reading_range_units >= config_.locked_range_units &&

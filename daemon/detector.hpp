@@ -67,6 +67,10 @@ struct DetectorConfig {
   int frozen_ticks = 63;              // identical readings in a row: dead sensor (0.5 s)
   double upright_tilt_rad = 0.6;      // |roll|, |pitch| beyond: not upright
   int upright_settle_ticks = 125;     // upright this long before weak is judged
+  // ... and before the tilt is watched: after a fall, the stand-up, the loop's second of
+  // fallback and the controller's first steps from the stand pose are not its gait (the
+  // tilt profile leaves its first 4 s out too)
+  int tilt_upright_settle_ticks = 625;
   // offset / drift: the body's attitude against the commanded posture (docs/daemon.md,
   // "Offset and drift"). In single support, the torso's roll and pitch follow from the
   // stance leg's joint readings if its foot is flat; the IMU's minus that prediction is
@@ -255,6 +259,7 @@ class Detector final : public FrameObserver {
   int head_ = 0;
   int since_judgement_ = 0;
   int upright_ticks_ = 0;
+  int torque_on_ticks_ = 0;  // commands in a row with torque on
   std::vector<Channel> frozen_;        // per channel index
   std::vector<Verdict> joint_verdicts_;   // joint * kJointKinds + kind
   std::vector<Verdict> dead_verdicts_;    // per channel

@@ -1,37 +1,23 @@
 #include "daemon/tilt_profile.hpp"
 
-#include "evolution/controller.hpp"
-#include "hal/sim_hal.hpp"
+#include "daemon/twin_walk.hpp"
 
 namespace regait::daemon {
 
 TiltProfile simulate_tilt_profile(std::shared_ptr<const models::RobotModel> model,
                                   const DeployedController& controller, const DetectorConfig& config,
                                   const TiltProfileOptions& options) {
-  hal::HardwareComponent twin(std::make_unique<hal::SimHal>(model));
-  twin.configure();
-  twin.activate();
+  TwinWalk twin(model, controller);
   Detector detector(model, config);
-  evolution::VrmController vrm(controller.program, controller.settings, controller.mirror);
-  const evolution::JointUnits start = sim::start_pose(*model);
-  hal::Command command;
-  for (int j = 0; j < hal::kJointCount; ++j) command.targets[j] = evolution::to_servo_units(start[j]);
-  vrm.reset(start);
-
   const double hz = model->world.control_hz;
   const int skip = static_cast<int>(options.skip_seconds * hz);
   const int ticks = skip + static_cast<int>(options.seconds * hz);
   const int window = config.tilt_window_ticks;
   std::array<double, hal::kMaxFeet> roll{}, pitch{}, weight{};
-  hal::Frame frame;
-  evolution::JointUnits measured{};
   for (int t = 1; t <= ticks; ++t) {
-    if (twin.read(frame) != hal::Status::ok) break;
-    detector.observe(frame, command);
-    vrm.step(measured, command.targets);
-    twin.write(command);
+    if (!twin.tick(&detector).read) break;
     if (t > skip && (t - skip) % window == 0) {  // one tilt window's means, weighted by its stance
-      for (int f = 0; f < frame.foot_count && f < hal::kMaxFeet; ++f) {
+      for (int f = 0; f < twin.frame().foot_count && f < hal::kMaxFeet; ++f) {
         const Detector::TiltResidual r = detector.tilt_residual(f);
         roll[f] += r.roll * r.ticks;
         pitch[f] += r.pitch * r.ticks;

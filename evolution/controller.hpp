@@ -14,10 +14,11 @@
 #include <vector>
 
 #include "evolution/program.hpp"
+#include "models/joint_count.hpp"
 
 namespace regait::evolution {
 
-inline constexpr int kJointCount = 12;
+inline constexpr int kJointCount = models::kJointCount;
 using JointUnits = std::array<double, kJointCount>;          // servo units, continuous
 using ServoTargets = std::array<std::uint8_t, kJointCount>;  // servo units 0..255
 

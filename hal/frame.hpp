@@ -7,9 +7,11 @@
 #include <array>
 #include <cstdint>
 
+#include "models/joint_count.hpp"
+
 namespace regait::hal {
 
-inline constexpr int kJointCount = 12;
+inline constexpr int kJointCount = models::kJointCount;
 inline constexpr int kMaxFeet = 4;
 
 // Hardware error flags of one servo (as sim::ServoErrorBits and a Dynamixel bus report).

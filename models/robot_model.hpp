@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "models/fault_set.hpp"
+#include "models/joint_count.hpp"
 
 namespace regait::models {
 
@@ -190,9 +191,6 @@ struct Scene {
 
   bool operator==(const Scene&) const = default;
 };
-
-// A model has exactly this many joints: one per VRM I/O register r0..r11.
-inline constexpr int kJointCount = 12;
 
 // The robot. Joint order is the order of the VRM's registers r0..r11.
 struct RobotModel {

@@ -50,7 +50,7 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
                  "offset_tilt_rad": 0.05, "offset_other_leg_ratio": 0.4, "offset_other_leg_rad": 0.1,
                  "tilt_max_rate": 0.8, "offset_confirm_evaluations": 6, "drift_min_rise_c": 2.0,
                  "drift_min_epochs": 6, "drift_min_r2": 0.9, "drift_decide_epochs": 20,
-                 "tilt_settle_ticks": 400, "tilt_baseline_ticks": 300},
+                 "tilt_settle_ticks": 400, "tilt_baseline_ticks": 300, "tilt_upright_settle_ticks": 500},
     "api": {"enabled": true, "bind_address": "127.0.0.2", "port": 8181, "token_file": "t.token",
             "body_limit_bytes": 1000, "header_limit_bytes": 2000, "request_timeout_s": 3.0, "threads": 1,
             "max_connections": 8},

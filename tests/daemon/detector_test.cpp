@@ -347,7 +347,6 @@ namespace {
 // residuals of -0.17 and -0.72 rad): not flat, so no prediction holds, and that is no
 // offset. (An early version of the detector said ankle_roll_r:offset@58 here.)
 TEST(DetectsOffset, FeetOnTheirEdgesAreNoOffset) {
-  Walk w;
   const evolution::VrmSettings settings{.transition_ticks = 24,
                                         .inputs = evolution::ControllerInputs::commanded,
                                         .origin = evolution::StateOrigin::start_pose,
@@ -355,21 +354,19 @@ TEST(DetectsOffset, FeetOnTheirEdgesAreNoOffset) {
                                         .clock_period = 0,
                                         .mirror = false,
                                         .flat_feet = false};
-  evolution::VrmController c(std::make_shared<const evolution::Program>(
-                                 evolution::load_genome_file(REGAIT_SOURCE_DIR "/tests/daemon/data/splayed.genome")),
-                             settings);
-  c.reset(sim::start_pose(*daemon_test::elvina()));
+  // its single support is in the first seconds, while it spreads its legs: watched from 1 s
+  daemon::DetectorConfig config;
+  config.tilt_upright_settle_ticks = 125;
+  Walk w(config, std::make_unique<evolution::VrmController>(
+                     std::make_shared<const evolution::Program>(
+                         evolution::load_genome_file(REGAIT_SOURCE_DIR "/tests/daemon/data/splayed.genome")),
+                     settings));
   double max_residual = 0;
-  for (int t = 0; t < 125 * 60; ++t) {
-    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
-    max_residual = std::max(max_residual, std::abs(w.detector.tilt_residual(1).roll));
-    w.detector.observe(w.frame, w.command);
-    evolution::JointUnits measured{};
-    for (int j = 0; j < hal::kJointCount; ++j) measured[j] = w.frame.joints[j].position_units;
-    c.step(measured, w.command.targets);
-    w.component.write(w.command);
-  }
-  for (const auto& e : w.detector.take_events()) {
+  const std::vector<daemon::DetectorEvent> events =
+      w.run(125 * 60, {}, [&](const hal::Frame&, const hal::Command&) {
+        max_residual = std::max(max_residual, std::abs(w.detector.tilt_residual(1).roll));
+      });
+  for (const auto& e : events) {
     EXPECT_NE(e.kind, models::FaultKind::offset) << describe(w, {e});
     EXPECT_NE(e.kind, models::FaultKind::drift) << describe(w, {e});
   }
@@ -384,23 +381,35 @@ namespace {
 // load; compared with the command tick by tick that looked limp (seen in the daemon:
 // shoulder_r:limp after a hot swap). The detector compares the reading with where the
 // model's servo (P gain, speed limit) would be.
+// The static gait with shoulder_r swung by 60 units every 20 ticks.
+class ArmSwinger final : public evolution::Controller {
+ public:
+  ArmSwinger() : gait_(evolution::load_gait_file(REGAIT_SOURCE_DIR "/models/gaits/elvina-static.gait")) {}
+  void reset(const evolution::JointUnits& start) noexcept override {
+    gait_.reset(start);
+    t_ = 0;
+  }
+  void step(const evolution::JointUnits& measured, evolution::ServoTargets& targets) noexcept override {
+    gait_.step(measured, targets);
+    targets[11] = (t_++ / 20) % 2 ? 158 : 98;
+  }
+
+ private:
+  evolution::GaitController gait_;
+  int t_ = 0;
+};
+
 TEST(Detector, ALaggingLightJointIsNotLimp) {
-  Walk w;
+  Walk w({}, std::make_unique<ArmSwinger>());
   double raw_error = 0;
-  int n = 0;
-  for (int t = 0; t < 125 * 60; ++t) {
-    ASSERT_EQ(w.component.read(w.frame), hal::Status::ok);
-    if (t > 250) {
-      raw_error += std::abs(w.frame.joints[11].position_units - w.command.targets[11]);
+  int n = 0, t = 0;
+  const auto events = w.run(125 * 60, {}, [&](const hal::Frame& frame, const hal::Command& last) {
+    if (t++ > 250) {
+      raw_error += std::abs(frame.joints[11].position_units - last.targets[11]);
       ++n;
     }
-    w.detector.observe(w.frame, w.command);
-    w.step();
-    w.command.targets[11] = (t / 20) % 2 ? 158 : 98;  // shoulder_r: 60 units every 20 ticks
-    w.component.write(w.command);
-  }
+  });
   EXPECT_GT(raw_error / n, 8.0) << "the arm trails the raw command by more than the limp threshold";
-  const auto events = w.detector.take_events();
   EXPECT_TRUE(events.empty()) << describe(w, events);
 }
 

@@ -1,5 +1,5 @@
-// A walking robot for detector tests: SimHal + a controller + a Detector, ticked in the
-// test's thread as fast as it goes (no sleeping, no loop thread). The controller is the
+// A walking robot for detector tests: the production TwinWalk (SimHal + a controller
+// through ControlTick) + a Detector, ticked in the test's thread as fast as it goes. The controller is the
 // hand-made static gait (Walk::Gait::static_gait), the shipped starting genome, the walker
 // the daemon runs (Gait::walker), the walker shipped before it, which stands on an edge
 // of its stance foot (Gait::edge_walker, tests/daemon/data/edge_walker.genome), or any
@@ -15,6 +15,7 @@
 
 #include "daemon/detector.hpp"
 #include "daemon/tilt_profile.hpp"
+#include "daemon/twin_walk.hpp"
 #include "evolution/controller.hpp"
 #include "hal/sim_hal.hpp"
 #include "sim/evaluation.hpp"
@@ -44,6 +45,31 @@ inline const daemon::DeployedController& edge_walker() {
   return d;
 }
 
+// Sees each frame for a test, then hands it to the detector: `doctor` may alter the
+// detector's copy (tick t of the run), `spy` sees what the detector sees.
+class TestObserver final : public daemon::FrameObserver {
+ public:
+  TestObserver(daemon::Detector& detector, const std::function<void(int t, hal::Frame&)>& doctor,
+               const std::function<void(const hal::Frame&, const hal::Command&)>& spy)
+      : detector_(detector), doctor_(doctor), spy_(spy) {}
+  void observe(const hal::Frame& frame, const hal::Command& last_command) noexcept override {
+    const int t = tick_++;
+    if (!doctor_ && !spy_) return detector_.observe(frame, last_command);
+    hal::Frame copy = frame;
+    if (doctor_) doctor_(t, copy);
+    if (spy_) spy_(copy, last_command);
+    detector_.observe(copy, last_command);
+  }
+
+ private:
+  daemon::Detector& detector_;
+  const std::function<void(int, hal::Frame&)>& doctor_;
+  const std::function<void(const hal::Frame&, const hal::Command&)>& spy_;
+  int tick_ = 0;
+};
+
+// The robot walking for a detector: the production TwinWalk (ControlTick on a SimHal)
+// with a Detector watching every frame.
 struct Walk {
   enum class Gait { static_gait, walker, edge_walker };
 
@@ -51,20 +77,22 @@ struct Walk {
       : Walk(config, kind == Gait::walker ? &walker() : kind == Gait::edge_walker ? &edge_walker() : nullptr) {}
   // A genome's controller, judged against its tilt profile (as the supervisor deploys it).
   Walk(daemon::DetectorConfig config, const daemon::DeployedController& controller) : Walk(config, &controller) {}
+  // A controller of the test's own (no tilt profile).
+  Walk(daemon::DetectorConfig config, std::unique_ptr<evolution::Controller> controller)
+      : twin(elvina(), std::move(controller)), sim(&twin.sim()), detector(elvina(), config) {}
 
   // Runs `ticks` ticks; returns the detector's events of them. `doctor`, if given, alters
-  // each frame (tick t of the run) between the HAL's read and the detector.
-  std::vector<daemon::DetectorEvent> run(int ticks, const std::function<void(int t, hal::Frame&)>& doctor = {}) {
+  // each frame (tick t of the run) between the HAL's read and the detector; `spy` sees
+  // each frame as the detector does, with the command of the tick before.
+  std::vector<daemon::DetectorEvent> run(int ticks, const std::function<void(int t, hal::Frame&)>& doctor = {},
+                                         const std::function<void(const hal::Frame&, const hal::Command&)>& spy = {}) {
+    TestObserver observer(detector, doctor, spy);
     std::vector<daemon::DetectorEvent> events;
     for (int t = 0; t < ticks; ++t) {
-      if (component.read(frame) != hal::Status::ok) {
+      if (!twin.tick(&observer).read) {
         ADD_FAILURE() << "the SimHal failed to read at tick " << t << " of the run";
         break;
       }
-      if (doctor) doctor(t, frame);
-      detector.observe(frame, command);
-      step();
-      component.write(command);
       if (t % 500 == 499) {
         auto e = detector.take_events();
         events.insert(events.end(), e.begin(), e.end());
@@ -74,35 +102,20 @@ struct Walk {
     events.insert(events.end(), e.begin(), e.end());
     return events;
   }
-  // The controller's next targets into `command` (for tests that doctor the command).
-  void step() {
-    evolution::JointUnits measured{};
-    gait->step(measured, command.targets);
-  }
-  hal::SimHal* sim;  // owned by component
-  hal::HardwareComponent component;
+  daemon::TwinWalk twin;
+  hal::SimHal* sim;  // owned by twin
   daemon::Detector detector;
-  std::unique_ptr<evolution::Controller> gait;
-  hal::Frame frame;
-  hal::Command command;
 
  private:
-  Walk(daemon::DetectorConfig config, const daemon::DeployedController* controller)  // null: the static gait
-      : sim(new hal::SimHal(elvina())),
-        component(std::unique_ptr<hal::Backend>(sim)),
-        detector(elvina(), config) {
-    if (controller == nullptr) {
-      gait = std::make_unique<evolution::GaitController>(
+  static std::unique_ptr<evolution::Controller> controller_of(const daemon::DeployedController* controller) {
+    if (controller == nullptr)
+      return std::make_unique<evolution::GaitController>(
           evolution::load_gait_file(REGAIT_SOURCE_DIR "/models/gaits/elvina-static.gait"));
-    } else {
-      gait = std::make_unique<evolution::VrmController>(controller->program, controller->settings, controller->mirror);
-      detector.expect_tilt(daemon::simulate_tilt_profile(elvina(), *controller, config));
-    }
-    component.configure();
-    component.activate();
-    const evolution::JointUnits start = sim::start_pose(*elvina());
-    gait->reset(start);
-    for (int j = 0; j < hal::kJointCount; ++j) command.targets[j] = evolution::to_servo_units(start[j]);
+    return std::make_unique<evolution::VrmController>(controller->program, controller->settings, controller->mirror);
+  }
+  Walk(daemon::DetectorConfig config, const daemon::DeployedController* controller)  // null: the static gait
+      : twin(elvina(), controller_of(controller)), sim(&twin.sim()), detector(elvina(), config) {
+    if (controller) detector.expect_tilt(daemon::simulate_tilt_profile(elvina(), *controller, config));
   }
 };
 
