@@ -25,6 +25,7 @@
 
 #include "cli/cli_args.hpp"
 #include "daemon/supervisor.hpp"
+#include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
 #include "sim/run_config.hpp"
 

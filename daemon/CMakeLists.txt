@@ -7,6 +7,7 @@ add_library(regait_daemon
   twin_walk.cpp
   tilt_profile.cpp
   child_process.cpp
+  recovery_policy.cpp
   supervisor.cpp
   daemon_config.cpp
   service_notify.cpp

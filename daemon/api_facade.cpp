@@ -86,12 +86,12 @@ models::FaultSet parse_condition(const std::string& text) {
 }  // namespace
 
 ApiFacade::ApiFacade(std::shared_ptr<const models::RobotModel> model, Supervisor& supervisor, ControlLoop& loop,
-                     hal::SimHal* sim, storage::Archive& archive)
+                     hal::FaultInjector* injector, storage::Archive& archive)
     : model_(std::move(model)),
       model_hash_(models::content_hash(*model_)),
       supervisor_(supervisor),
       loop_(loop),
-      sim_(sim),
+      injector_(injector),
       archive_(archive) {}
 
 double ApiFacade::uptime_s() const { return std::chrono::duration<double>(Clock::now() - started_).count(); }
@@ -112,9 +112,9 @@ json ApiFacade::status() {
   const LoopStatus s = loop_.status();
   const SupervisorCounters c = supervisor_.counters();
   json active = json::array();
-  if (sim_) {
-    const hal::SimTruth truth = sim_->truth();
-    for (const models::Fault& f : truth.injected.faults()) active.push_back(fault_json(f, "injected"));
+  if (injector_) {
+    const models::FaultSet injected = injector_->injected();
+    for (const models::Fault& f : injected.faults()) active.push_back(fault_json(f, "injected"));
   }
   try {
     const models::FaultSet diagnosed = models::FaultSet::parse(c.condition);
@@ -239,11 +239,11 @@ json ApiFacade::faults(int limit) {
   }
   return {{"faults", events},
           {"condition", supervisor_.counters().condition},
-          {"injected", sim_ ? sim_->truth().injected.to_string() : ""}};
+          {"injected", injector_ ? injector_->injected().to_string() : ""}};
 }
 
 json ApiFacade::inject(const std::string& target, const std::string& kind, const std::vector<double>& params) {
-  if (!sim_) throw ApiError(409, "no_sim", "fault injection needs the sim backend");
+  if (!injector_) throw ApiError(409, "no_sim", "fault injection needs a backend that takes faults (the sim backend)");
   const auto fault_kind = models::fault_kind_from_name(kind);
   if (!fault_kind)
     throw ApiError(400, "bad_fault",
@@ -264,12 +264,12 @@ json ApiFacade::inject(const std::string& target, const std::string& kind, const
   }
   return {{"id", ids.empty() ? json(nullptr) : json(ids.front())},
           {"fault", faults.to_string()},
-          {"injected", sim_->truth().injected.to_string()}};
+          {"injected", injector_->injected().to_string()}};
 }
 
 json ApiFacade::clear_fault(std::int64_t event_id) {
   if (supervisor_.clear_injected_event(event_id))
-    return {{"id", event_id}, {"cleared", true}, {"injected", sim_ ? sim_->truth().injected.to_string() : ""}};
+    return {{"id", event_id}, {"cleared", true}, {"injected", injector_ ? injector_->injected().to_string() : ""}};
   std::vector<storage::FaultEvent> events;
   try {
     events = archive_.fault_events(false, 10000);
@@ -382,7 +382,7 @@ web::MetricsSnapshot ApiFacade::metrics() {
   m.faults_injected = static_cast<std::uint64_t>(c.injections);
   m.faults_diagnosed = static_cast<std::uint64_t>(c.diagnoses);
   m.faults_cleared = static_cast<std::uint64_t>(c.clearings);
-  m.faults_active_injected = sim_ ? sim_->truth().injected.size() : 0;
+  m.faults_active_injected = injector_ ? injector_->injected().size() : 0;
   try {
     m.faults_active_detected = models::FaultSet::parse(c.condition).size();
   } catch (const models::FaultError&) {

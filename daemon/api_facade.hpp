@@ -1,5 +1,5 @@
 // The daemon behind the REST API: web::DaemonFacade over the supervisor, the control
-// loop, the SimHal and the archive (docs/api.md). Reads only snapshots of the loop
+// loop, the fault injector (the SimHal) and the archive (docs/api.md). Reads only snapshots of the loop
 // (status(), latest_frame(), last_command()) and calls the supervisor's thread-safe
 // methods, so no request can delay a control tick.
 #pragma once
@@ -10,7 +10,7 @@
 
 #include "daemon/control_loop.hpp"
 #include "daemon/supervisor.hpp"
-#include "hal/sim_hal.hpp"
+#include "hal/fault_injector.hpp"
 #include "models/robot_model.hpp"
 #include "storage/archive.hpp"
 #include "web/daemon_facade.hpp"
@@ -21,7 +21,7 @@ class ApiFacade final : public web::DaemonFacade {
  public:
   // `sim` may be null (no fault injection). All must outlive the facade.
   ApiFacade(std::shared_ptr<const models::RobotModel> model, Supervisor& supervisor, ControlLoop& loop,
-            hal::SimHal* sim, storage::Archive& archive);
+            hal::FaultInjector* injector, storage::Archive& archive);
 
   nlohmann::json status() override;
   nlohmann::json frame() override;
@@ -45,7 +45,7 @@ class ApiFacade final : public web::DaemonFacade {
   std::string model_hash_;
   Supervisor& supervisor_;
   ControlLoop& loop_;
-  hal::SimHal* sim_;
+  hal::FaultInjector* injector_;  // null: no injection
   storage::Archive& archive_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 

@@ -56,13 +56,14 @@ std::string params_json(const models::Fault& f) { return json(f.params).dump(); 
 }  // namespace
 
 Supervisor::Supervisor(std::shared_ptr<const models::RobotModel> model, storage::Archive& archive, ControlLoop& loop,
-                       Detector& detector, hal::SimHal* sim, sim::EvaluationConfig evaluation, RecoveryConfig config)
+                       Detector& detector, hal::FaultInjector* injector, sim::EvaluationConfig evaluation,
+                       RecoveryConfig config)
     : model_(std::move(model)),
       model_hash_(models::content_hash(*model_)),
       archive_(archive),
       loop_(loop),
       detector_(detector),
-      sim_(sim),
+      injector_(injector),
       evaluation_(evaluation),
       config_(std::move(config)) {
   std::filesystem::create_directories(config_.work_dir);
@@ -231,8 +232,8 @@ void Supervisor::stop() {
 }
 
 std::vector<std::int64_t> Supervisor::inject(const models::FaultSet& faults) {
-  if (!sim_) throw std::runtime_error("fault injection needs the sim backend");
-  sim_->inject(faults);
+  if (!injector_) throw std::runtime_error("fault injection needs a backend that takes faults (the sim backend)");
+  injector_->inject(faults);
   std::vector<std::int64_t> ids;
   for (const models::Fault& f : faults.faults()) {
     storage::NewFaultEvent e;
@@ -251,7 +252,7 @@ std::vector<std::int64_t> Supervisor::inject(const models::FaultSet& faults) {
 }
 
 bool Supervisor::clear_injected_event(std::int64_t event_id) {
-  if (!sim_) return false;
+  if (!injector_) return false;
   std::optional<std::pair<std::string, std::string>> key;
   {
     std::lock_guard lock(mutex_);
@@ -259,9 +260,9 @@ bool Supervisor::clear_injected_event(std::int64_t event_id) {
       if (id == event_id) key = target_kind;
   }
   if (!key) return false;
-  // The SimHal holds the fault with its parameters; clearing matches target and kind.
-  const hal::SimTruth truth = sim_->truth();
-  for (const models::Fault& f : truth.injected.faults()) {
+  // The injector holds the fault with its parameters; clearing matches target and kind.
+  const models::FaultSet injected = injector_->injected();
+  for (const models::Fault& f : injected.faults()) {
     if (f.target == key->first && models::fault_kind_name(f.kind) == key->second) {
       clear_injected(models::FaultSet({f}));
       return true;
@@ -306,8 +307,8 @@ void Supervisor::run_requests() {
 }
 
 void Supervisor::clear_injected(const models::FaultSet& faults) {
-  if (!sim_) throw std::runtime_error("fault injection needs the sim backend");
-  sim_->clear(faults);
+  if (!injector_) throw std::runtime_error("fault injection needs a backend that takes faults (the sim backend)");
+  injector_->clear(faults);
   for (const models::Fault& f : faults.faults()) {
     std::optional<std::int64_t> id;
     {
@@ -582,9 +583,10 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
 void Supervisor::consider(const evolution::Genome& genome, const std::string& reason, bool instant) {
   const evolution::Outcome o = evaluate(genome, condition_);
   archive_evaluation(genome, condition_, o);
-  const double needed = running_ ? running_outcome_.fitness + (instant ? 0.0 : config_.margin) : -1e300;
   if (running_ && evolution::content_hash(genome) == evolution::content_hash(*running_)) return;
-  if (o.fitness > needed) deploy(genome, o, reason);
+  RecoveryPolicyConfig policy;
+  policy.margin_m = config_.margin;
+  if (!running_ || should_deploy(o, running_outcome_, instant, policy)) deploy(genome, o, reason);
 }
 
 void Supervisor::start_child() {

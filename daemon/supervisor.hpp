@@ -7,7 +7,8 @@
 //      genome and those archived ones, within a time budget; its JSON lines are read
 //      from a pipe;
 //   3. every improvement it reports is re-checked on the damaged model and hot-swapped
-//      if it beats the running controller by the margin (a `deployments` row).
+//      if it serves that body better than the running controller (RecoveryPolicy: no
+//      fall before distance, never a stander for a walker; a `deployments` row).
 // A child that crashes or hangs is logged and restarted with back-off; a condition that
 // clears returns to the best genome for the intact body. Diagnoses, clearings and
 // injections go to `fault_events`; each recovery is a run of kind 'recover'.
@@ -31,8 +32,9 @@
 #include "daemon/child_process.hpp"
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
+#include "daemon/recovery_policy.hpp"
 #include "evolution/evaluator.hpp"
-#include "hal/sim_hal.hpp"
+#include "hal/fault_injector.hpp"
 #include "models/fault_set.hpp"
 #include "sim/evaluation.hpp"
 #include "storage/archive.hpp"
@@ -41,7 +43,7 @@ namespace regait::daemon {
 
 struct RecoveryConfig {
   double budget_minutes = 10.0;   // wall minutes of evolution per recovery (all restarts)
-  double margin = 0.02;           // fitness a candidate must beat the running one by
+  double margin = 0.02;           // m in 20 s an evolved candidate must walk farther by (RecoveryPolicy)
   int child_threads = 1;          // evolution threads of the child
   int child_nice = 19;
   int population = 0;             // 0: the evolution preset's
@@ -75,7 +77,8 @@ struct SupervisorCounters {
 class Supervisor {
  public:
   Supervisor(std::shared_ptr<const models::RobotModel> model, storage::Archive& archive, ControlLoop& loop,
-             Detector& detector, hal::SimHal* sim, sim::EvaluationConfig evaluation, RecoveryConfig config);
+             Detector& detector, hal::FaultInjector* injector, sim::EvaluationConfig evaluation,
+             RecoveryConfig config);
   ~Supervisor();
 
   // Deploys the best genome for the intact body (archive, else `fallback_genome`).
@@ -83,7 +86,7 @@ class Supervisor {
   void start();
   void stop();  // stops the child (SIGTERM, then SIGKILL), ends the recovery run
 
-  // Injections into the SimHal, recorded in fault_events (source 'injected'); returns
+  // Injections through the FaultInjector (the SimHal), recorded in fault_events (source 'injected'); returns
   // the fault_events ids, one per fault.
   std::vector<std::int64_t> inject(const models::FaultSet& faults);
   void clear_injected(const models::FaultSet& faults);
@@ -136,7 +139,7 @@ class Supervisor {
   storage::Archive& archive_;
   ControlLoop& loop_;
   Detector& detector_;
-  hal::SimHal* sim_;
+  hal::FaultInjector* injector_;  // null: no injection (real servos)
   sim::EvaluationConfig evaluation_;
   RecoveryConfig config_;
 

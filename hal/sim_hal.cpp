@@ -65,6 +65,11 @@ void SimHal::clear_all() {
   faults_changed_ = true;
 }
 
+models::FaultSet SimHal::injected() const {
+  std::lock_guard lock(faults_mutex_);
+  return wanted_;
+}
+
 SimTruth SimHal::truth() const {
   SimTruth t;
   {

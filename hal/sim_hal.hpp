@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "hal/backend.hpp"
+#include "hal/fault_injector.hpp"
 #include "models/fault_set.hpp"
 #include "models/robot_model.hpp"
 
@@ -43,7 +44,7 @@ struct SimTruth {
   std::uint64_t ticks = 0;     // steps simulated since activation
 };
 
-class SimHal final : public Backend {
+class SimHal final : public Backend, public FaultInjector {
  public:
   explicit SimHal(std::shared_ptr<const models::RobotModel> model, SimHalOptions options = {});
   ~SimHal() override;
@@ -58,8 +59,9 @@ class SimHal final : public Backend {
 
   // Any thread. Validates against the model and the faults already injected (throws
   // models::FaultError, nothing changes); applied before the next tick.
-  void inject(const models::FaultSet& faults);
-  void clear(const models::FaultSet& faults);
+  void inject(const models::FaultSet& faults) override;
+  void clear(const models::FaultSet& faults) override;
+  models::FaultSet injected() const override;
   void clear_all();
   SimTruth truth() const;
   const models::RobotModel& model() const noexcept { return *model_; }

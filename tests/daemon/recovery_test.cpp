@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "daemon/supervisor.hpp"
+#include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
 #include "tests/daemon/walk_harness.hpp"
 
@@ -158,22 +160,28 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   for (const auto& r : archive.runs()) recover_run |= r.kind == storage::RunKind::recover;
   EXPECT_TRUE(recover_run);
 
-  // Deployments after the fault. The machinery guarantees: only a genome that beat the
-  // running one on the damaged model (by the margin) is deployed. Whether a 0.4-minute,
+  // Deployments after the fault, in order. The machinery guarantees: only a genome that
+  // serves the damaged model better than the one it replaced (RecoveryPolicy: no fall
+  // before distance, then farther by the margin) is deployed. Whether a 0.4-minute,
   // 32-member evolution finds one is up to evolution; the distances are printed.
   const models::FaultSet condition = models::FaultSet::parse(after.condition);
-  const auto swinger = supervisor.evaluate(knee_swinger(), condition);
+  evolution::Outcome replaced = supervisor.evaluate(knee_swinger(), condition);
+  std::vector<storage::Deployment> deployments = archive.deployments();
+  std::sort(deployments.begin(), deployments.end(), [](const auto& a, const auto& b) { return a.id < b.id; });
+  daemon::RecoveryPolicyConfig policy;
+  policy.margin_m = rc.margin;
   int recovery_deployments = 0;
-  for (const auto& d : archive.deployments()) {
+  for (const auto& d : deployments) {
     if (d.reason.find("fault") == std::string::npos) continue;
     ++recovery_deployments;
-    ASSERT_TRUE(d.fitness_before && d.fitness_after);
-    EXPECT_GT(*d.fitness_after, *d.fitness_before + rc.margin) << d.reason;
     const auto g = evolution::parse_genome(archive.genome(d.genome_hash).text);
     const auto o = supervisor.evaluate(g, condition);
-    std::cerr << "deployment " << d.genome_hash.substr(0, 12) << " (" << d.reason << "): fitness "
-              << *d.fitness_before << " -> " << *d.fitness_after << ", distance on " << after.condition << " "
-              << swinger.distance_m << " m -> " << o.distance_m << " m\n";
+    EXPECT_TRUE(daemon::should_deploy(o, replaced, d.reason.find("archived") != std::string::npos, policy))
+        << d.reason << ": distance " << replaced.distance_m << " m (fell " << replaced.fell << ") -> " << o.distance_m
+        << " m (fell " << o.fell << ")";
+    std::cerr << "deployment " << d.genome_hash.substr(0, 12) << " (" << d.reason << "): distance on "
+              << after.condition << " " << replaced.distance_m << " m -> " << o.distance_m << " m\n";
+    replaced = o;
   }
   std::cerr << "recovery deployments: " << recovery_deployments << ", verified improvements " << after.verified
             << ", child starts " << after.child_starts << "\n";
