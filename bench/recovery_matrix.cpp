@@ -14,6 +14,7 @@
 // One line per fault, then a table. Numbers, not a test.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -24,6 +25,7 @@
 #include <thread>
 
 #include "cli/cli_args.hpp"
+#include "daemon/recovery_policy.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
@@ -43,7 +45,11 @@ struct Row {
   long long latency_ticks = -1;
   double first_deploy_s = -1;
   int deployments = 0;
-  double intact_m = 0, before_m = 0, after_m = 0;
+  double intact_m = 0, before_m = 0, at60_m = 0, after_m = 0;
+  bool before_fell = false, at60_fell = false, after_fell = false;
+  std::string at60_hash;     // the genome running 60 s of wall time after the injection
+  double sim_walked_m = 0;   // the SimHal's ground truth, from the injection to the end
+  bool worse_than_before = false;
   std::uint64_t deadline_misses = 0;
 };
 
@@ -73,22 +79,23 @@ int main(int argc, char** argv) try {
       .option("joints", "J,J", "joints (default knee_l,hip_pitch_r,ankle_pitch_l); sensor kinds use J.position")
       .option("faults", "SPEC;SPEC", "explicit faults instead of kinds x joints (';'-separated canonical strings)")
       .option("time-scale", "X", "robot seconds per wall second (default 8)")
-      .option("warmup", "S", "robot seconds before the injection (default 8)")
+      .option("warmup", "S", "robot seconds before the injection (default 10)")
       .option("detect-timeout", "S", "robot seconds to wait for a diagnosis (default 30)")
       .option("budget-minutes", "M", "recovery budget per fault, wall minutes (default 0.5)")
-      .option("population", "N", "the child's population (default 64)")
+      .option("population", "N", "the child's population (default 0: the daemon's, the preset's)")
       .option("threads", "N", "the child's threads (default 1)")
       .option("regait", "BIN", "the regait binary (default: build/regait)")
-      .option("work", "DIR", "scratch directory (default: a temp dir, removed)");
+      .option("work", "DIR", "scratch directory (default: a temp dir, removed)")
+      .flag("json", "one JSON object per fault, then a summary object (instead of the table)");
   if (!args.parse(argc - 1, argv + 1)) return 0;
   const auto self = fs::read_symlink("/proc/self/exe");
-  const std::string regait_bin = args.get_or("regait", (self.parent_path().parent_path() / "daemon" / "regait").string());
+  const std::string regait_bin = args.get_or("regait", (self.parent_path().parent_path() / "regait").string());
   const std::string genome_path = args.get_or("genome", REGAIT_SOURCE_DIR "/models/genomes/start.genome");
   const double scale = args.get_double("time-scale", 8, 0.1, 1000);
-  const double warmup = args.get_double("warmup", 8, 3, 1e5);
+  const double warmup = args.get_double("warmup", 10, 3, 1e5);
   const double detect_timeout = args.get_double("detect-timeout", 30, 1, 1e5);
   const double budget = args.get_double("budget-minutes", 0.5, 0.05, 1e4);
-  const auto population = static_cast<int>(args.get_int("population", 64, 8, 100000));
+  const auto population = static_cast<int>(args.get_int("population", 0, 0, 100000));
   const auto threads = static_cast<int>(args.get_int("threads", 1, 1, 64));
   const fs::path work = args.get_or("work", (fs::temp_directory_path() / ("recovery_matrix." + std::to_string(::getpid()))).string());
   const bool remove_work = !args.has("work");
@@ -149,6 +156,7 @@ int main(int argc, char** argv) try {
       const int diagnoses_before = supervisor.counters().diagnoses;
       supervisor.inject(injected);
       const std::uint64_t inject_tick = sim->truth().ticks;
+      const double walked_at_injection = sim->truth().forward_m;
       const auto injected_at = Clock::now();
       const double inject_robot_s = robot_s();
       bool diagnosed = false;
@@ -163,6 +171,8 @@ int main(int argc, char** argv) try {
         }
         if (row.first_deploy_s < 0 && c.deployments > deployments_before)
           row.first_deploy_s = std::chrono::duration<double>(Clock::now() - injected_at).count();
+        if (row.at60_hash.empty() && std::chrono::duration<double>(Clock::now() - injected_at).count() >= 60)
+          row.at60_hash = c.running_genome;
         if (!diagnosed && robot_s() - inject_robot_s > detect_timeout) break;
         // the recovery ends when its budget is spent; a new diagnosis ends one and starts
         // the next a moment later: done when none has run for 2 s
@@ -176,6 +186,8 @@ int main(int argc, char** argv) try {
       }
       const auto counters = supervisor.counters();
       row.deployments = counters.deployments - deployments_before;
+      if (row.at60_hash.empty()) row.at60_hash = counters.running_genome;  // ended before 60 s
+      row.sim_walked_m = sim->truth().forward_m - walked_at_injection;
       supervisor.stop();
       loop.stop();
       row.deadline_misses = loop.status().deadline_misses;
@@ -200,14 +212,48 @@ int main(int argc, char** argv) try {
           row.latency_ticks = static_cast<long long>(ev.value("frame_sequence", 0ull)) - static_cast<long long>(inject_tick);
         }
       }
+      // every genome judged on the injected (true) body
       row.intact_m = supervisor.evaluate(genome, {}).distance_m;
-      row.before_m = supervisor.evaluate(genome, injected).distance_m;
-      row.after_m = row.before_m;
-      std::string last_hash;
-      for (const auto& d : archive.deployments())  // newest first
-        if (d.reason.find("fault") != std::string::npos && last_hash.empty()) last_hash = d.genome_hash;
-      if (!last_hash.empty())
-        row.after_m = supervisor.evaluate(evolution::parse_genome(archive.genome(last_hash).text), injected).distance_m;
+      const evolution::Outcome before = supervisor.evaluate(genome, injected);
+      const auto on_truth = [&](const std::string& hash) {
+        if (hash.empty() || hash == evolution::content_hash(genome)) return before;
+        return supervisor.evaluate(evolution::parse_genome(archive.genome(hash).text), injected);
+      };
+      const evolution::Outcome at60 = on_truth(row.at60_hash);
+      const evolution::Outcome after = on_truth(counters.running_genome);
+      row.before_m = before.distance_m;
+      row.before_fell = before.fell;
+      row.at60_m = at60.distance_m;
+      row.at60_fell = at60.fell;
+      row.after_m = after.distance_m;
+      row.after_fell = after.fell;
+      row.worse_than_before = daemon::compare_on_damaged_body(after, before, daemon::RecoveryPolicyConfig{}, 0.02) < 0 ||
+                              daemon::compare_on_damaged_body(at60, before, daemon::RecoveryPolicyConfig{}, 0.02) < 0;
+    }
+    if (args.has("json")) {
+      const auto opt = [](double v, bool known) { return known ? nlohmann::json(v) : nlohmann::json(nullptr); };
+      const nlohmann::json j = {{"fault", row.fault},
+                                {"diagnosis", row.diagnosis},
+                                {"false_alarms", row.false_alarms},
+                                {"latency_ticks", opt(static_cast<double>(row.latency_ticks), row.latency_ticks >= 0)},
+                                {"first_deployment_s", opt(row.first_deploy_s, row.first_deploy_s >= 0)},
+                                {"deployments", row.deployments},
+                                {"intact_m", row.intact_m},
+                                {"before_m", row.before_m},
+                                {"before_fell", row.before_fell},
+                                {"at60_m", row.at60_m},
+                                {"at60_fell", row.at60_fell},
+                                {"after_m", row.after_m},
+                                {"after_fell", row.after_fell},
+                                {"oracle_m", nullptr},
+                                {"sim_walked_m", row.sim_walked_m},
+                                {"estimated_m", nullptr},
+                                {"worse_than_before", row.worse_than_before},
+                                {"deadline_misses", row.deadline_misses}};
+      std::printf("%s\n", j.dump().c_str());
+      std::fflush(stdout);
+      rows.push_back(row);
+      continue;
     }
     if (!row.false_alarms.empty()) std::printf("%-34s before the injection: %s\n", row.fault.c_str(), row.false_alarms.c_str());
     std::printf("%-34s diagnosed %-34s latency %6lld ticks, first deployment %6.1f s, %d deployments, "
@@ -218,6 +264,30 @@ int main(int argc, char** argv) try {
     rows.push_back(row);
   }
 
+  if (args.has("json")) {
+    const auto median = [](std::vector<double> v) {
+      if (v.empty()) return 0.0;
+      std::sort(v.begin(), v.end());
+      return v.size() % 2 ? v[v.size() / 2] : (v[v.size() / 2 - 1] + v[v.size() / 2]) / 2;
+    };
+    std::vector<double> at60, after;
+    int worse = 0;
+    for (const Row& r : rows) {
+      const double intact = std::max(std::abs(r.intact_m), 1e-9);
+      at60.push_back(r.at60_m / intact);
+      after.push_back(r.after_m / intact);
+      worse += r.worse_than_before;
+    }
+    std::printf("%s\n", nlohmann::json{{"summary", true},
+                                        {"faults", rows.size()},
+                                        {"median_at60_fraction", median(at60)},
+                                        {"median_after_fraction", median(after)},
+                                        {"worse_than_before", worse}}
+                             .dump()
+                             .c_str());
+    if (remove_work) fs::remove_all(work);
+    return 0;
+  }
   const auto frac = [](double v, double intact) {
     char b[32];
     if (std::abs(intact) < 0.05) std::snprintf(b, sizeof b, "n/a");
