@@ -80,13 +80,13 @@ evolution::Outcome Supervisor::evaluate(const evolution::Genome& genome, const m
   const std::string key = evolution::content_hash(genome) + "|" + faults.to_string();
   if (observer == nullptr) {
     std::lock_guard lock(mutex_);
-    if (auto it = outcomes_.find(key); it != outcomes_.end()) return it->second;
+    if (const auto cached = outcomes_.find(key)) return *cached;
   }
   const auto damaged = std::make_shared<const models::RobotModel>(models::apply(*model_, faults));
   auto controller = sim::make_vrm_controller(genome, evaluation_, *model_);
   const evolution::Outcome outcome = sim::run_evaluation(damaged, controller, evaluation_, observer).outcome;
   std::lock_guard lock(mutex_);
-  outcomes_[key] = outcome;
+  outcomes_.put(key, outcome);
   return outcome;
 }
 
@@ -131,16 +131,17 @@ TiltProfile Supervisor::tilt_profile(const DeployedController& controller) {
     if (f.kind != models::FaultKind::offset && f.kind != models::FaultKind::drift)
       body = body.with(models::FaultSet({f}));
   const std::string key = controller.hash + "|" + body.to_string();
-  auto cached = tilt_profiles_.find(key);
-  if (cached == tilt_profiles_.end()) {
+  std::optional<TiltProfile> cached = tilt_profiles_.find(key);
+  if (!cached) {
     auto model = body.empty() ? model_ : std::make_shared<const models::RobotModel>(models::apply(*model_, body));
-    cached = tilt_profiles_.emplace(key, simulate_tilt_profile(model, controller, detector_.config())).first;
-    const TiltProfile& t = cached->second;
+    cached = simulate_tilt_profile(model, controller, detector_.config());
+    tilt_profiles_.put(key, *cached);
+    const TiltProfile& t = *cached;
     log::debug("detector.tilt_profile", {{"genome", short_hash(controller.hash)}, {"body", body.to_string()},
                                         {"roll_foot0_rad", fixed(t.roll[0], 4)}, {"roll_foot1_rad", fixed(t.roll[1], 4)},
                                         {"pitch_foot0_rad", fixed(t.pitch[0], 4)}, {"pitch_foot1_rad", fixed(t.pitch[1], 4)}});
   }
-  return cached->second;
+  return *cached;
 }
 
 // Offsets and drifts are told from the tilt of a stance on a flat foot: judged only with

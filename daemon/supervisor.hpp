@@ -29,6 +29,7 @@
 #include <thread>
 #include <vector>
 
+#include "daemon/bounded_cache.hpp"
 #include "daemon/child_process.hpp"
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
@@ -147,7 +148,7 @@ class Supervisor {
   SupervisorCounters counters_;
   std::map<std::pair<std::string, std::string>, std::int64_t> open_events_;  // (target, kind) -> id
   std::map<std::pair<std::string, std::string>, std::int64_t> injected_events_;
-  std::map<std::string, evolution::Outcome> outcomes_;  // hash + "|" + condition
+  BoundedCache<evolution::Outcome> outcomes_{4096};      // hash + "|" + condition
   std::optional<RecoveryConfig> next_config_;           // set_recovery_config, taken by a new recovery
 
   // supervisor thread only
@@ -160,7 +161,7 @@ class Supervisor {
   bool restart_pending_ = false;
   int restarts_ = 0;
   std::string child_dir_;
-  std::map<std::string, TiltProfile> tilt_profiles_;  // genome hash | body -> its gait's
+  BoundedCache<TiltProfile> tilt_profiles_{256};  // genome hash | body -> its gait's
 
   std::mutex requests_mutex_;  // requests_: work other threads hand to the supervisor thread
   std::deque<std::function<void()>> requests_;
