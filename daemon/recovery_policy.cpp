@@ -23,6 +23,16 @@ bool should_deploy(const evolution::Outcome& candidate, const evolution::Outcome
   return compare_on_damaged_body(candidate, running, config, instant ? 0.0 : config.margin_m) > 0;
 }
 
+evolution::Outcome as_observed(const evolution::Outcome& predicted, const RobotRecord& record,
+                               const RecoveryPolicyConfig& config) {
+  if (record.robot_s < config.trial_s) return predicted;
+  evolution::Outcome o = predicted;
+  o.fell = record.falls > 0;
+  o.diverged = false;
+  if (record.measured_m) o.distance_m = *record.measured_m * config.evaluation_s / record.robot_s;
+  return o;
+}
+
 const char* to_string(TrialVerdict verdict) noexcept {
   switch (verdict) {
     case TrialVerdict::undecided: return "undecided";

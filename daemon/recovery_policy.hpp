@@ -5,6 +5,8 @@
 // the policy decides, and its tests run in milliseconds with stub outcomes.
 #pragma once
 
+#include <optional>
+
 #include "evolution/evaluator.hpp"
 
 namespace regait::daemon {
@@ -34,6 +36,21 @@ int compare_on_damaged_body(const evolution::Outcome& a, const evolution::Outcom
 // `instant`: a candidate known in advance (repertoire, archive), margin 0.
 bool should_deploy(const evolution::Outcome& candidate, const evolution::Outcome& running, bool instant,
                    const RecoveryPolicyConfig& config);
+
+// What the robot itself showed with the running genome on this body so far.
+struct RobotRecord {
+  double robot_s = 0;                 // s of robot time it has run on the body (since the diagnosis)
+  int falls = 0;                      // falls meanwhile (the loop's IMU test)
+  std::optional<double> measured_m;   // m of forward progress meanwhile, from odometry, if known
+};
+
+// The running genome's outcome on the body as the robot showed it: after trial_s of
+// robot time, whether it fell and (with odometry) how far it went replace the prediction,
+// which was made on the body as diagnosed, not on the true one. A walker predicted to
+// fall on a diagnosis that overestimates the damage, but walking on the robot, is not
+// replaced by a stander.
+evolution::Outcome as_observed(const evolution::Outcome& predicted, const RobotRecord& record,
+                               const RecoveryPolicyConfig& config);
 
 // What the robot measured after a swap, and what the genome it replaced measured before.
 struct TrialMeasurement {

@@ -155,6 +155,20 @@ void Supervisor::judge_tilt_for(const std::string& hash, const evolution::Outcom
                                           {"fell", outcome.fell ? "true" : "false"}});
 }
 
+void Supervisor::start_record() {
+  const LoopStatus s = loop_.status();
+  record_ticks_ = s.ticks;
+  record_falls_ = s.falls;
+}
+
+RobotRecord Supervisor::running_record() const {
+  const LoopStatus s = loop_.status();
+  RobotRecord r;
+  r.robot_s = static_cast<double>(s.ticks - std::min(s.ticks, record_ticks_)) / loop_.config().rate_hz;
+  r.falls = static_cast<int>(s.falls - std::min(s.falls, record_falls_));
+  return r;
+}
+
 void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason) {
   const double before = running_ ? running_outcome_.fitness : 0.0;
   const bool had = running_.has_value();
@@ -163,6 +177,7 @@ void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcom
   const std::string hash = controller->hash;
   const TiltProfile tilt = tilt_profile(*controller);
   loop_.deploy(std::move(controller));
+  start_record();
   detector_.expect_tilt(tilt);
   judge_tilt_for(hash, outcome);
   running_ = genome;
@@ -533,6 +548,7 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
     }
   }
   condition_ = condition;
+  start_record();
   {
     std::lock_guard lock(mutex_);
     counters_.condition = condition.to_string();
@@ -587,7 +603,16 @@ void Supervisor::consider(const evolution::Genome& genome, const std::string& re
   if (running_ && evolution::content_hash(genome) == evolution::content_hash(*running_)) return;
   RecoveryPolicyConfig policy;
   policy.margin_m = config_.margin;
-  if (!running_ || should_deploy(o, running_outcome_, instant, policy)) deploy(genome, o, reason);
+  // the running genome as the robot has shown it on this body, where it has had the time
+  const evolution::Outcome running = as_observed(running_outcome_, running_record(), policy);
+  if (!running_ || should_deploy(o, running, instant, policy)) {
+    deploy(genome, o, reason);
+    return;
+  }
+  log::debug("recovery.candidate_kept_out", {{"genome", short_hash(evolution::content_hash(genome))},
+                                             {"distance_m", fixed(o.distance_m)}, {"fell", o.fell ? "true" : "false"},
+                                             {"running_distance_m", fixed(running.distance_m)},
+                                             {"running_fell", running.fell ? "true" : "false"}, {"reason", reason}});
 }
 
 void Supervisor::start_child() {

@@ -128,6 +128,8 @@ class Supervisor {
   void handle_line(const std::string& line);
   void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
   void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
+  void start_record();
+  RobotRecord running_record() const;
   TiltProfile tilt_profile(const DeployedController& controller);
   void judge_tilt_for(const std::string& genome_hash, const evolution::Outcome& outcome);
   std::int64_t condition_id(const models::FaultSet& faults);
@@ -156,6 +158,8 @@ class Supervisor {
   models::FaultSet condition_;
   std::optional<evolution::Genome> running_;
   evolution::Outcome running_outcome_;
+  // the loop's tick and fall counts when the running genome began on this body: its record
+  std::uint64_t record_ticks_ = 0, record_falls_ = 0;
   std::unique_ptr<ChildProcess> child_;
   std::chrono::steady_clock::time_point recovery_started_, child_last_output_, restart_at_;
   bool restart_pending_ = false;

@@ -60,6 +60,25 @@ TEST(RecoveryPolicy, AmongStandersAndAmongFallersTheFartherWins) {
   EXPECT_TRUE(should_deploy(outcome(0.30, true), outcome(0.10, true), true, kConfig));
 }
 
+// hip_pitch_r:weak@0.3 diagnosed as a weaker servo: on the diagnosed body the walker
+// falls after 0.3 m, on the robot it walks on. The robot's record outranks the prediction.
+TEST(RecoveryPolicy, TheRobotsRecordOutranksThePredictionForTheRunningGenome) {
+  const Outcome predicted = outcome(0.3, true);
+  const Outcome stander = outcome(0.02);
+  regait::daemon::RobotRecord record{.robot_s = 5, .falls = 0, .measured_m = std::nullopt};
+  EXPECT_TRUE(should_deploy(stander, regait::daemon::as_observed(predicted, record, kConfig), true, kConfig))
+      << "too early to know: the prediction decides";
+  record.robot_s = 20;
+  EXPECT_FALSE(should_deploy(stander, regait::daemon::as_observed(predicted, record, kConfig), true, kConfig))
+      << "20 s up and walking";
+  record.measured_m = 0.8;  // 0.8 m in 20 s on the robot
+  EXPECT_NEAR(regait::daemon::as_observed(predicted, record, kConfig).distance_m, 0.8, 1e-12);
+  EXPECT_FALSE(should_deploy(outcome(0.6), regait::daemon::as_observed(predicted, record, kConfig), false, kConfig));
+  EXPECT_TRUE(should_deploy(outcome(0.9), regait::daemon::as_observed(predicted, record, kConfig), false, kConfig));
+  record.falls = 2;  // it falls on the robot: a stander that stays up is better
+  EXPECT_TRUE(should_deploy(stander, regait::daemon::as_observed(predicted, record, kConfig), true, kConfig));
+}
+
 TrialMeasurement trial(double robot_s, double measured_m, double predicted_m, double previous_rate) {
   TrialMeasurement m;
   m.robot_s = robot_s;
