@@ -16,7 +16,10 @@
 // lock or log, except when it tries to recover the HAL (a lifecycle transition).
 #pragma once
 
+#include <array>
+#include <initializer_list>
 #include <memory>
+#include <stdexcept>
 #include <string>
 
 #include "evolution/controller.hpp"
@@ -62,6 +65,32 @@ class FrameObserver {
  public:
   virtual ~FrameObserver() = default;
   virtual void observe(const hal::Frame& frame, const hal::Command& last_command) noexcept = 0;
+};
+
+// Several observers behind the tick's one (the detector and the odometry): each sees
+// every frame, in the order added. Fixed capacity, no allocation; filled before the
+// loop starts (add() is not for the tick's thread while it runs).
+class ObserverChain final : public FrameObserver {
+ public:
+  static constexpr int kCapacity = 4;
+  ObserverChain() = default;
+  // Null entries are skipped; throws std::length_error beyond kCapacity.
+  ObserverChain(std::initializer_list<FrameObserver*> observers) {
+    for (FrameObserver* o : observers) add(o);
+  }
+  void add(FrameObserver* observer) {
+    if (observer == nullptr) return;
+    if (count_ >= kCapacity) throw std::length_error("ObserverChain: more than 4 observers");
+    observers_[count_++] = observer;
+  }
+  int size() const noexcept { return count_; }
+  void observe(const hal::Frame& frame, const hal::Command& last_command) noexcept override {
+    for (int i = 0; i < count_; ++i) observers_[i]->observe(frame, last_command);
+  }
+
+ private:
+  std::array<FrameObserver*, kCapacity> observers_{};
+  int count_ = 0;
 };
 
 enum class LoopMode { starting, running, fallback, fallen, hal_error, stopped };

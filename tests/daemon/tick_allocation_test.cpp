@@ -1,6 +1,6 @@
 // The hot paths allocate nothing: the control tick (ControlTick::run with the SimHal and
-// the walker) and Detector::observe on the healthy path, counted by replacing the global
-// operator new and delete of this test binary.
+// the walker), Detector::observe on the healthy path and Odometry::observe, counted by
+// replacing the global operator new and delete of this test binary.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "daemon/control_loop.hpp"
+#include "daemon/odometry.hpp"
 #include "daemon/twin_walk.hpp"
 #include "tests/daemon/walk_harness.hpp"
 
@@ -74,6 +75,29 @@ TEST(TickAllocation, TheTickAndTheDetectorAllocateNothingWhileTheWalkerWalks) {
   EXPECT_EQ(allocated, 0) << "allocations in 20 s of ticks";
   EXPECT_EQ(freed, 0);
   EXPECT_GT(w.sim->truth().forward_m, 0.5) << "the walker walked";
+  EXPECT_TRUE(w.detector.take_events().empty()) << "the healthy path";
+}
+
+// The daemon's observers as it wires them: the detector and the odometry behind one chain.
+TEST(TickAllocation, TheOdometryAllocatesNothingBesideTheDetector) {
+  daemon_test::Walk w({}, daemon_test::Walk::Gait::walker);
+  daemon::Odometry odometry(daemon_test::elvina());
+  daemon::ObserverChain observers{&w.detector, &odometry};
+  for (int t = 0; t < 125 * 4; ++t) w.twin.tick(&observers);  // warm-up
+  long allocated = 0, freed = 0;
+  {
+    AllocationCount count;
+    for (int t = 0; t < 125 * 20; ++t) w.twin.tick(&observers);
+    // readers on another thread allocate nothing either (the API's status, the supervisor)
+    (void)odometry.status();
+    (void)odometry.progress_over(10);
+    allocated = count.allocated();
+    freed = count.freed();
+  }
+  EXPECT_EQ(allocated, 0) << "allocations in 20 s of ticks";
+  EXPECT_EQ(freed, 0);
+  EXPECT_GT(odometry.forward_m(), 0.5) << "the odometry saw the walker walk";
+  EXPECT_GT(odometry.status().stance_changes, 20u);
   EXPECT_TRUE(w.detector.take_events().empty()) << "the healthy path";
 }
 
