@@ -49,6 +49,8 @@ struct Row {
   bool before_fell = false, at60_fell = false, after_fell = false;
   std::string at60_hash;     // the genome running 60 s of wall time after the injection
   double sim_walked_m = 0;   // the SimHal's ground truth, from the injection to the end
+  double estimated_m = 0;    // the daemon's odometry over the same time
+  int reverts = 0;           // swaps undone after the robot walked them
   bool worse_than_before = false;
   std::uint64_t deadline_misses = 0;
 };
@@ -135,10 +137,12 @@ int main(int argc, char** argv) try {
       hal::SimHal* sim = backend.get();
       hal::HardwareComponent hw(std::move(backend));
       daemon::Detector detector(model);
+      daemon::Odometry odometry(model);
+      daemon::ObserverChain observers{&detector, &odometry};
       daemon::LoopConfig lc;
       lc.time_scale = scale;
       lc.realtime = false;
-      daemon::ControlLoop loop(hw, &detector, lc, sim::start_pose(*model));
+      daemon::ControlLoop loop(hw, &observers, lc, sim::start_pose(*model));
       daemon::RecoveryConfig rc;
       rc.budget_minutes = budget;
       rc.population = population;
@@ -146,6 +150,7 @@ int main(int argc, char** argv) try {
       rc.regait_binary = regait_bin;
       rc.work_dir = (dir / "recovery").string();
       daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, rc);
+      supervisor.set_odometry(&odometry);
       supervisor.deploy_intact(genome);
       loop.start();
       supervisor.start();
@@ -157,6 +162,7 @@ int main(int argc, char** argv) try {
       supervisor.inject(injected);
       const std::uint64_t inject_tick = sim->truth().ticks;
       const double walked_at_injection = sim->truth().forward_m;
+      const double estimated_at_injection = odometry.forward_m();
       const auto injected_at = Clock::now();
       const double inject_robot_s = robot_s();
       bool diagnosed = false;
@@ -188,6 +194,8 @@ int main(int argc, char** argv) try {
       row.deployments = counters.deployments - deployments_before;
       if (row.at60_hash.empty()) row.at60_hash = counters.running_genome;  // ended before 60 s
       row.sim_walked_m = sim->truth().forward_m - walked_at_injection;
+      row.estimated_m = odometry.forward_m() - estimated_at_injection;
+      row.reverts = counters.reverts;
       supervisor.stop();
       loop.stop();
       row.deadline_misses = loop.status().deadline_misses;
@@ -247,7 +255,8 @@ int main(int argc, char** argv) try {
                                 {"after_fell", row.after_fell},
                                 {"oracle_m", nullptr},
                                 {"sim_walked_m", row.sim_walked_m},
-                                {"estimated_m", nullptr},
+                                {"estimated_m", row.estimated_m},
+                                {"reverts", row.reverts},
                                 {"worse_than_before", row.worse_than_before},
                                 {"deadline_misses", row.deadline_misses}};
       std::printf("%s\n", j.dump().c_str());

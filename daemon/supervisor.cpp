@@ -159,6 +159,7 @@ void Supervisor::start_record() {
   const LoopStatus s = loop_.status();
   record_ticks_ = s.ticks;
   record_falls_ = s.falls;
+  record_forward_m_ = odometry_ ? odometry_->forward_m() : 0.0;
 }
 
 RobotRecord Supervisor::running_record() const {
@@ -166,6 +167,7 @@ RobotRecord Supervisor::running_record() const {
   RobotRecord r;
   r.robot_s = static_cast<double>(s.ticks - std::min(s.ticks, record_ticks_)) / loop_.config().rate_hz;
   r.falls = static_cast<int>(s.falls - std::min(s.falls, record_falls_));
+  if (odometry_) r.measured_m = odometry_->forward_m() - record_forward_m_;
   return r;
 }
 
@@ -358,6 +360,7 @@ void Supervisor::run() {
     try {
       run_requests();
       on_detector_events();
+      check_trial();
       poll_child();
     } catch (const std::exception& e) {
       log::error("supervisor.error", {{"what", e.what()}});
@@ -547,8 +550,12 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
       config_ = *std::exchange(next_config_, std::nullopt);
     }
   }
+  // The running genome's record on the robot is of the true body, whatever the diagnosis
+  // says: it starts again with the first diagnosis of a fault, not with each refinement.
+  if (condition_.empty()) start_record();
   condition_ = condition;
-  start_record();
+  trial_.reset();
+  rejected_.clear();
   {
     std::lock_guard lock(mutex_);
     counters_.condition = condition.to_string();
@@ -605,14 +612,58 @@ void Supervisor::consider(const evolution::Genome& genome, const std::string& re
   policy.margin_m = config_.margin;
   // the running genome as the robot has shown it on this body, where it has had the time
   const evolution::Outcome running = as_observed(running_outcome_, running_record(), policy);
+  const std::string hash = evolution::content_hash(genome);
+  if (std::find(rejected_.begin(), rejected_.end(), hash) != rejected_.end()) return;  // the robot said no
+  if (static_cast<int>(rejected_.size()) >= policy.max_trials) return;  // bounded trials on the robot
   if (!running_ || should_deploy(o, running, instant, policy)) {
+    std::optional<Trial> trial;
+    if (running_) trial = Trial{*running_, running_outcome_, running_record(), hash, o.distance_m};
     deploy(genome, o, reason);
+    trial_ = std::move(trial);
     return;
   }
   log::debug("recovery.candidate_kept_out", {{"genome", short_hash(evolution::content_hash(genome))},
                                              {"distance_m", fixed(o.distance_m)}, {"fell", o.fell ? "true" : "false"},
                                              {"running_distance_m", fixed(running.distance_m)},
                                              {"running_fell", running.fell ? "true" : "false"}, {"reason", reason}});
+}
+
+// After a recovery swap, the robot itself: once the new genome has run trial_s (or fell
+// where the one it replaced did not), its measured progress against the prediction and
+// against the replaced genome's. A swap that did worse on both is undone, and that genome
+// is not tried again on this body; after max_trials reverts the running genome stays.
+void Supervisor::check_trial() {
+  if (!trial_) return;
+  RecoveryPolicyConfig policy;
+  const RobotRecord now = running_record();
+  TrialMeasurement m;
+  m.robot_s = now.robot_s;
+  m.measured_m = now.measured_m.value_or(trial_->predicted_m * now.robot_s / policy.evaluation_s);
+  m.fell = now.falls > 0;
+  m.predicted_m = trial_->predicted_m;
+  const RobotRecord& before = trial_->replaced_record;
+  m.previous_known = before.robot_s >= policy.trial_s;
+  m.previous_fell = before.falls > 0;
+  if (m.previous_known)
+    m.previous_rate_m_s = before.measured_m ? *before.measured_m / before.robot_s
+                                            : trial_->replaced_outcome.distance_m / policy.evaluation_s;
+  const TrialVerdict verdict = judge_trial(m, policy);
+  if (verdict == TrialVerdict::undecided) return;
+  log::info("recovery.trial", {{"genome", short_hash(trial_->candidate_hash)}, {"verdict", to_string(verdict)},
+                               {"robot_s", fixed(m.robot_s, 1)}, {"measured_m", fixed(m.measured_m)},
+                               {"predicted_m", fixed(m.predicted_m * m.robot_s / policy.evaluation_s)},
+                               {"fell", m.fell ? "true" : "false"},
+                               {"previous_m_per_s", m.previous_known ? fixed(m.previous_rate_m_s, 4) : "-"}});
+  Trial trial = std::move(*trial_);
+  trial_.reset();
+  if (verdict == TrialVerdict::keep) return;
+  rejected_.push_back(trial.candidate_hash);
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.reverts;
+  }
+  deploy(trial.replaced, trial.replaced_outcome, "fault " + condition_.to_string() + ": reverted, the robot walked " +
+                                                     short_hash(trial.candidate_hash) + " worse");
 }
 
 void Supervisor::start_child() {

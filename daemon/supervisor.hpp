@@ -33,6 +33,7 @@
 #include "daemon/child_process.hpp"
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
+#include "daemon/odometry.hpp"
 #include "daemon/recovery_policy.hpp"
 #include "evolution/evaluator.hpp"
 #include "hal/fault_injector.hpp"
@@ -67,6 +68,7 @@ struct SupervisorCounters {
   int recoveries = 0;       // recover runs started (one per new body condition)
   int injections = 0;       // faults injected by hand (CLI or API)
   int manual_deployments = 0;
+  int reverts = 0;          // swaps the robot walked worse than predicted and than before: undone
   std::string condition;    // the body condition being recovered ("" intact)
   std::string running_genome;
   double running_fitness = 0;   // on that condition
@@ -106,6 +108,9 @@ class Supervisor {
   ManualDeployment deploy_by_hand(const evolution::Genome& genome, std::chrono::milliseconds timeout);
 
   SupervisorCounters counters() const;
+  // The robot's own odometry (may be null: then only falls are measured on the robot).
+  // Before start(); it must outlive the supervisor.
+  void set_odometry(const Odometry* odometry) noexcept { odometry_ = odometry; }
   // Any thread (SIGHUP reload): `next` is used from the next recovery on; a recovery
   // under way keeps the settings it started with. work_dir and regait_binary are kept.
   void set_recovery_config(const RecoveryConfig& next);
@@ -129,6 +134,7 @@ class Supervisor {
   void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
   void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
   void start_record();
+  void check_trial();
   RobotRecord running_record() const;
   TiltProfile tilt_profile(const DeployedController& controller);
   void judge_tilt_for(const std::string& genome_hash, const evolution::Outcome& outcome);
@@ -160,6 +166,18 @@ class Supervisor {
   evolution::Outcome running_outcome_;
   // the loop's tick and fall counts when the running genome began on this body: its record
   std::uint64_t record_ticks_ = 0, record_falls_ = 0;
+  double record_forward_m_ = 0;
+  // A recovery swap on trial on the robot: what it replaced, to go back to.
+  struct Trial {
+    evolution::Genome replaced;
+    evolution::Outcome replaced_outcome;
+    RobotRecord replaced_record;
+    std::string candidate_hash;
+    double predicted_m = 0;
+  };
+  std::optional<Trial> trial_;
+  std::vector<std::string> rejected_;  // genomes reverted on this body condition
+  const Odometry* odometry_ = nullptr;
   std::unique_ptr<ChildProcess> child_;
   std::chrono::steady_clock::time_point recovery_started_, child_last_output_, restart_at_;
   bool restart_pending_ = false;
