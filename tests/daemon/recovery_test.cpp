@@ -176,7 +176,9 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
     ++recovery_deployments;
     const auto g = evolution::parse_genome(archive.genome(d.genome_hash).text);
     const auto o = supervisor.evaluate(g, condition);
-    EXPECT_TRUE(daemon::should_deploy(o, replaced, d.reason.find("archived") != std::string::npos, policy))
+    // a revert goes back to the genome a swap replaced, after the robot walked the swap worse
+    const bool revert = d.reason.find("reverted") != std::string::npos;
+    EXPECT_TRUE(revert || daemon::should_deploy(o, replaced, d.reason.find("archived") != std::string::npos, policy))
         << d.reason << ": distance " << replaced.distance_m << " m (fell " << replaced.fell << ") -> " << o.distance_m
         << " m (fell " << o.fell << ")";
     std::cerr << "deployment " << d.genome_hash.substr(0, 12) << " (" << d.reason << "): distance on "
