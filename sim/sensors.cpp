@@ -170,8 +170,7 @@ std::array<double, 4> SimState::channel_values(int channel) const noexcept {
   return v;
 }
 
-void SimState::set_condition(models::FaultSet injected) {
-  models::BodyCondition next = models::body_condition(*model_, injected);  // throws if it does not fit
+void SimState::enter_condition(const models::BodyCondition& next) noexcept {
   // Sensors dying now freeze at what they read this tick, under the old condition.
   for (std::size_t c = 0; c < channels_.size(); ++c) {
     if (next.channels[c].dead && !condition_.channels[c].dead) frozen_[c] = channel_values(static_cast<int>(c));
@@ -187,9 +186,18 @@ void SimState::set_condition(models::FaultSet injected) {
     const models::Joint& j = model_->joints[k];
     lock_angle_[k] = std::isnan(c.locked_units) ? joint_angle(k) : std::clamp(j.angle_of(c.locked_units), j.lo, j.hi);
   }
-  condition_ = std::move(next);
-  injected_ = std::move(injected);
 }
+
+void SimState::apply_condition(models::FaultSet& injected, models::BodyCondition& condition) noexcept {
+  enter_condition(condition);
+  std::swap(condition_, condition);
+  std::swap(injected_, injected);
+}
+
+void SimState::set_condition(models::FaultSet injected) {
+  models::BodyCondition next = models::body_condition(*model_, injected);  // throws if it does not fit
+  apply_condition(injected, next);
+}  // the old condition and set go with `next` and `injected`
 
 void SimState::inject_faults(const models::FaultSet& faults) { set_condition(injected_.with(faults)); }
 

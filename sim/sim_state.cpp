@@ -116,6 +116,7 @@ SimState::SimState(std::shared_ptr<const models::RobotModel> model) : model_(std
 
   // The body condition first: faults decide the start angles and torque limits.
   condition_ = models::body_condition(*model_);
+  base_condition_ = condition_;
   channels_ = models::sensor_channels(*model_);
   frozen_.assign(channels_.size(), {});
   for (std::size_t c = 0; c < channels_.size(); ++c) {
@@ -142,8 +143,9 @@ SimState::SimState(std::shared_ptr<const models::RobotModel> model) : model_(std
   build_scene();
   place_start_pose();
   for (int k = 0; k < kJointCount; ++k) {
-    lock_angle_[k] = start_angle(k);
-    servo_goal_[k] = start_angle(k);
+    start_angle_[k] = start_angle(k);
+    lock_angle_[k] = start_angle_[k];
+    servo_goal_[k] = start_angle_[k];
   }
   // Channels dead from the start read their start value for ever.
   for (std::size_t c = 0; c < channels_.size(); ++c) {
@@ -303,13 +305,52 @@ void SimState::place_start_pose() {
     visit(bodies[i].shape);
     for (const auto& g : bodies[i].extra_geoms) visit(g);
   }
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d p = pos[i] - Eigen::Vector3d(0, 0, min_z);
+  for (std::size_t i = 0; i < n; ++i) pos[i].z() -= min_z;
+  start_position_ = std::move(pos);
+  start_rotation_ = std::move(rot);
+  apply_start_pose();
+}
+
+// The bodies at the start pose, at rest.
+void SimState::apply_start_pose() noexcept {
+  for (std::size_t i = 0; i < bodies_.size(); ++i) {
+    const Eigen::Vector3d& p = start_position_[i];
     dBodySetPosition(bodies_[i], p.x(), p.y(), p.z());
     dMatrix3 r;
-    to_ode(rot[i], r);
+    to_ode(start_rotation_[i], r);
     dBodySetRotation(bodies_[i], r);
+    dBodySetLinearVel(bodies_[i], 0, 0, 0);
+    dBodySetAngularVel(bodies_[i], 0, 0, 0);
+    dBodySetForce(bodies_[i], 0, 0, 0);
+    dBodySetTorque(bodies_[i], 0, 0, 0);
   }
+}
+
+void SimState::restart() noexcept {
+  dJointGroupEmpty(contacts_);
+  apply_start_pose();
+  std::fill(foot_contact_.begin(), foot_contact_.end(), 0);
+  for (std::size_t k = 0; k < joints_.size(); ++k) {
+    feedback_[k] = dJointFeedback{};
+    dJointSetHingeParam(joints_[k], dParamFMax, 0);
+    dJointSetHingeParam(joints_[k], dParamVel, 0);
+    fmax_[k] = 0;
+  }
+  tick_ = 0;
+  diverged_ = false;
+  imu_velocity_.setZero();
+  imu_last_velocity_.setZero();
+  lock_angle_ = start_angle_;
+  servo_goal_ = start_angle_;
+  // As a new SimState: the model's dead sensors read their start value (as they have
+  // all along: no condition revives them), the others nothing until they die; then
+  // the injected faults appear as inject_faults makes them appear on a new SimState,
+  // from the model's own condition.
+  for (std::size_t c = 0; c < channels_.size(); ++c)
+    if (!base_condition_.channels[c].dead) frozen_[c] = {};
+  std::swap(condition_, base_condition_);
+  enter_condition(base_condition_);
+  std::swap(condition_, base_condition_);
 }
 
 void SimState::collide() noexcept {

@@ -79,8 +79,7 @@ class SimState {
   // ---- servos: true state (the simulator's view) ----
   double servo_temperature(int joint) const noexcept { return thermal_[joint].temperature_c; }  // °C
   bool servo_shut_down(int joint) const noexcept { return thermal_[joint].shut_down; }
-  // The servos' thermal state, to carry over to a new world of the same robot (a robot
-  // stood up again keeps its servos' heat: hal::SimHal).
+  // The servos' thermal state, to carry over to a new world of the same robot.
   const std::array<ServoThermal, kJointCount>& servo_thermal() const noexcept { return thermal_; }
   void set_servo_thermal(const std::array<ServoThermal, kJointCount>& thermal) noexcept { thermal_ = thermal; }
   // Servo units the joint is off its command by: offset fault plus thermal drift.
@@ -111,16 +110,37 @@ class SimState {
   models::FaultSet active_faults() const { return model_->faults.with(injected_); }
   const models::BodyCondition& condition() const noexcept { return condition_; }
 
+  // ---- the same on a tick, prepared beforehand (hal::SimHal) ----
+  // `injected` becomes the injected set and `condition` the condition, as inject_faults
+  // and clear_faults do it (dying sensors freeze at this tick's reading, newly locked
+  // joints lock), without allocating or freeing: the two are swapped with the old ones,
+  // which the caller frees off the tick. `condition` must be
+  // models::body_condition(model(), injected) (so `injected` fits the model).
+  void apply_condition(models::FaultSet& injected, models::BodyCondition& condition) noexcept;
+
+  // ---- starting again: a robot stood up (hal::SimHal) ----
+  // Back to the state of a new SimState of this model given this one's injected faults
+  // (inject_faults) and servo heat (set_servo_thermal): the bodies at rest at the start
+  // pose, no contacts, tick 0, the servos driving to the start pose, sensors dead by an
+  // injected fault frozen anew at the start pose, joints locked by one where they lock
+  // there; the servos' heat is kept. The same readings and steps follow as from the new
+  // SimState, bit for bit (tests/sim/restart_test.cpp). Allocates nothing: the start
+  // pose is computed at construction (it depends on the model's own faults only).
+  void restart() noexcept;
+
  private:
   void build_bodies();
   void build_joints();
   void place_start_pose();
+  void apply_start_pose() noexcept;
   void collide() noexcept;
   void drive_servos(const ServoTargets& targets) noexcept;
   bool finite_and_bounded() const noexcept;
   void build_scene();
   void update_servos() noexcept;
   void set_condition(models::FaultSet injected);
+  // What entering `next` does from condition_: dying sensors freeze, newly locked joints lock.
+  void enter_condition(const models::BodyCondition& next) noexcept;
   double noise(int channel, int component) const noexcept;
   // The channel's reading now, as up to 4 numbers (for freezing a dying sensor).
   std::array<double, 4> channel_values(int channel) const noexcept;
@@ -140,9 +160,15 @@ class SimState {
   int tick_ = 0;
   bool diverged_ = false;
 
+  // the start pose (place_start_pose), for restart()
+  std::vector<Eigen::Vector3d> start_position_;  // per body, m
+  std::vector<Eigen::Matrix3d> start_rotation_;  // per body
+  std::array<double, kJointCount> start_angle_{};  // rad, of the model's own condition
+
   // servos
   models::FaultSet injected_;
   models::BodyCondition condition_;
+  models::BodyCondition base_condition_;  // the model's own faults only
   std::array<ServoThermal, kJointCount> thermal_{};
   std::array<ThermalConstants, kJointCount> thermal_k_{};
   std::array<double, kJointCount> lock_angle_{};    // rad, of locked joints
