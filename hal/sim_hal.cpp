@@ -31,6 +31,8 @@ bool SimHal::on_activate() {
   sequence_ = 0;
   ticks_ = 0;
   std::lock_guard lock(faults_mutex_);
+  applied_ = {};  // a new world has none
+  change_ = prepare(wanted_);
   faults_changed_ = !wanted_.empty();
   return true;
 }
@@ -47,21 +49,28 @@ bool SimHal::on_error() {
 
 void SimHal::inject(const models::FaultSet& faults) {
   std::lock_guard lock(faults_mutex_);
-  const models::FaultSet next = wanted_.with(faults);
+  models::FaultSet next = wanted_.with(faults);
   models::validate_faults(*model_, next);
-  wanted_ = next;
+  FaultChange change = prepare(next);
+  wanted_ = std::move(next);
+  change_ = std::move(change);  // frees what the tick handed back
   faults_changed_ = true;
 }
 
 void SimHal::clear(const models::FaultSet& faults) {
   std::lock_guard lock(faults_mutex_);
-  wanted_ = wanted_.without(faults);
+  models::FaultSet next = wanted_.without(faults);
+  FaultChange change = prepare(next);
+  wanted_ = std::move(next);
+  change_ = std::move(change);
   faults_changed_ = true;
 }
 
 void SimHal::clear_all() {
   std::lock_guard lock(faults_mutex_);
+  FaultChange change = prepare({});
   wanted_ = {};
+  change_ = std::move(change);
   faults_changed_ = true;
 }
 
@@ -82,34 +91,53 @@ SimTruth SimHal::truth() const {
   return t;
 }
 
+// From the state's faults to `wanted`, in the steps of SimState::clear_faults then
+// inject_faults: the faults no longer wanted go, then the new ones come (a sensor dying
+// in the second step freezes at its reading without the faults of the first). A fault
+// whose parameters changed keeps its old ones (clear it, let a tick pass, inject it
+// again). A step that changes nothing is left out. Allocates: never on the tick.
+SimHal::FaultChange SimHal::prepare(const models::FaultSet& wanted) const {
+  FaultChange change;
+  change.applied = applied_;
+  try {
+    models::FaultSet kept = applied_.without(applied_.without(wanted));
+    if (kept != applied_) {
+      change.steps[change.count].condition = models::body_condition(*model_, kept);
+      change.steps[change.count].injected = kept;
+      change.applied = kept;
+      ++change.count;
+    }
+    models::FaultSet all = kept.with(wanted.without(kept));
+    if (all != kept) {
+      change.steps[change.count].condition = models::body_condition(*model_, all);
+      change.steps[change.count].injected = all;
+      change.applied = std::move(all);
+      ++change.count;
+    }
+  } catch (const models::FaultError&) {
+    // validated by inject(); the steps that fit are taken
+  }
+  return change;
+}
+
 // On the tick, between two steps. The lock is only tried: if another thread holds it,
-// the change waits for the next tick. Changing the fault set allocates, as the hardware
-// breaking costs the hardware, not the daemon's tick.
+// the change waits for the next tick. Nothing is allocated or freed here: the prepared
+// sets and conditions are swapped with the state's.
 void SimHal::apply_pending_faults() noexcept {
   std::unique_lock lock(faults_mutex_, std::try_to_lock);
   if (!lock.owns_lock() || !faults_changed_) return;
-  try {
-    state_->clear_faults(state_->injected_faults().without(wanted_));
-    state_->inject_faults(wanted_.without(state_->injected_faults()));
-    faults_changed_ = false;
-  } catch (...) {
-    // validated by inject(); a parameter change of a fault already present is applied
-    // by clearing it first next time
-    faults_changed_ = false;
-  }
+  for (int s = 0; s < change_.count; ++s)
+    state_->apply_condition(change_.steps[s].injected, change_.steps[s].condition);
+  if (change_.count > 0) std::swap(applied_, change_.applied);
+  change_.count = 0;
+  faults_changed_ = false;
 }
 
+// On the tick: the same world back at the start pose, faults and heat kept.
 void SimHal::stand_up() noexcept {
-  try {
-    forward_before_m_ += -(state_->body_position(model_->torso_body).y() - torso_y_start_);
-    const models::FaultSet injected = state_->injected_faults();
-    const auto thermal = state_->servo_thermal();  // standing up does not cool the servos
-    state_ = std::make_unique<sim::SimState>(model_);
-    state_->set_servo_thermal(thermal);
-    state_->inject_faults(injected);
-    torso_y_start_ = state_->body_position(model_->torso_body).y();
-  } catch (...) {
-  }
+  forward_before_m_ += -(state_->body_position(model_->torso_body).y() - torso_y_start_);
+  state_->restart();
+  torso_y_start_ = state_->body_position(model_->torso_body).y();
   fallen_ticks_ = 0;
 }
 

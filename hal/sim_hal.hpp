@@ -10,8 +10,14 @@
 // between two ticks. Nothing in a Frame says which faults are active: the daemon has
 // to detect them from the readings, as on hardware. The ground truth (injected faults,
 // distance walked) is available to tests and the summary line through truth().
+//
+// read() and write() allocate and free nothing, also on the tick a fault change takes
+// effect (inject/clear prepare the new body condition on their own thread; the tick
+// swaps it in) and on a stand-up (the world is put back at the start pose in place:
+// sim::SimState::restart). tests/hal/sim_hal_allocation_test.cpp counts it.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <memory>
 #include <mutex>
@@ -21,6 +27,7 @@
 #include "hal/backend.hpp"
 #include "hal/fault_injector.hpp"
 #include "models/fault_set.hpp"
+#include "models/faults.hpp"
 #include "models/robot_model.hpp"
 
 namespace regait::sim {
@@ -67,6 +74,20 @@ class SimHal final : public Backend, public FaultInjector {
   const models::RobotModel& model() const noexcept { return *model_; }
 
  private:
+  // A fault change made ready off the tick: the injected sets the state is to go
+  // through, each with its body condition, and the set it ends with (a copy for
+  // applied_). After the tick has taken it, it holds what the state had before, freed
+  // when the next change replaces it (on the injecting thread).
+  struct FaultChange {
+    struct Step {
+      models::FaultSet injected;
+      models::BodyCondition condition;
+    };
+    std::array<Step, 2> steps;
+    int count = 0;
+    models::FaultSet applied;
+  };
+  FaultChange prepare(const models::FaultSet& wanted) const;  // guarded
   void apply_pending_faults() noexcept;
   void stand_up() noexcept;
 
@@ -82,6 +103,8 @@ class SimHal final : public Backend, public FaultInjector {
 
   mutable std::mutex faults_mutex_;         // never waited for on the tick (try_lock)
   models::FaultSet wanted_;                 // guarded: what inject/clear asked for
+  models::FaultSet applied_;                // guarded: the faults the state has (the tick sets it)
+  FaultChange change_;                      // guarded: from applied_ to wanted_
   bool faults_changed_ = false;             // guarded
   std::atomic<double> forward_m_{0.0};
   std::atomic<int> falls_{0};
