@@ -27,3 +27,9 @@ target_compile_definitions(tick_jitter PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOUR
 add_executable(recovery_matrix recovery_matrix.cpp)
 target_link_libraries(recovery_matrix PRIVATE regait_cli)
 target_compile_definitions(recovery_matrix PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# The SimHal tick when faults change and at a stand-up, against a normal tick (issue 13;
+# a plain program: `fault_ticks [--changes N] [--standups N]`).
+add_executable(fault_ticks fault_ticks.cpp)
+target_link_libraries(fault_ticks PRIVATE regait_cli regait_hal)
+target_compile_definitions(fault_ticks PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
