@@ -6,6 +6,7 @@ function(regait_add_test path)
   string(REPLACE "/" "_" target "test_${path}")
   add_executable(${target} ${CMAKE_CURRENT_FUNCTION_LIST_DIR}/${path}_test.cpp)
   target_link_libraries(${target} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})  # "tests/common/..."
   target_compile_definitions(${target} PRIVATE REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   set(properties TIMEOUT 600)
   if(REGAIT_SANITIZE STREQUAL "thread")
