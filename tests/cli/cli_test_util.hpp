@@ -1,16 +1,17 @@
-// Running the regait binary from tests: real child processes, real files.
+// Running the regait binary from tests: real child processes (each owned by a guard, each
+// with a timeout), real files.
 #pragma once
 
-#include <sys/wait.h>
 #include <unistd.h>
 
-#include <array>
-#include <cstdio>
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+
+#include "tests/common/child_guard.hpp"
 
 namespace cli_test {
 
@@ -41,25 +42,16 @@ inline void isolate_default_archive() {
   (void)done;
 }
 
-// Runs the regait binary with `args` (a shell-quoted string), capturing both streams.
-inline Result regait(const std::string& args) {
+// How long one command may take (the slowest here is a short evolution, seconds on a
+// loaded machine): one that runs longer is killed, with its process group, and fails.
+constexpr std::chrono::seconds kCommandTimeout{120};
+
+// Runs the regait binary with `args` (a shell-quoted string), capturing both streams,
+// through a ChildGuard (tests/common/child_guard.hpp).
+inline Result regait(const std::string& args, std::chrono::seconds timeout = kCommandTimeout) {
   isolate_default_archive();
-  const fs::path err_file =
-      fs::temp_directory_path() / ("regait-cli-test-" + std::to_string(::getpid()) + ".err");
-  const std::string command = std::string(REGAIT_BINARY) + " " + args + " 2>" + err_file.string();
-  Result r;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  std::array<char, 4096> buffer{};
-  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe))
-    r.out.append(buffer.data(), n);
-  const int raw = ::pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  std::ifstream err(err_file);
-  std::stringstream text;
-  text << err.rdbuf();
-  r.err = text.str();
-  fs::remove(err_file);
-  return r;
+  const auto r = test_support::run_shell("exec " + std::string(REGAIT_BINARY) + " " + args, timeout);
+  return {r.status, r.out, r.err};
 }
 
 inline std::string read(const fs::path& path) {

@@ -199,7 +199,8 @@ TEST(DaemonBinary, NotifiesReadyWatchdogAndStoppingToNotifySocket) {
                                     {{"NOTIFY_SOCKET", systemd.name()}, {"WATCHDOG_USEC", "400000"},
                                      {"WATCHDOG_PID", "$PID"}});
   std::vector<std::string> messages;
-  while (true) {
+  const auto deadline = test_support::Clock::now() + 60s;  // --run-for 3, and the start-up under load
+  while (test_support::Clock::now() < deadline) {
     const auto m = systemd.receive(20000);
     if (!m) break;
     messages.push_back(*m);

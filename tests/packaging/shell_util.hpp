@@ -1,14 +1,13 @@
 // Shell commands and files for the packaging tests (systemd-analyze, cmake --install).
 #pragma once
 
-#include <sys/wait.h>
-
-#include <array>
-#include <cstdio>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+
+#include "tests/common/child_guard.hpp"
 
 namespace packaging_test {
 
@@ -17,15 +16,12 @@ struct ShellResult {
   std::string output;  // stdout and stderr
 };
 
-// Runs `command` with /bin/sh, both streams captured; status -1 if killed by a signal.
-inline ShellResult run(const std::string& command) {
-  ShellResult r;
-  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-  std::array<char, 4096> buffer{};
-  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe)) r.output.append(buffer.data(), n);
-  const int raw = ::pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return r;
+// Runs `command` with /bin/sh, both streams captured, through a ChildGuard
+// (tests/common/child_guard.hpp): killed with its process group after `timeout`; status -1
+// if killed by a signal or timed out.
+inline ShellResult run(const std::string& command, std::chrono::seconds timeout = std::chrono::seconds(120)) {
+  const auto r = test_support::run_shell(command, timeout, true);
+  return {r.status, r.out + r.err};  // err: only the guard's note of a timeout
 }
 
 inline std::string read(const std::filesystem::path& p) {

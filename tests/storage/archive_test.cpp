@@ -10,6 +10,7 @@
 
 #include "sqlite_raw.hpp"
 #include "storage_test_util.hpp"
+#include "tests/common/child_guard.hpp"
 
 namespace regait::storage {
 namespace {
@@ -356,9 +357,7 @@ TEST_F(ArchiveTest, ReadOnlyArchiveRefusesWritesButAnswersQueries) {
 
 TEST_F(ArchiveTest, AForkChildMayNotUseTheParentsArchiveButMayOpenItsOwn) {
   archive.put_genome(genome_of(1));
-  const pid_t child = ::fork();
-  ASSERT_GE(child, 0);
-  if (child == 0) {
+  test_support::ChildGuard child([&] {
     int code = 0;
     try {
       archive.genome(hash_of(1));
@@ -373,12 +372,12 @@ TEST_F(ArchiveTest, AForkChildMayNotUseTheParentsArchiveButMayOpenItsOwn) {
     } catch (...) {
       code = 4;
     }
-    ::_exit(code);
-  }
-  int status = 0;
-  ASSERT_EQ(::waitpid(child, &status, 0), child);
-  ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 0);
+    return code;
+  });
+  const auto status = child.wait(std::chrono::seconds(60));
+  ASSERT_TRUE(status) << "the child hangs";
+  ASSERT_TRUE(WIFEXITED(*status));
+  EXPECT_EQ(WEXITSTATUS(*status), 0);
   EXPECT_EQ(archive.genome(hash_of(2)).hash, hash_of(2));  // the parent's archive still works
 }
 

@@ -2,7 +2,8 @@
 // archive through the library until it is killed or done.
 //
 //   archive_writer_child crash  DB         transactions of k (genome, evaluation, stats)
-//                                          triples, k = 1, 2, 3, 4, 1, ..., forever
+//                                          triples, k = 1, 2, 3, 4, 1, ..., until killed
+//                                          (exit 3 if not killed within a minute)
 //   archive_writer_child evolve DB N ROWS  an evolution run of N tournaments through a
 //                                          BatchWriter of ROWS rows, then 'finished'
 //
@@ -39,7 +40,10 @@ int crash_loop(const std::string& path) {
   std::printf("run %lld\n", static_cast<long long>(run));
   std::fflush(stdout);
   long long i = 0;
-  for (int transaction = 0;; ++transaction) {
+  // The test kills it within 25 ms of "writing"; should nobody (its guard kills it, and it
+  // dies with the test, PR_SET_PDEATHSIG), it gives up after a minute rather than write forever.
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(1);
+  for (int transaction = 0; std::chrono::steady_clock::now() < give_up; ++transaction) {
     Batch batch;
     const int triples = 1 + transaction % 4;
     for (int k = 0; k < triples; ++k, ++i) {
@@ -55,6 +59,8 @@ int crash_loop(const std::string& path) {
       std::fflush(stdout);
     }
   }
+  std::fprintf(stderr, "archive_writer_child: crash: not killed within a minute\n");
+  return 3;
 }
 
 int evolve(const std::string& path, long long tournaments, std::size_t rows) {

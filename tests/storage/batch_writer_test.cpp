@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "storage_test_util.hpp"
+#include "tests/common/child_guard.hpp"
 
 namespace regait::storage {
 namespace {
@@ -21,12 +22,7 @@ using namespace std::chrono_literals;
 
 template <typename Predicate>
 bool eventually(Predicate&& predicate, std::chrono::milliseconds limit = 5000ms) {
-  const auto deadline = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (predicate()) return true;
-    std::this_thread::sleep_for(2ms);
-  }
-  return predicate();
+  return test_support::wait_until(std::forward<Predicate>(predicate), limit, 2ms);
 }
 
 class BatchWriterTest : public ::testing::Test {
@@ -140,10 +136,8 @@ TEST_F(BatchWriterTest, ManyProducersKeepEveryRow) {
 TEST_F(BatchWriterTest, AForkChildIsRefusedAndItsDestructorDoesNotHang) {
   std::optional<BatchWriter> writer(std::in_place, archive, BatchWriter::Options{100000, 1h});
   writer->add_genome(genome_of(1));
-  const pid_t child = ::fork();
-  ASSERT_GE(child, 0);
-  if (child == 0) {
-    ::alarm(5);  // a hang is a failure, not a stuck test
+  test_support::ChildGuard child([&] {
+    ::alarm(5);  // a hang is a failure (SIGALRM), not a stuck test
     int code = 0;
     try {
       writer->add_genome(genome_of(2));
@@ -152,12 +146,12 @@ TEST_F(BatchWriterTest, AForkChildIsRefusedAndItsDestructorDoesNotHang) {
       if (e.kind() != Kind::forked) code = 2;
     }
     writer.reset();  // must neither write the parent's rows nor join a missing thread
-    ::_exit(code);
-  }
-  int status = 0;
-  ASSERT_EQ(::waitpid(child, &status, 0), child);
-  ASSERT_TRUE(WIFEXITED(status)) << "child killed by signal " << WTERMSIG(status);
-  EXPECT_EQ(WEXITSTATUS(status), 0);
+    return code;
+  });
+  const auto status = child.wait(30s);
+  ASSERT_TRUE(status) << "the child hangs";
+  ASSERT_TRUE(WIFEXITED(*status)) << "child killed by signal " << WTERMSIG(*status);
+  EXPECT_EQ(WEXITSTATUS(*status), 0);
   EXPECT_EQ(archive.counts().genomes, 0);  // the child wrote nothing
   writer->close();
   EXPECT_EQ(archive.counts().genomes, 1);

@@ -6,12 +6,14 @@
 
 #include <csignal>
 
-#include "child_process.hpp"
 #include "storage/archive.hpp"
 #include "storage_test_util.hpp"
+#include "tests/common/child_guard.hpp"
 
 namespace regait::storage {
 namespace {
+
+using namespace std::chrono_literals;
 
 constexpr long long kTournaments = 3000;
 
@@ -19,10 +21,15 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
   testing::TempDir dir;
   const std::string path = dir.file("shared.db");
   { Archive create(path); }  // so the writers race on writes, not on creating the schema
-  auto first = testing::spawn({REGAIT_ARCHIVE_WRITER, "evolve", path, std::to_string(kTournaments), "64"});
-  auto second = testing::spawn({REGAIT_ARCHIVE_WRITER, "evolve", path, std::to_string(kTournaments), "200"});
-  ASSERT_EQ(first.read_line(10000).rfind("run ", 0), 0u);
-  ASSERT_EQ(second.read_line(10000).rfind("run ", 0), 0u);
+  const auto writer = [&](const char* rows) {
+    return test_support::Spawn{{REGAIT_ARCHIVE_WRITER, "evolve", path, std::to_string(kTournaments), rows},
+                               {},
+                               test_support::Output::pipe(),
+                               test_support::Output::pipe()};
+  };
+  test_support::ChildGuard first(writer("64")), second(writer("200"));
+  ASSERT_EQ(first.read_line(30s).value_or("").rfind("run ", 0), 0u) << first.err();
+  ASSERT_EQ(second.read_line(30s).value_or("").rfind("run ", 0), 0u) << second.err();
 
   Archive reader(path);
   EXPECT_EQ(reader.crashed_runs_marked(), 0);  // live writers' runs are left alone
@@ -30,16 +37,9 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
   ArchiveCounts last;
   double last_best = -1.0;
   int snapshots = 0, partial_snapshots = 0;  // partial: taken while the writers wrote
-  int statuses[2] = {-1, -1};
-  // Reaps a finished writer into `status` (-1 while it runs).
-  auto running = [](testing::Child& child, int& status) {
-    if (status != -1) return false;
-    int reaped = 0;
-    if (::waitpid(child.pid, &reaped, WNOHANG) == 0) return true;
-    status = reaped;
-    return false;
-  };
-  while (true) {
+  // the writers take seconds (minutes under the sanitizers); the deadline is the test's
+  const auto deadline = test_support::Clock::now() + 300s;
+  while (test_support::Clock::now() < deadline) {
     const ArchiveCounts now = reader.counts();
     // A genome and its evaluation are queued by one call, so land in one batch.
     EXPECT_EQ(now.genomes, now.evaluations);
@@ -59,14 +59,14 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
     last = now;
     ++snapshots;
     partial_snapshots += now.evaluations > 0 && now.evaluations < 2 * kTournaments;
-    const bool first_running = running(first, statuses[0]);
-    const bool second_running = running(second, statuses[1]);
+    const bool first_running = first.running();
+    const bool second_running = second.running();
     if (!first_running && !second_running) break;
   }
-  ::close(first.out);
-  ::close(second.out);
-  for (const int status : statuses) {
-    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "a writer failed: status " << status;
+  for (test_support::ChildGuard* child : {&first, &second}) {
+    const auto status = child->try_reap();
+    ASSERT_TRUE(status) << "a writer still runs after 300 s";
+    EXPECT_EQ(test_support::exit_code(*status), 0) << "a writer failed: status " << *status << "; " << child->err();
   }
   const auto runs = reader.runs();
   ASSERT_EQ(runs.size(), 2u);

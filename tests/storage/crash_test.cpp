@@ -7,13 +7,15 @@
 #include <random>
 #include <set>
 
-#include "child_process.hpp"
 #include "sqlite_raw.hpp"
 #include "storage/archive.hpp"
 #include "storage_test_util.hpp"
+#include "tests/common/child_guard.hpp"
 
 namespace regait::storage {
 namespace {
+
+using namespace std::chrono_literals;
 
 constexpr int kKills = 60;
 
@@ -33,20 +35,22 @@ TEST(CrashSafety, SigkillAtRandomMomentsLosesNoIntegrityAndNoHalfTransaction) {
   int marked_total = 0;
   int killed_while_writing = 0;
   for (int kill = 0; kill < kKills; ++kill) {
-    auto child = testing::spawn({REGAIT_ARCHIVE_WRITER, "crash", path});
+    // the guard kills the writer (an endless loop) if an ASSERT below returns first
+    test_support::ChildGuard child({{REGAIT_ARCHIVE_WRITER, "crash", path}, {}, test_support::Output::pipe(),
+                                    test_support::Output::pipe()});
     long long run = 0;
     // Most kills land while transactions are being written; every fifth at any moment
     // (while opening, migrating, starting the run).
     if (kill % 5 != 0) {
-      const std::string line = child.read_line(10000);
-      ASSERT_EQ(line.rfind("run ", 0), 0u) << "child said '" << line << "'";
+      const std::string line = child.read_line(30s).value_or("");
+      ASSERT_EQ(line.rfind("run ", 0), 0u) << "child said '" << line << "'; stderr: " << child.err();
       run = std::stoll(line.substr(4));
-      ASSERT_EQ(child.read_line(10000), "writing");  // then kill at a random moment of writing
+      // then kill at a random moment of writing
+      ASSERT_EQ(child.read_line(30s).value_or(""), "writing") << child.err();
     }
     ::usleep(std::uniform_int_distribution<int>(0, 25000)(random));
-    ::kill(child.pid, SIGKILL);
-    const int status = child.wait();
-    ASSERT_TRUE(WIFSIGNALED(status)) << "the writer exited by itself: status " << status;
+    const int status = child.kill();
+    ASSERT_TRUE(WIFSIGNALED(status)) << "the writer exited by itself: status " << status << "; stderr: " << child.err();
 
     Archive archive(path);  // the next open: recovers the WAL and marks the dead run
     marked_total += archive.crashed_runs_marked();

@@ -3,11 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
-#include <sys/wait.h>
 #include <unistd.h>
+
+#include "tests/common/child_guard.hpp"
 
 namespace regait::storage {
 namespace {
+
+using namespace std::chrono_literals;
 
 TEST(ProcessMarker, ThisProcessIsAliveWithItsMarker) {
   const auto marker = process_start_marker(::getpid());
@@ -25,21 +28,19 @@ TEST(ProcessMarker, AnotherStartTimeOrBootIsAnotherProcess) {
 }
 
 TEST(ProcessMarker, DeadAndZombieChildrenAreDead) {
-  const pid_t child = ::fork();
-  ASSERT_GE(child, 0);
-  if (child == 0) {
+  // a child that waits forever: its guard kills it if an ASSERT below returns first
+  test_support::ChildGuard guard([] {
     ::pause();
-    ::_exit(0);
-  }
+    return 0;
+  });
+  const pid_t child = guard.pid();
   const auto marker = process_start_marker(child);
   ASSERT_TRUE(marker.has_value());
   EXPECT_TRUE(process_may_be_alive(child, marker));
-  ::kill(child, SIGKILL);
+  guard.signal(SIGKILL);
   // Not reaped yet: a zombie, which will never write again.
-  for (int i = 0; i < 200 && process_may_be_alive(child, marker); ++i) ::usleep(5000);
-  EXPECT_FALSE(process_may_be_alive(child, marker));
-  int status = 0;
-  ::waitpid(child, &status, 0);
+  EXPECT_TRUE(test_support::wait_until([&] { return !process_may_be_alive(child, marker); }, 5s, 5ms));
+  ASSERT_TRUE(guard.wait(10s));
   EXPECT_FALSE(process_may_be_alive(child, marker));
   EXPECT_FALSE(process_may_be_alive(0, std::nullopt));
 }

@@ -21,10 +21,11 @@ class Api : public ::testing::Test {
     dir_ = new fs::path(scratch("api"));
     // An archive with a run, its statistics and its genomes, from the real evolve command.
     std::ofstream(*dir_ / "small.json") << R"({"evolution": {"population_size": 16}, "evaluation": {"ticks": 250}})";
-    const std::string evolve = std::string(REGAIT_BINARY) + " evolve --config " + (*dir_ / "small.json").string() +
-                               " --seed 3 --tournaments 20 --out " + (*dir_ / "evolve").string() + " --archive " +
-                               (*dir_ / "archive.db").string() + " >/dev/null 2>&1";
-    ASSERT_EQ(std::system(evolve.c_str()), 0) << evolve;
+    const auto evolve = test_support::run({{REGAIT_BINARY, "evolve", "--quiet", "--config", (*dir_ / "small.json").string(),
+                                            "--seed", "3", "--tournaments", "20", "--out", (*dir_ / "evolve").string(),
+                                            "--archive", (*dir_ / "archive.db").string()}},
+                                          120s);
+    ASSERT_EQ(evolve.status, 0) << evolve.err;
     json config = test_config(*dir_, 1.0);
     config["api"]["body_limit_bytes"] = 1024;
     config["api"]["request_timeout_s"] = 1.0;

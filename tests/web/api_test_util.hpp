@@ -1,10 +1,9 @@
 // The REST API tests' tools: a `regait daemon` child with its API on a free port, and a
-// small synchronous HTTP client (Boost.Beast) on loopback.
+// small HTTP client (Boost.Beast) on loopback, each request within a timeout.
 #pragma once
 
-#include <fcntl.h>
 #include <signal.h>
-#include <sys/wait.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 // GCC 12 under the sanitizers also warns of maybe-uninitialized boost::optional state
@@ -14,8 +13,11 @@
 #include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core/flat_buffer.hpp>
+#include <boost/beast/core/tcp_stream.hpp>
 #include <boost/beast/http.hpp>
 #pragma GCC diagnostic pop
+#include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -32,6 +34,8 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+#include "tests/common/child_guard.hpp"
 
 namespace api_test {
 
@@ -53,14 +57,10 @@ inline std::string read_file(const fs::path& path) {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
+// every wait with a deadline (tests/common/deadline.hpp)
 template <typename F>
-bool wait_for(F&& condition, std::chrono::seconds timeout) {
-  const auto end = Clock::now() + timeout;
-  while (Clock::now() < end) {
-    if (condition()) return true;
-    std::this_thread::sleep_for(50ms);
-  }
-  return condition();
+bool wait_for(F&& condition, std::chrono::milliseconds timeout) {
+  return test_support::wait_until(std::forward<F>(condition), timeout, 50ms);
 }
 
 // Knee_l swings 16 units to and fro every transition (tests/daemon/recovery_test.cpp):
@@ -77,12 +77,14 @@ struct Reply {
   json field(const std::string& key) const { return as_json().at(key); }
 };
 
-// One request on a fresh connection.
+// One request on a fresh connection, all of it (connect, write, read) within `timeout`:
+// a daemon that stops answering fails the test rather than blocking it. Throws
+// boost::system::system_error on an error or the timeout.
 inline Reply request(int port, http::verb method, const std::string& target, const std::string& body = "",
-                     const std::string& token = "", const std::map<std::string, std::string>& headers = {}) {
+                     const std::string& token = "", const std::map<std::string, std::string>& headers = {},
+                     std::chrono::seconds timeout = 30s) {
   boost::asio::io_context io;
-  boost::asio::ip::tcp::socket socket(io);
-  socket.connect({boost::asio::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)});
+  boost::beast::tcp_stream stream(io);
   http::request<http::string_body> req{method, target, 11};
   req.set(http::field::host, "127.0.0.1");
   if (!token.empty()) req.set(http::field::authorization, "Bearer " + token);
@@ -92,11 +94,30 @@ inline Reply request(int port, http::verb method, const std::string& target, con
     req.body() = body;
   }
   req.prepare_payload();
-  http::write(socket, req);
   boost::beast::flat_buffer buffer;
   http::response_parser<http::string_body> parser;
   parser.body_limit(64 << 20);
-  http::read(socket, buffer, parser);
+  boost::system::error_code failure;
+  // the stream's timer covers the whole exchange (Beast's timeouts work on asynchronous
+  // operations only)
+  stream.expires_after(timeout);
+  stream.async_connect({boost::asio::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)},
+                       [&](boost::system::error_code ec) {
+                         if (ec) {
+                           failure = ec;
+                           return;
+                         }
+                         http::async_write(stream, req, [&](boost::system::error_code ec, std::size_t) {
+                           if (ec) {
+                             failure = ec;
+                             return;
+                           }
+                           http::async_read(stream, buffer, parser,
+                                            [&](boost::system::error_code ec, std::size_t) { failure = ec; });
+                         });
+                       });
+  io.run();
+  if (failure) throw boost::system::system_error(failure, "request " + target);
   Reply r;
   r.status = parser.get().result_int();
   for (const auto& field : parser.get()) {
@@ -106,32 +127,30 @@ inline Reply request(int port, http::verb method, const std::string& target, con
   }
   r.body = parser.get().body();
   boost::system::error_code ignored;
-  socket.shutdown(boost::asio::ip::tcp::socket::shutdown_both, ignored);
+  stream.socket().shutdown(boost::asio::ip::tcp::socket::shutdown_both, ignored);
   return r;
 }
 
 inline Reply get(int port, const std::string& target) { return request(port, http::verb::get, target); }
 
-// A `regait daemon` child: its stderr in a log file, its API port read from the
-// api.listening line. SIGTERM on destruction.
+// A `regait daemon` child, owned by a ChildGuard (tests/common/child_guard.hpp): its
+// stderr in a log file, its API port read from the api.listening line. SIGTERM on
+// destruction, then SIGKILL to its process group; a --run-for backstop unless given one.
 class Daemon {
  public:
-  Daemon(const fs::path& dir, const json& config, const std::vector<std::string>& extra_args = {}) : dir_(dir) {
-    config_path_ = dir / "daemon.json";
+  static constexpr int kRunForBackstopS = 200;
+
+  Daemon(const fs::path& dir, const json& config, const std::vector<std::string>& extra_args = {})
+      : dir_(dir), config_path_(dir / "daemon.json"), log_path_(dir / "daemon.log") {
     std::ofstream(config_path_) << config.dump(2);
-    log_path_ = dir / "daemon.log";
-    std::vector<std::string> args = {REGAIT_BINARY, "daemon", "--config", config_path_.string()};
-    args.insert(args.end(), extra_args.begin(), extra_args.end());
-    pid_ = ::fork();
-    if (pid_ == 0) {
-      const int fd = ::open(log_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      ::dup2(fd, 2);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(REGAIT_BINARY, argv.data());
-      ::_exit(127);
-    }
+    test_support::Spawn spawn{{REGAIT_BINARY, "daemon", "--config", config_path_.string()},
+                              {},
+                              test_support::Output::null(),
+                              test_support::Output::file(log_path_)};
+    spawn.argv.insert(spawn.argv.end(), extra_args.begin(), extra_args.end());
+    if (std::find(extra_args.begin(), extra_args.end(), "--run-for") == extra_args.end())
+      spawn.argv.insert(spawn.argv.end(), {"--run-for", std::to_string(kRunForBackstopS)});
+    child_.emplace(spawn);
   }
   ~Daemon() { stop(); }
   Daemon(const Daemon&) = delete;
@@ -163,39 +182,34 @@ class Daemon {
     return token;
   }
 
-  bool exited() {
-    if (pid_ <= 0) return true;
-    int status = 0;
-    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-      exit_status_ = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-      pid_ = 0;
-      return true;
-    }
-    return false;
-  }
+  bool exited() { return child_->try_reap().has_value(); }
   // Waits for the daemon to exit by itself; its exit status (-1: a signal, -2: still running).
   int wait_exit(std::chrono::seconds timeout = 30s) {
-    wait_for([&] { return exited(); }, timeout);
-    return pid_ == 0 ? exit_status_ : -2;
+    const auto status = child_->wait(timeout);
+    return status ? test_support::exit_code(*status) : -2;
   }
+  // SIGTERM, at most 40 s to stop (the supervisor gives its child 8), then SIGKILL to its
+  // group; the exit status as wait_exit's.
   int stop() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGTERM);
-      if (wait_exit(30s) == -2) {
-        ::kill(pid_, SIGKILL);
-        ::waitpid(pid_, nullptr, 0);
-        pid_ = 0;
-      }
+    if (!exited()) {
+      child_->signal(SIGTERM);
+      if (wait_exit(40s) == -2) child_->kill();
     }
-    return exit_status_;
+    return test_support::exit_code(*child_->try_reap());
   }
 
  private:
   fs::path dir_, config_path_, log_path_;
-  pid_t pid_ = -1;
+  std::optional<test_support::ChildGuard> child_;
   int port_ = 0;
-  int exit_status_ = -1;
 };
+
+// This process's nice value (0..19).
+inline int own_nice() {
+  errno = 0;
+  const int n = ::getpriority(PRIO_PROCESS, 0);
+  return errno == 0 ? std::clamp(n, 0, 19) : 19;
+}
 
 // A daemon configuration for tests: SimHal at `time_scale`, an archive in `dir`, the
 // API on a free port, short evaluations for the supervisor's checks and children.
@@ -212,7 +226,10 @@ inline json test_config(const fs::path& dir, double time_scale) {
           {"genome", (dir / "swing.genome").string()},
           {"evaluation", (dir / "evaluation.json").string()},
           {"summary_interval_s", 1},
-          {"recovery", {{"budget_minutes", 0.5}, {"population", 16}, {"margin", 0.0}, {"work_dir", (dir / "recovery").string()}}},
+          // the children at this process's nice, not 19: on a loaded machine a nice-19 child
+          // may not run for minutes, and the recovery test waits for what it finds
+          {"recovery", {{"budget_minutes", 0.5}, {"population", 16}, {"margin", 0.0}, {"nice", own_nice()},
+                        {"work_dir", (dir / "recovery").string()}}},
           {"api", {{"port", 0}}}};
 }
 
