@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <iostream>
 #include <thread>
 
 #include "hal/sim_hal.hpp"
+#include "tests/common/deadline.hpp"
 #include "tests/daemon/walk_harness.hpp"
 #include "tests/hal/test_backends.hpp"
 
@@ -13,6 +15,7 @@ namespace {
 
 using namespace regait;
 using namespace std::chrono_literals;
+using test_support::wait_until;
 
 evolution::JointUnits stand_pose() {
   evolution::JointUnits p{};
@@ -77,8 +80,9 @@ TEST(ControlLoop, HotSwapUnderLoadNeverGivesATickAHalfSwappedController) {
   loop.start();
   std::thread publisher([&] {
     // at least 3000 deploys, and on until the loop has taken a few (a loaded machine may
-    // give it few ticks meanwhile)
-    for (int i = 0; i < 3000 || loop.status().swaps <= 10; ++i) {
+    // give it few ticks meanwhile), for at most 30 s
+    const auto deadline = std::chrono::steady_clock::now() + 30s;
+    for (int i = 0; i < 3000 || (loop.status().swaps <= 10 && std::chrono::steady_clock::now() < deadline); ++i) {
       loop.deploy(i % 2 ? one : std::make_shared<const daemon::DeployedController>(constant_genome(0), literal_config(), evolution::JointLayout::identity()));
       if (i % 16 == 0) std::this_thread::yield();
     }
@@ -104,7 +108,7 @@ TEST(ControlLoop, HoldsTheFallbackWhileTheHalIsInErrorAndAfterItRecovers) {
   auto backend = std::make_unique<hal_test::FailingBackend>();
   hal_test::FailingBackend* b = backend.get();
   b->fail_read_from = 50;
-  b->fail_read_until = 300;
+  b->fail_read_until = 1000;  // 0.8 s in error: the test looks at it within that, however loaded the machine
   hal::HardwareComponent hw(std::move(backend));
   daemon::LoopConfig config;
   config.time_scale = 10;  // 0.8 ms per tick: slow enough to look at it in error
@@ -115,13 +119,14 @@ TEST(ControlLoop, HoldsTheFallbackWhileTheHalIsInErrorAndAfterItRecovers) {
   daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
   loop.deploy(std::make_shared<const daemon::DeployedController>(constant_genome(1), literal_config(), evolution::JointLayout::identity()));
   loop.start();
-  while (b->reads < 200) std::this_thread::yield();
+  ASSERT_TRUE(wait_until([&] { return b->reads >= 200; }, 30s, 0ms));
   const auto during = loop.status();
   EXPECT_EQ(during.mode, daemon::LoopMode::hal_error)
       << daemon::to_string(during.mode) << " ticks " << during.ticks << " errors " << during.hal_errors << " reads "
       << b->reads << " writes " << b->writes;
   EXPECT_EQ(loop.last_command().targets[0], 1) << "nothing new was written while in error";
-  while (b->reads < 600) std::this_thread::yield();
+  EXPECT_LT(b->reads.load(), 1000u) << "still in error when looked at";
+  ASSERT_TRUE(wait_until([&] { return b->reads >= 1300; }, 30s, 0ms));
   loop.stop();
   const auto s = loop.status();
   EXPECT_GT(s.hal_errors, 10u);
@@ -146,7 +151,7 @@ TEST(ControlLoop, TorqueOffFallback) {
   config.fallback = daemon::FallbackPolicy::torque_off;
   daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
   loop.start();  // no controller: the fallback
-  while (b->writes < 20) std::this_thread::yield();
+  ASSERT_TRUE(wait_until([&] { return b->writes >= 20; }, 30s, 0ms));
   loop.stop();
   std::lock_guard lock(b->m);
   for (const auto& c : b->written) EXPECT_FALSE(c.torque_enabled);
@@ -159,11 +164,32 @@ TEST(ControlLoop, PacedAtItsRateAndSaysWhetherItIsRealTime) {
   config.time_scale = 4;  // 500 ticks per second
   daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
   loop.start();
+  ASSERT_TRUE(wait_until([&] { return loop.status().ticks > 0; }, 30s, 1ms));
+  // a window of ~0.5 s, timed on both sides of each status() (this thread may be
+  // preempted too on a loaded machine)
+  const auto t0a = std::chrono::steady_clock::now();
+  const auto before = loop.status();
+  const auto t0b = std::chrono::steady_clock::now();
   std::this_thread::sleep_for(500ms);
+  const auto t1a = std::chrono::steady_clock::now();
+  const auto after = loop.status();
+  const auto t1b = std::chrono::steady_clock::now();
   loop.stop();
   const auto s = loop.status();
-  EXPECT_GT(s.ticks, 150u);
-  EXPECT_LT(s.ticks, 300u);
+  const double rate = 500;  // ticks per second
+  const double longest = std::chrono::duration<double>(t1b - t0a).count() * rate;
+  const double shortest = std::chrono::duration<double>(t1a - t0b).count() * rate;
+  const auto ticks = static_cast<double>(after.ticks - before.ticks);
+  // Never faster than its rate. As fast, unless the machine kept it from its schedule: a
+  // tick that ends after the next deadline is a miss, and the loop restarts its schedule
+  // from then (it does not catch up). Without a miss it kept pace, however loaded the machine.
+  EXPECT_LE(ticks, longest * 1.02 + 3);
+  if (after.deadline_misses == before.deadline_misses) {
+    EXPECT_GE(ticks, shortest * 0.98 - 3);
+  } else {
+    std::cerr << "loaded machine: " << after.deadline_misses - before.deadline_misses << " deadline misses, "
+              << ticks << " ticks in a window of " << shortest << ".." << longest << "\n";
+  }
   if (!s.realtime) {
     EXPECT_NE(s.realtime_note.find("SCHED_FIFO"), std::string::npos) << s.realtime_note;
   }
@@ -187,26 +213,23 @@ TEST(ControlLoop, AFallenWalkerIsHeldAndStartsAfreshOnceStoodUp) {
   daemon::ControlLoop loop(hw, nullptr, config, sim::start_pose(*model));
   loop.deploy(std::make_shared<const daemon::DeployedController>(daemon_test::walker()));
   loop.start();
-  const auto wait_ticks = [&](std::uint64_t n) {
+  const auto wait_ticks = [&](std::uint64_t n) {  // free running: a few seconds even under load
     const std::uint64_t until = sim->truth().ticks + n;
-    while (sim->truth().ticks < until) std::this_thread::sleep_for(1ms);
+    return wait_until([&] { return sim->truth().ticks >= until; }, 120s, 1ms);
   };
-  wait_ticks(125 * 5);
+  ASSERT_TRUE(wait_ticks(125 * 5));
   EXPECT_EQ(loop.status().falls, 0u) << "walks";
   sim->inject(models::FaultSet::parse("knee_l:limp;knee_r:limp"));
-  const auto deadline = std::chrono::steady_clock::now() + 60s;
-  while (loop.status().mode != daemon::LoopMode::fallen && std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(1ms);
-  ASSERT_EQ(loop.status().mode, daemon::LoopMode::fallen) << "two limp knees topple it";
+  ASSERT_TRUE(wait_until([&] { return loop.status().mode == daemon::LoopMode::fallen; }, 60s, 1ms))
+      << "two limp knees topple it";
   sim->clear_all();
   const std::uint64_t fallback_before = loop.status().fallback_ticks;
-  while (loop.status().mode != daemon::LoopMode::running && std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(1ms);
-  ASSERT_EQ(loop.status().mode, daemon::LoopMode::running) << "walks again once stood up";
+  ASSERT_TRUE(wait_until([&] { return loop.status().mode == daemon::LoopMode::running; }, 60s, 1ms))
+      << "walks again once stood up";
   EXPECT_GE(loop.status().fallback_ticks - fallback_before, static_cast<std::uint64_t>(config.resume_upright_ticks))
       << "held while down and until upright for resume_upright_ticks";
   const double forward = sim->truth().forward_m;
-  wait_ticks(125 * 60);
+  ASSERT_TRUE(wait_ticks(125 * 60));
   const auto s = loop.status();
   loop.stop();
   EXPECT_EQ(s.falls, 1u);

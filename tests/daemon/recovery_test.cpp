@@ -3,7 +3,6 @@
 // 8x robot time. And the binary: `regait daemon` stops cleanly on SIGTERM.
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -19,6 +18,8 @@
 #include "daemon/supervisor.hpp"
 #include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
+#include "tests/common/deadline.hpp"
+#include "tests/daemon/daemon_process.hpp"
 #include "tests/daemon/walk_harness.hpp"
 
 namespace {
@@ -26,7 +27,6 @@ namespace {
 using namespace regait;
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
 
 fs::path scratch(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("regait-daemon-" + name + "-" + std::to_string(::getpid()));
@@ -39,15 +39,7 @@ fs::path scratch(const std::string& name) {
 // 16 units (r22 = r10 / r10 = 1 is the constant the swing needs).
 evolution::Genome knee_swinger() { return evolution::parse_genome("10, 10, 4, 22,\n22, 2, 2, 14,\n"); }
 
-template <typename F>
-bool wait_for(F&& condition, std::chrono::seconds timeout) {
-  const auto end = Clock::now() + timeout;
-  while (Clock::now() < end) {
-    if (condition()) return true;
-    std::this_thread::sleep_for(20ms);
-  }
-  return condition();
-}
+using test_support::wait_until;
 
 // The daemon's machinery in process, as `regait daemon` builds it: a real archive in
 // `dir`, the SimHal, the detector, the control loop at 8x robot time (not real-time).
@@ -102,6 +94,7 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   rc.population = 32;
   rc.restart_backoff_s = 0.2;
   rc.hang_timeout_s = 30;
+  rc.child_nice = daemon_test::own_nice();  // a nice-19 child may not run for minutes on a loaded machine
   // The knee swinger moves one knee: no mirror (it would swing both), no flat feet (the
   // ankle would follow), its registers in 24-unit steps (a 24-unit swing).
   sim::EvaluationConfig evaluation;
@@ -114,12 +107,18 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   ASSERT_EQ(supervisor.counters().running_genome, evolution::content_hash(knee_swinger()));
   loop.start();
   supervisor.start();
-  ASSERT_TRUE(wait_for([&] { return loop.status().ticks > 125 * 4; }, 10s));
+  ASSERT_TRUE(wait_until([&] { return loop.status().ticks > 125 * 4; }, 30s));
 
   const auto locked = models::FaultSet::parse("knee_l:locked");
   supervisor.inject(locked);
-  ASSERT_TRUE(wait_for([&] { return supervisor.counters().child_pid.has_value(); }, 30s))
-      << "no diagnosis / no recovery child";
+  // The diagnosis comes from frames: within robot seconds of the loop's own tick counter,
+  // however loaded the machine (it ticks slower then); the child's start is the
+  // supervisor's work (evaluations, a fork), bounded by the clock.
+  const auto ticks = [&] { return loop.status().ticks; };
+  ASSERT_TRUE(test_support::wait_until_within([&] { return supervisor.counters().diagnoses > 0; }, ticks,
+                                              ticks() + 125 * 60, 120s))
+      << "no diagnosis within 60 robot seconds";
+  ASSERT_TRUE(wait_until([&] { return supervisor.counters().child_pid.has_value(); }, 60s)) << "no recovery child";
   const auto before = supervisor.counters();
   EXPECT_NE(before.condition.find("knee_l:locked"), std::string::npos) << before.condition;
 
@@ -128,7 +127,7 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   const pid_t first_child = *supervisor.counters().child_pid;
   const auto ticks_at_kill = loop.status().ticks;
   ASSERT_EQ(::kill(first_child, SIGKILL), 0);
-  ASSERT_TRUE(wait_for([&] { return supervisor.counters().child_restarts >= 1; }, 20s)) << "child not restarted";
+  ASSERT_TRUE(wait_until([&] { return supervisor.counters().child_restarts >= 1; }, 20s)) << "child not restarted";
   EXPECT_EQ(supervisor.counters().child_failures, 1);
   EXPECT_NE(*supervisor.counters().child_pid, first_child);
 
@@ -138,8 +137,8 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
     const auto c = supervisor.counters();
     return !c.recover_run.has_value() && !c.child_pid.has_value();
   };
-  ASSERT_TRUE(wait_for(
-      [&] { return no_recovery() && wait_for([&] { return !no_recovery(); }, 1s) == false; }, 120s))
+  ASSERT_TRUE(wait_until(
+      [&] { return no_recovery() && wait_until([&] { return !no_recovery(); }, 1s) == false; }, 120s))
       << "recovery did not end";
   // the loop kept ticking (how fast depends on the machine's load: not asserted)
   EXPECT_GT(loop.status().ticks, ticks_at_kill + 125) << "the loop stopped";
@@ -207,11 +206,17 @@ TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {
   supervisor.deploy_intact(daemon_test::walker().genome);
   loop.start();
   supervisor.start();
-  ASSERT_TRUE(wait_for([&] { return loop.status().ticks > 125 * 8; }, 20s));
+  ASSERT_TRUE(wait_until([&] { return loop.status().ticks > 125 * 8; }, 30s));
   const models::Fault injected = models::FaultSet::parse(fault).faults().front();
   supervisor.inject(models::FaultSet({injected}));
   std::optional<double> factor;
-  ASSERT_TRUE(wait_for(
+  // within robot seconds of the loop's ticks (a loaded machine ticks slower), then the
+  // supervisor's calibration (simulations, bounded by the clock)
+  const auto ticks = [&] { return loop.status().ticks; };
+  ASSERT_TRUE(test_support::wait_until_within([&] { return supervisor.counters().diagnoses > 0; }, ticks,
+                                              ticks() + 125 * 60, 120s))
+      << fault << ": no diagnosis within 60 robot seconds";
+  ASSERT_TRUE(wait_until(
       [&] {
         for (const auto& e : archive.fault_events())
           if (e.source == "detected" && e.joint_or_sensor == injected.target && e.kind == "weak")
@@ -227,38 +232,33 @@ TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {
 
 INSTANTIATE_TEST_SUITE_P(Walker, WeakCalibration, ::testing::Values("hip_pitch_r:weak@0.5", "knee_l:weak@0.3"));
 
+// What this is about: SIGTERM in the middle of a recovery stops the evolution child, ends
+// the recover run `stopped` and the daemon in the fallback pose. So it waits for the
+// recovery, with deadlines that do not depend on how fast the machine is: the diagnosis
+// comes from frames, so within robot seconds of the daemon's own tick counter (a loaded
+// machine ticks slower; it once gave the diagnosis too late for a wall-clock bound); the
+// child's start is the supervisor's work, bounded by the clock.
 TEST(DaemonBinary, SigtermStopsCleanly) {
   const fs::path dir = scratch("sigterm");
-  evolution::save_genome_file(knee_swinger(), (dir / "swing.genome").string());
-  std::ofstream(dir / "config.json") << R"({"time_scale": 8, "archive": ")" << (dir / "archive.db").string()
-                                     << R"(", "genome": ")" << (dir / "swing.genome").string()
-                                     << R"(", "realtime": false, "summary_interval_s": 1, "api": {"port": 0},
-    "recovery": {"budget_minutes": 5, "population": 32, "work_dir": ")"
-                                     << (dir / "recovery").string() << R"("}})";
-  const fs::path log = dir / "daemon.log";
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    ::dup2(fd, 2);
-    ::execl(REGAIT_BINARY, REGAIT_BINARY, "daemon", "--config", (dir / "config.json").c_str(), "--inject",
-            "knee_l:locked", "--inject-after", "4", static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  const auto read_log = [&] {
-    std::ifstream in(log);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  ASSERT_TRUE(wait_for([&] { return read_log().find("recovery.child_started") != std::string::npos; }, 40s))
-      << read_log();
-  const std::string started = read_log();
+  const fs::path config = daemon_test::write_test_config(dir);
+  daemon_test::DaemonProcess daemon(dir / "daemon.log",
+                                    {"--config", config.string(), "--inject", "knee_l:locked", "--inject-after", "4"});
+  // injected after 4 robot seconds; diagnosed within a few more (measured: within the
+  // next summary line); 60 is the bound
+  ASSERT_TRUE(daemon.wait_for_log("event=diagnosis fault=knee_l:locked", 4 + 60)) << daemon.log();
+  ASSERT_TRUE(wait_until([&] { return daemon.log_has("recovery.child_started"); }, 60s)) << daemon.log();
+  const std::string started = daemon.log();
   const auto at = started.find("recovery.child_started pid=");
   const pid_t child = std::stoi(started.substr(at + 27));
   ASSERT_EQ(::kill(child, 0), 0) << "the evolution child runs";
-  ASSERT_EQ(::kill(pid, SIGTERM), 0);
-  int status = 0;
-  ASSERT_TRUE(wait_for([&] { return ::waitpid(pid, &status, WNOHANG) == pid; }, 20s)) << read_log();
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
-  const std::string text = read_log();
+  daemon.signal(SIGTERM);
+  // the supervisor gives its child 8 s to stop, then SIGKILL
+  const auto status = daemon.wait(40s);
+  ASSERT_TRUE(status) << daemon.log();
+  EXPECT_TRUE(WIFEXITED(*status) && WEXITSTATUS(*status) == 0) << *status;
+  const std::string text = daemon.log();
+  EXPECT_NE(text.find("event=daemon.stopping signal="), std::string::npos) << text;
+  EXPECT_EQ(text.find("signal=run-for"), std::string::npos) << "stopped by SIGTERM, not by its backstop";
   EXPECT_NE(text.find("event=daemon.stop "), std::string::npos) << text;
   EXPECT_NE(text.find("last_command=stand"), std::string::npos) << "ends in the fallback pose";
   EXPECT_NE(text.find("mode=stopped hal=inactive"), std::string::npos);
@@ -268,11 +268,14 @@ TEST(DaemonBinary, SigtermStopsCleanly) {
   read_only.mode = storage::Archive::Mode::read_only;
   storage::Archive archive((dir / "archive.db").string(), read_only);
   EXPECT_EQ(archive.check(), "ok");
+  bool recover_run = false;
   for (const auto& r : archive.runs()) {
     if (r.kind == storage::RunKind::recover) {
+      recover_run = true;
       EXPECT_EQ(r.status, storage::RunStatus::stopped);
     }
   }
+  EXPECT_TRUE(recover_run);
 }
 
 }  // namespace

@@ -7,9 +7,11 @@
 
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <regex>
 
 #include "storage/archive.hpp"
 #include "tests/daemon/daemon_process.hpp"
+#include "tests/web/api_test_util.hpp"  // its HTTP client
 
 namespace {
 
@@ -121,15 +123,24 @@ TEST(ConfigReloader, PrepareIsAppliedToTheReloadedFileSoOverridesAreNoChange) {
 
 // The binary: start, change the log level (info -> debug), the recovery margin and
 // budget, and the rate; SIGHUP. The line says what was applied and what needs a restart;
-// the next recovery (a locked knee injected later) runs with the new margin; the debug
+// the next recovery (a locked knee injected through the API once the reload is done, so
+// the order does not depend on the machine's speed) runs with the new margin; the debug
 // level shows the evolution child's stderr. Then a bad file: refused, the loop ticks on.
 TEST(DaemonBinary, SighupReloadsWhatItCanAndRefusesABadFile) {
   const fs::path dir = daemon_test::scratch_dir("reload-binary");
   const fs::path config = daemon_test::write_test_config(dir, R"(, "log_level": "info")");
-  daemon_test::DaemonProcess daemon(dir / "daemon.log",
-                                    {"--config", config.string(), "--inject", "knee_l:locked", "--inject-after", "40"});
-  ASSERT_TRUE(daemon_test::wait_until([&] { return daemon.log_has("event=summary "); }, 30s)) << daemon.log();
-  ASSERT_FALSE(daemon.log_has("recovery.start")) << "the fault comes after the reload";
+  daemon_test::DaemonProcess daemon(dir / "daemon.log", {"--config", config.string()});
+  ASSERT_TRUE(daemon_test::wait_until([&] { return daemon.log_has("event=summary "); }, 60s)) << daemon.log();
+  int port = 0;
+  std::string token;
+  {
+    std::smatch m;
+    const std::string log = daemon.log();
+    ASSERT_TRUE(std::regex_search(log, m, std::regex("event=api\\.listening address=\\S+ port=([0-9]+)"))) << log;
+    port = std::stoi(m[1]);
+    ASSERT_TRUE(std::regex_search(log, m, std::regex("token_file=(\\S+)"))) << log;
+    std::ifstream(m[1].str()) >> token;
+  }
 
   daemon_test::write_test_config(dir, R"(, "log_level": "debug", "rate_hz": 100)");
   {  // margin and budget in the recovery section
@@ -148,8 +159,14 @@ TEST(DaemonBinary, SighupReloadsWhatItCanAndRefusesABadFile) {
   EXPECT_NE(line.find("restart_needed=\"rate_hz 125.0 -> 100.0\""), std::string::npos) << line;
 
   // the next recovery takes the reloaded settings; the debug level shows the child's stderr
+  ASSERT_FALSE(daemon.log_has("recovery.start")) << daemon.log();
+  const auto injected = api_test::request(port, api_test::http::verb::post, "/api/faults",
+                                          R"({"joint": "knee_l", "kind": "locked"})", token);
+  ASSERT_EQ(injected.status, 201) << injected.body;
+  // diagnosed from frames: within robot seconds of the daemon's ticks, however loaded the machine
+  ASSERT_TRUE(daemon.wait_for_log("event=diagnosis fault=knee_l:locked", 60)) << daemon.log();
   ASSERT_TRUE(daemon_test::wait_until([&] { return daemon.log_has("recovery.child_started"); }, 60s)) << daemon.log();
-  EXPECT_TRUE(daemon_test::wait_until([&] { return daemon.log_has("event=recovery.child_stderr"); }, 30s))
+  EXPECT_TRUE(daemon_test::wait_until([&] { return daemon.log_has("event=recovery.child_stderr"); }, 60s))
       << "debug level in effect\n" << daemon.log();
 
   // a bad file: refused with the field named; the daemon keeps its configuration and ticks on
@@ -158,12 +175,12 @@ TEST(DaemonBinary, SighupReloadsWhatItCanAndRefusesABadFile) {
   daemon.signal(SIGHUP);
   ASSERT_TRUE(daemon_test::wait_until([&] { return daemon.log_has("event=config.reload_refused"); }, 20s)) << daemon.log();
   EXPECT_TRUE(daemon.log_has("recovery.margin: expected a number in 0..1e+06, got -1")) << daemon.log();
-  EXPECT_TRUE(daemon_test::wait_until([&] { return daemon.count("event=summary ") >= summaries + 2; }, 30s))
+  EXPECT_TRUE(daemon_test::wait_until([&] { return daemon.count("event=summary ") >= summaries + 2; }, 60s))
       << "the loop ticks on after a refused reload\n" << daemon.log();
   EXPECT_FALSE(daemon.log_has("event=daemon.stopping")) << daemon.log();
 
   daemon.signal(SIGTERM);
-  const auto status = daemon.wait(30s);
+  const auto status = daemon.wait(40s);  // the supervisor gives its child 8 s to stop
   ASSERT_TRUE(status) << daemon.log();
   EXPECT_TRUE(WIFEXITED(*status) && WEXITSTATUS(*status) == 0) << daemon.log();
 

@@ -47,12 +47,16 @@ TEST(ThermalStep, ShutsDownAtTheMaximumAndResumesOnlyWhenCooled) {
   const ThermalConstants k = thermal_constants(servo, 0.008);
   ServoThermal state;
   state.temperature_c = 25;
-  while (!state.shut_down) thermal_step(servo, k, 25, 1.0, state);
+  // bounded: a thermal model that never shuts down fails instead of looping forever
+  constexpr int kMaxTicks = 10'000'000;
+  for (int i = 0; i < kMaxTicks && !state.shut_down; ++i) thermal_step(servo, k, 25, 1.0, state);
+  ASSERT_TRUE(state.shut_down) << "never overheated";
   EXPECT_GE(state.temperature_c, 70);
   EXPECT_LT(state.temperature_c, 70.1);
   thermal_step(servo, k, 25, 0.0, state);
   EXPECT_TRUE(state.shut_down);  // hysteresis: cooler than 70 is not enough
-  while (state.shut_down) thermal_step(servo, k, 25, 0.0, state);
+  for (int i = 0; i < kMaxTicks && state.shut_down; ++i) thermal_step(servo, k, 25, 0.0, state);
+  ASSERT_FALSE(state.shut_down) << "never cooled";
   EXPECT_LE(state.temperature_c, 60);
   EXPECT_GT(state.temperature_c, 59.9);
 }

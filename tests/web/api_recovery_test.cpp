@@ -28,7 +28,8 @@ TEST(ApiRecovery, LockedKneeInjectedDiagnosedRecoveredAndClearedThroughTheApi) {
   const int port = daemon.wait_for_port();
   ASSERT_NE(port, 0) << daemon.log();
   const std::string token = daemon.token();
-  ASSERT_TRUE(wait_for([&] { return get(port, "/api/status").as_json()["ticks"].get<int>() > 125 * 4; }, 60s));
+  ASSERT_TRUE(wait_for([&] { return get(port, "/api/status").as_json()["ticks"].get<int>() > 125 * 4; }, 60s))
+      << daemon.log();
   const json before = get(port, "/api/status").as_json();
   const std::string swinger = before["genome"]["hash"];
   ASSERT_EQ(before["condition"], "");
@@ -37,13 +38,20 @@ TEST(ApiRecovery, LockedKneeInjectedDiagnosedRecoveredAndClearedThroughTheApi) {
   ASSERT_EQ(injected.status, 201) << injected.body;
   const std::int64_t injection = injected.as_json()["id"];
 
-  // the diagnosis: a detected knee_l:locked, active
+  // the diagnosis: a detected knee_l:locked, active. It comes from frames: within robot
+  // seconds of the daemon's own tick counter, however loaded the machine (its loop ticks
+  // slower then), with the clock only as a backstop
+  const auto ticks = [&] { return get(port, "/api/status").as_json()["ticks"].get<std::uint64_t>(); };
   json diagnosis;
-  ASSERT_TRUE(wait_for([&] {
-    for (const json& f : get(port, "/api/faults").field("faults"))
-      if (f["source"] == "detected" && f["target"] == "knee_l" && f["kind"] == "locked" && f["active"]) diagnosis = f;
-    return !diagnosis.is_null();
-  }, 60s)) << daemon.log();
+  ASSERT_TRUE(test_support::wait_until_within(
+      [&] {
+        for (const json& f : get(port, "/api/faults").field("faults"))
+          if (f["source"] == "detected" && f["target"] == "knee_l" && f["kind"] == "locked" && f["active"])
+            diagnosis = f;
+        return !diagnosis.is_null();
+      },
+      ticks, ticks() + 125 * 60, 180s))
+      << "no diagnosis within 60 robot seconds\n" << daemon.log();
   EXPECT_GT(diagnosis["confidence"].get<double>(), 0.4);
   EXPECT_TRUE(diagnosis["evidence"].is_object());
 
@@ -53,17 +61,18 @@ TEST(ApiRecovery, LockedKneeInjectedDiagnosedRecoveredAndClearedThroughTheApi) {
     for (const json& r : get(port, "/api/runs").field("runs"))
       if (r["kind"] == "recover" && r["body_condition"].is_object()) condition = r["body_condition"]["faults"];
     return !condition.empty();
-  }, 30s)) << daemon.log();
+  }, 60s)) << daemon.log();
   EXPECT_NE(condition.find("knee_l:locked"), std::string::npos) << condition;
   EXPECT_EQ(get(port, "/api/status").as_json()["condition"], condition);
 
-  // a deployment for the damaged body, better on it than the swinger
+  // a deployment for the damaged body, better on it than the swinger: the evolution child's
+  // work at nice 19 (its first improvements come from its first population), bounded by the clock
   json recovered;
   ASSERT_TRUE(wait_for([&] {
     const json s = get(port, "/api/status").as_json();
     if (s["condition"] == condition && s["genome"]["hash"] != swinger) recovered = s;
     return !recovered.is_null();
-  }, 90s)) << daemon.log();
+  }, 150s)) << daemon.log();
   const std::string deployed = recovered["genome"]["hash"];
   const auto swinger_damaged = distance_on(port, swinger, condition);
   const auto deployed_damaged = distance_on(port, deployed, condition);
@@ -85,7 +94,7 @@ TEST(ApiRecovery, LockedKneeInjectedDiagnosedRecoveredAndClearedThroughTheApi) {
     if (s["condition"] == "" && s["recovery"].is_null() && !best.empty() && s["genome"]["hash"] == best[0]["hash"])
       intact = s;
     return !intact.is_null();
-  }, 60s)) << daemon.log();
+  }, 90s)) << daemon.log();
   EXPECT_EQ(intact["genome"]["condition"], "");
   for (const json& f : get(port, "/api/faults").field("faults"))
     if (f["target"] == "knee_l") {
