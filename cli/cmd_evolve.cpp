@@ -57,10 +57,10 @@ void write_json_file(const std::filesystem::path& path, const nlohmann::json& va
 int cmd_evolve(int argc, char** argv) {
   ArgParser args("evolve",
                  "Evolves a walking controller by steady-state tournament (the paper's Table 2)\n"
-                 "on the simulated robot. Prints a progress line every second; Ctrl-C stops\n"
-                 "cleanly and keeps everything. Writes DIR/stats.csv, DIR/best.genome,\n"
-                 "DIR/config.json and DIR/summary.json, and records the run in the genome\n"
-                 "archive (docs/archive.md).");
+                 "on the simulated robot. Prints a progress line every second (stderr) and what\n"
+                 "it found at the end (stdout); Ctrl-C stops cleanly and keeps everything. Writes\n"
+                 "DIR/stats.csv, DIR/best.genome, DIR/config.json and DIR/summary.json, and\n"
+                 "records the run in the genome archive (docs/archive.md).");
   args.positional("", "", 0, 0)
       .option("config", "NAME|FILE", "configuration preset (default, paper) or JSON file")
       .option("seed", "N", "random seed (default 1); the same seed gives the same run")
@@ -75,7 +75,10 @@ int cmd_evolve(int argc, char** argv) {
       .option("archive", "FILE", "genome archive to record the run in (default: " +
                                      storage::default_archive_path() + ")")
       .flag("no-archive", "do not record the run in an archive")
-      .flag("quiet", "no progress lines");
+      .flag("json-events", "for programs: one JSON line on stdout per event instead of the closing\n"
+                           "      summary: {\"event\":\"best\",...} at each new best, {\"event\":\"finished\",...}\n"
+                           "      at the end (the daemon's recovery reads them)")
+      .flag("quiet", "no progress lines, no closing summary");
   if (!args.parse(argc, argv)) return 0;
   if (args.has("tournaments") && args.has("minutes"))
     throw UsageError("give --tournaments or --minutes, not both");
@@ -120,13 +123,16 @@ int cmd_evolve(int argc, char** argv) {
   }
   // --- end archive
 
+  const bool json_events = args.has("json-events");
   const std::filesystem::path best_path = out_dir / "best.genome";
   run.on_new_best([&](const evolution::Champion& c) {
     evolution::save_genome_file(c.genome, best_path.string());
-    nlohmann::json line = {{"event", "best"}, {"tournament", c.tournament},
-                           {"genome", evolution::content_hash(c.genome)},
-                           {"length", c.genome.size()}, {"outcome", evolution::to_json(c.outcome)}};
-    std::cout << line.dump() << std::endl;
+    if (json_events) {
+      nlohmann::json line = {{"event", "best"}, {"tournament", c.tournament},
+                             {"genome", evolution::content_hash(c.genome)},
+                             {"length", c.genome.size()}, {"outcome", evolution::to_json(c.outcome)}};
+      std::cout << line.dump() << std::endl;
+    }
     if (archive) archive->record_best(c);
   });
 
@@ -201,7 +207,21 @@ int cmd_evolve(int argc, char** argv) {
                        {"outcome", evolution::to_json(best->outcome)}};
   }
   write_json_file(out_dir / "summary.json", summary);
-  std::cout << nlohmann::json{{"event", "finished"}, {"summary", summary}}.dump() << std::endl;
+  if (json_events) {
+    std::cout << nlohmann::json{{"event", "finished"}, {"summary", summary}}.dump() << std::endl;
+  } else if (!args.has("quiet")) {
+    // for people: what was found and where it is (the genome's hash for `regait archive show`)
+    std::cout << "stopped by " << stop_reason << " after " << summary["tournaments"].get<std::uint64_t>()
+              << " tournaments in " << fixed(elapsed, 0) << " s";
+    if (const auto& best = run.best()) {
+      std::cout << "; best genome " << evolution::content_hash(best->genome).substr(0, 12) << " (tournament "
+                << best->tournament << ", length " << best->genome.size() << "): fitness "
+                << fixed(best->outcome.fitness, 4) << ", " << fixed(best->outcome.distance_m, 3) << " m, in "
+                << best_path.string();
+    }
+    if (archive) std::cout << "; archive run " << archive->run_id() << " in " << archive->path();
+    std::cout << std::endl;
+  }
   log::info("evolve.done", {{"stopped_by", stop_reason}, {"tournaments", std::to_string(run.tournaments())},
                             {"evaluations", std::to_string(run.evaluations())},
                             {"elapsed_s", fixed(elapsed, 1)}, {"out", out_dir.string()}});

@@ -651,7 +651,7 @@ void Supervisor::start_child() {
   std::ofstream(config_path) << sim::to_json(rc).dump(2) << "\n";
   std::string seed_list;
   for (const auto& s : seeds) seed_list += (seed_list.empty() ? "" : ",") + s;
-  std::vector<std::string> argv = {config_.regait_binary, "evolve",
+  std::vector<std::string> argv = {config_.regait_binary, "evolve", "--json-events",
                                    "--config", config_path,
                                    "--faults", condition_.to_string(),
                                    "--seed", std::to_string(config_.seed + attempt),

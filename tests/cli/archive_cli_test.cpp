@@ -16,6 +16,7 @@ namespace {
 
 using namespace cli_test;
 using nlohmann::json;
+using namespace std::chrono_literals;
 
 std::vector<std::string> lines_of(const std::string& text) {
   std::vector<std::string> lines;
@@ -311,73 +312,29 @@ TEST(ArchiveCliFaults, ADamagedRunIsFoundByItsFaults) {
   EXPECT_EQ(on_intact[0]["evaluation"]["faults"], "");
 }
 
-// A child regait process with its stdout on a pipe.
-class Child {
- public:
-  explicit Child(const std::vector<std::string>& args, const fs::path& err_file) {
-    int fds[2];
-    if (::pipe(fds) != 0) throw std::runtime_error("pipe");
-    pid_ = ::fork();
-    if (pid_ == 0) {
-      ::dup2(fds[1], STDOUT_FILENO);
-      std::freopen(err_file.c_str(), "w", stderr);
-      ::close(fds[0]);
-      ::close(fds[1]);
-      std::vector<char*> argv;
-      argv.push_back(const_cast<char*>(REGAIT_BINARY));
-      for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      ::execv(REGAIT_BINARY, argv.data());
-      ::_exit(127);
-    }
-    ::close(fds[1]);
-    out_ = ::fdopen(fds[0], "r");
-  }
-  ~Child() {
-    if (out_) std::fclose(out_);
-    if (pid_ > 0 && !waited_) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-  }
-  // The next line of stdout, or false at its end.
-  bool line(std::string& text) {
-    char buffer[8192];
-    if (!std::fgets(buffer, sizeof buffer, out_)) return false;
-    text = buffer;
-    return true;
-  }
-  void signal(int number) { ::kill(pid_, number); }
-  int wait() {  // the exit status, -1 if killed by a signal
-    std::string rest;
-    while (line(rest)) {
-    }
-    int raw = 0;
-    ::waitpid(pid_, &raw, 0);
-    waited_ = true;
-    return WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  }
-
- private:
-  pid_t pid_ = -1;
-  FILE* out_ = nullptr;
-  bool waited_ = false;
-};
-
 TEST(ArchiveCliSignal, CtrlCDuringEvolveMarksTheRunStopped) {
   const fs::path dir = scratch("archive-sigint");
   const fs::path db = dir / "s.db";
   isolate_default_archive();
-  Child child({"evolve", "--quiet", "--config", small_config(dir).string(), "--threads", "1",
-               "--out", (dir / "run").string(), "--archive", db.string()},
-              dir / "evolve.err");
+  test_support::ChildGuard child({{REGAIT_BINARY, "evolve", "--quiet", "--json-events", "--config",
+                                   small_config(dir).string(), "--threads", "1", "--out", (dir / "run").string(),
+                                   "--archive", db.string()},
+                                  {},
+                                  test_support::Output::pipe(),
+                                  test_support::Output::file(dir / "evolve.err")});
   // the first new best is reported after the first step: the run is recording by then
-  std::string text;
   bool started = false;
-  while (!started && child.line(text)) started = text.find("\"event\":\"best\"") != std::string::npos;
+  const auto deadline = test_support::Clock::now() + 60s;
+  while (!started && test_support::Clock::now() < deadline) {
+    const auto line = child.read_line(60s);
+    if (!line) break;
+    started = line->find("\"event\":\"best\"") != std::string::npos;
+  }
   ASSERT_TRUE(started) << read(dir / "evolve.err");
   child.signal(SIGINT);
-  EXPECT_EQ(child.wait(), 0) << read(dir / "evolve.err");
+  const auto status = child.wait(60s);
+  ASSERT_TRUE(status) << "evolve did not stop on SIGINT\n" << read(dir / "evolve.err");
+  EXPECT_EQ(test_support::exit_code(*status), 0) << read(dir / "evolve.err");
 
   const Result r = regait("archive runs --json --archive " + db.string());
   ASSERT_EQ(r.status, 0) << r.err;

@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "cli_test_util.hpp"
 
@@ -95,10 +97,42 @@ TEST(Cli, EvolveWritesItsFilesAndTheBestGenomeReplays) {
   EXPECT_EQ(config["evolution"]["population_size"], 16);
   const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
   EXPECT_EQ(summary["tournaments"], 20);
+  // For people: no JSON on stdout, one closing line naming the best genome by its hash
+  // prefix (what `regait archive show` takes) and where it is
+  EXPECT_EQ(r.out.find("{\"event\""), std::string::npos) << r.out;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+  EXPECT_EQ(r.out.rfind("stopped by tournaments after 20 tournaments in ", 0), 0u) << r.out;
+  EXPECT_NE(r.out.find("best genome " + summary["best"]["genome"].get<std::string>().substr(0, 12) + " "),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find((dir / "run/best.genome").string()), std::string::npos) << r.out;
   // The best genome replays (with the run's config.json) to the fitness evolution saw.
   const Result replay = regait("replay " + (dir / "run/best.genome").string() + " --json");
   ASSERT_EQ(replay.status, 0) << replay.err;
   EXPECT_EQ(nlohmann::json::parse(replay.out)["fitness"], summary["best"]["outcome"]["fitness"]);
+}
+
+// For programs (the daemon's recovery): one JSON event per line on stdout, a "best" at each
+// new best (the last one the summary's best), "finished" with the summary last; nothing else.
+TEST(Cli, EvolveWithJsonEventsPrintsOneEventPerLine) {
+  const fs::path dir = scratch("evolve-json");
+  const Result r = regait("evolve --json-events --quiet --config " + small_config(dir).string() +
+                          " --seed 3 --tournaments 20 --no-archive --out " + (dir / "run").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::vector<nlohmann::json> events;
+  std::istringstream lines(r.out);
+  for (std::string line; std::getline(lines, line);) events.push_back(nlohmann::json::parse(line));
+  ASSERT_GE(events.size(), 2u) << r.out;
+  for (std::size_t i = 0; i + 1 < events.size(); ++i) {
+    EXPECT_EQ(events[i]["event"], "best") << events[i].dump();
+    EXPECT_EQ(events[i]["genome"].get<std::string>().size(), 64u);
+    EXPECT_TRUE(events[i]["outcome"]["fitness"].is_number());
+  }
+  const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
+  EXPECT_EQ(events.back()["event"], "finished");
+  EXPECT_EQ(events.back()["summary"], summary);
+  EXPECT_EQ(events[events.size() - 2]["genome"], summary["best"]["genome"]);
+  EXPECT_NE(regait("evolve --help").out.find("--json-events"), std::string::npos);
 }
 
 TEST(Cli, EvolveIsBitIdenticalForOneAndTwoThreads) {
