@@ -129,6 +129,31 @@ BodyConditionKey body_condition_of_options(const ArgParser& args) {
   }
 }
 
+// A genome ID as show, lineage and export take it: a content hash or a unique prefix, or
+// `best`, the best genome on the intact robot (the default model, this simulator: the first
+// of `archive best`), so that a command names the newest run's result without its hash.
+constexpr const char* kGenomeIdHelp =
+    "content hash or a unique prefix of at least 8 hex characters, or 'best': the best\n"
+    "      genome on the intact robot (the first of 'regait archive best')";
+
+std::string genome_id(const storage::Archive& archive, const std::string& id) {
+  if (id != "best") return id;
+  const BodyConditionKey body = body_condition_of(*load_model_with_faults("", ""));
+  std::vector<storage::RankedGenome> best;
+  if (const auto condition = archive.find_body_condition(body.model_hash, body.faults)) {
+    storage::BestQuery query;
+    query.body_condition_id = condition->id;
+    query.by = storage::RankBy::fitness;
+    query.limit = 1;
+    query.sim_version = sim::sim_version();
+    best = archive.best(query);
+  }
+  if (best.empty())
+    throw std::runtime_error("'best': no genome evaluated on the intact robot (model '" + body.model_name +
+                             "', simulator " + sim::sim_version() + ") in '" + archive.path() + "'");
+  return best.front().genome.hash;
+}
+
 // --- subcommands ----------------------------------------------------------------------
 
 int archive_best(int argc, char** argv) {
@@ -253,11 +278,11 @@ int archive_show(int argc, char** argv) {
   ArgParser args("archive show",
                  "Prints an archived genome: its C-style listing, its evaluations on every body\n"
                  "condition and simulator version, and its lineage.");
-  args.positional("ID", "content hash or a unique prefix of at least 8 hex characters");
+  args.positional("ID", kGenomeIdHelp);
   archive_option(args).flag("json", "print JSON: genome (with listing), evaluations, lineage");
   if (!args.parse(argc, argv)) return 0;
   const storage::Archive archive = open_for_reading(args);
-  const storage::GenomeDetail detail = archive.genome_detail(args.positionals()[0]);
+  const storage::GenomeDetail detail = archive.genome_detail(genome_id(archive, args.positionals()[0]));
   const storage::StoredGenome& g = detail.genome;
   const std::string listing = evolution::to_listing(evolution::parse_genome(g.text));
 
@@ -290,14 +315,14 @@ int archive_lineage(int argc, char** argv) {
                  "Lists a genome's ancestors breadth-first back to the first generation, with\n"
                  "their depth (1 = parent, 2 = grandparent, ...). An ancestor that was never\n"
                  "archived (evolution archives improvements, not every genome) is listed by hash.");
-  args.positional("ID", "content hash or a unique prefix of at least 8 hex characters");
+  args.positional("ID", kGenomeIdHelp);
   archive_option(args)
       .option("max", "N", "at most N ancestors (default 1000)")
       .flag("json", "print JSON");
   if (!args.parse(argc, argv)) return 0;
   const int max = static_cast<int>(args.get_int("max", 1000, 1, 1'000'000));
   const storage::Archive archive = open_for_reading(args);
-  const storage::StoredGenome genome = archive.genome(args.positionals()[0]);
+  const storage::StoredGenome genome = archive.genome(genome_id(archive, args.positionals()[0]));
   const storage::Lineage lineage = archive.lineage(genome.hash, max);
   if (args.has("json")) {
     nlohmann::json out = to_json(lineage);
@@ -402,13 +427,13 @@ int archive_export(int argc, char** argv) {
   ArgParser args("archive export",
                  "Writes a genome, its evaluations and its archived ancestors to a JSON file\n"
                  "(format regait-genome, docs/archive.md), for 'regait archive import'.");
-  args.positional("ID", "content hash or a unique prefix of at least 8 hex characters");
+  args.positional("ID", kGenomeIdHelp);
   archive_option(args).option("out", "FILE", "the JSON file to write (required)");
   if (!args.parse(argc, argv)) return 0;
   if (!args.has("out")) throw UsageError("--out FILE is required");
   const storage::Archive archive = open_for_reading(args);
   const std::string out = *args.get("out");
-  const storage::StoredGenome genome = archive.genome(args.positionals()[0]);
+  const storage::StoredGenome genome = archive.genome(genome_id(archive, args.positionals()[0]));
   archive.export_genome(genome.hash, out);
   std::cout << "exported " << genome.hash << " to " << out << "\n";
   return 0;

@@ -126,6 +126,36 @@ TEST_F(ArchiveCli, ShowByPrefixPrintsTheListingAndEvaluations) {
   EXPECT_EQ(detail["evaluations"][0]["distance_m"], summary()["best"]["outcome"]["distance_m"]);
 }
 
+// `best` is an ID: the first of `archive best`, here the run's best genome.
+TEST_F(ArchiveCli, BestIsAnIdForShowLineageAndExport) {
+  const std::string hash = summary()["best"]["genome"];
+  const Result shown = regait("archive show best" + on_archive());
+  ASSERT_EQ(shown.status, 0) << shown.err;
+  EXPECT_EQ(shown.out, regait("archive show " + hash + on_archive()).out);
+  EXPECT_EQ(best_json(1)[0]["hash"], hash);
+  const Result lineage = regait("archive lineage best --json" + on_archive());
+  ASSERT_EQ(lineage.status, 0) << lineage.err;
+  EXPECT_EQ(json::parse(lineage.out)["genome"]["hash"], hash);
+  const fs::path out = *dir_ / "best-export.json";
+  ASSERT_EQ(regait("archive export best --out " + out.string() + on_archive()).status, 0);
+  EXPECT_EQ(json::parse(read(out))["genome"]["hash"], hash);
+  EXPECT_NE(regait("archive show --help").out.find("'best'"), std::string::npos);
+}
+
+// An archive with nothing evaluated on the intact robot has no `best`: an error naming it.
+TEST(ArchiveCliBest, NoIntactGenomeIsAnErrorNamingTheArchive) {
+  const fs::path dir = scratch("archive-no-best");
+  const std::string db = (dir / "damaged.db").string();
+  ASSERT_EQ(regait("evolve --quiet --config " + small_config(dir).string() + " --tournaments 2 --faults knee_l:limp --out " +
+                   (dir / "run").string() + " --archive " + db)
+                .status,
+            0);
+  const Result r = regait("archive show best --archive " + db);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("'best': no genome evaluated on the intact robot"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(db), std::string::npos) << r.err;
+}
+
 TEST_F(ArchiveCli, BredGenomesCarryTheirParentsAndLineageListsThem) {
   const json best = best_json(100);
   const auto bred = std::find_if(best.begin(), best.end(),
