@@ -207,15 +207,23 @@ TEST(Detector, TheEdgeWalkersTiltProfileIsItsEdgeStance) {
   for (int f = 0; f < 2; ++f) EXPECT_LT(std::abs(p.pitch[f]), 0.005) << "foot " << f;
 }
 
-TEST(Detector, TheWalkersForTenSimulatedMinutesGiveNoDiagnosis) {
-  for (const auto gait : {Walk::Gait::walker, Walk::Gait::edge_walker}) {
-    Walk w({}, gait);
-    const auto events = w.run(125 * 600);
-    EXPECT_TRUE(events.empty()) << describe(w, events);
-    EXPECT_GT(w.detector.judgements(), 2900u);
-    EXPECT_EQ(w.sim->truth().falls, 0);
-  }
+// One test per walker: ten simulated minutes each, the suite's longest tests, so that
+// each has its own time limit and ctest -j runs them side by side.
+class TheWalkersForTenSimulatedMinutes : public ::testing::TestWithParam<Walk::Gait> {};
+
+TEST_P(TheWalkersForTenSimulatedMinutes, GiveNoDiagnosis) {
+  Walk w({}, GetParam());
+  const auto events = w.run(125 * 600);
+  EXPECT_TRUE(events.empty()) << describe(w, events);
+  EXPECT_GT(w.detector.judgements(), 2900u);
+  EXPECT_EQ(w.sim->truth().falls, 0);
 }
+
+INSTANTIATE_TEST_SUITE_P(Detector, TheWalkersForTenSimulatedMinutes,
+                         ::testing::Values(Walk::Gait::walker, Walk::Gait::edge_walker),
+                         [](const ::testing::TestParamInfo<Walk::Gait>& info) {
+                           return std::string(info.param == Walk::Gait::walker ? "start_genome" : "edge_walker");
+                         });
 
 // A gait deployed mid-walk stands as it does on the robot, which its simulated profile
 // need not show (a recovery stander for a locked knee leaned on a foot edge and was
