@@ -1,16 +1,16 @@
-regait_add_test(cli/cli LIBS nlohmann_json::nlohmann_json)
+regait_add_test(cli/cli LIBS nlohmann_json::nlohmann_json TIMEOUT 150)
 target_compile_definitions(test_cli_cli PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_cli_cli regait)
 
-regait_add_test(cli/archive_cli LIBS nlohmann_json::nlohmann_json)
+regait_add_test(cli/archive_cli LIBS nlohmann_json::nlohmann_json TIMEOUT 90)
 target_compile_definitions(test_cli_archive_cli PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_cli_archive_cli regait)
 
-regait_add_test(cli/model_cli LIBS nlohmann_json::nlohmann_json)
+regait_add_test(cli/model_cli LIBS nlohmann_json::nlohmann_json TIMEOUT 90)
 target_compile_definitions(test_cli_model_cli PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_cli_model_cli regait)
 
 # README.md's tour, run as written (with shorter durations)
-regait_add_test(cli/readme_tour LIBS nlohmann_json::nlohmann_json)
+regait_add_test(cli/readme_tour LIBS nlohmann_json::nlohmann_json TIMEOUT 300)
 target_compile_definitions(test_cli_readme_tour PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_cli_readme_tour regait)

@@ -1,4 +1,4 @@
-regait_add_test(sim/sim_state LIBS regait_sim)
+regait_add_test(sim/sim_state LIBS regait_sim TIMEOUT 150)
 regait_add_test(sim/evaluation LIBS regait_sim)
 regait_add_test(sim/fitness LIBS regait_sim)
 regait_add_test(sim/faults LIBS regait_sim)

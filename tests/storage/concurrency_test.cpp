@@ -37,7 +37,8 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
   ArchiveCounts last;
   double last_best = -1.0;
   int snapshots = 0, partial_snapshots = 0;  // partial: taken while the writers wrote
-  // the writers take seconds (minutes under the sanitizers); the deadline is the test's
+  // the writers take a few seconds (2 s on a loaded machine), minutes under ThreadSanitizer:
+  // a bound for the loop, beyond the test's TIMEOUT in a plain build
   const auto deadline = test_support::Clock::now() + 300s;
   while (test_support::Clock::now() < deadline) {
     const ArchiveCounts now = reader.counts();
