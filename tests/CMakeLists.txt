@@ -28,6 +28,7 @@ function(regait_add_test path)
   gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES ${properties})
 endfunction()
 
+add_subdirectory(common)
 add_subdirectory(models)
 add_subdirectory(evolution)
 add_subdirectory(sim)

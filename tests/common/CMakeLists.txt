@@ -1,0 +1,1 @@
+regait_add_test(common/child_guard)  # the guard and the deadlines every test uses
