@@ -5,6 +5,8 @@
 #   make install    the binary, systemd unit, default config, API token and models
 #                   (PREFIX=/usr/local, DESTDIR= for staging; README "Install on a robot")
 #   make uninstall  removes what install put there, keeps /etc/regait and /var/lib/regait
+#   make fuzz       libFuzzer targets (fuzz/), built with clang in build-fuzz/, each run
+#                   FUZZ_SECONDS (120) at nice 10; installs clang if missing
 
 SANITIZE ?=
 JOBS     ?= $(shell nproc)
@@ -24,7 +26,7 @@ endif
 
 REGAIT := $(BUILD_DIR)/regait
 
-.PHONY: all deps configure build run test bench clean install uninstall
+.PHONY: all deps configure build run test bench clean install uninstall fuzz
 
 all: build
 
@@ -75,8 +77,15 @@ install: configure
 	@echo "--- installed under $(DESTDIR)$(PREFIX); next: systemctl daemon-reload && systemctl enable --now regait"
 	@echo "    logs: journalctl -u regait; API token: /etc/regait/api.token (root:regait 0640)"
 
+# The parsers under libFuzzer (docs/performance.md, "Fuzzing"): a separate clang build in
+# build-fuzz/ (fuzz/CMakeLists.txt), not part of the gcc build above.
+FUZZ_SECONDS ?= 120
+fuzz:
+	@./packaging/install-deps.sh fuzz
+	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_JOBS=$(JOBS) ./fuzz/run.sh
+
 uninstall:
 	DESTDIR=$(DESTDIR) ./packaging/uninstall.sh $(BUILD_DIR)
 
 clean:
-	rm -rf build build-asan build-tsan
+	rm -rf build build-asan build-tsan build-fuzz

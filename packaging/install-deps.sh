@@ -2,10 +2,15 @@
 # Installs the Debian packages regait needs to build and test, only those missing.
 # Used by `make run` and `make test`; safe to run again. systemd: systemd-analyze for
 # tests/packaging (the unit check), systemd-sysusers for `make install`.
+# `install-deps.sh fuzz` (make fuzz) also installs clang and libFuzzer's runtime, which
+# only the fuzz targets need (fuzz/).
 set -eu
 PACKAGES="g++ cmake ninja-build pkg-config libode-dev libeigen3-dev libboost-dev \
 nlohmann-json3-dev libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev \
 systemd wrk curl"
+if [ "${1:-}" = fuzz ]; then
+  PACKAGES="$PACKAGES clang libclang-rt-14-dev"
+fi
 
 missing=""
 for p in $PACKAGES; do
