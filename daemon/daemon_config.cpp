@@ -112,7 +112,7 @@ json detector_to_json(const DetectorConfig& d) {
 web::ApiConfig api_config_from_json(const json& a) {
   web::ApiConfig c;
   only_keys(a, "api", {"enabled", "bind_address", "port", "token_file", "body_limit_bytes", "header_limit_bytes",
-                       "request_timeout_s", "threads", "max_connections"});
+                       "header_timeout_s", "request_timeout_s", "threads", "max_connections"});
   c.enabled = boolean(a, "enabled", "api.enabled", c.enabled);
   c.bind_address = text(a, "bind_address", "api.bind_address", c.bind_address);
   if (!web::is_ip_address(c.bind_address))
@@ -123,6 +123,7 @@ web::ApiConfig api_config_from_json(const json& a) {
       integer(a, "body_limit_bytes", "api.body_limit_bytes", static_cast<int>(c.body_limit_bytes), 1, 64 << 20));
   c.header_limit_bytes = static_cast<std::size_t>(
       integer(a, "header_limit_bytes", "api.header_limit_bytes", static_cast<int>(c.header_limit_bytes), 256, 1 << 20));
+  c.header_timeout_s = number(a, "header_timeout_s", "api.header_timeout_s", c.header_timeout_s, 0.05, 3600);
   c.request_timeout_s = number(a, "request_timeout_s", "api.request_timeout_s", c.request_timeout_s, 0.05, 3600);
   c.threads = integer(a, "threads", "api.threads", c.threads, 1, 64);
   c.max_connections = integer(a, "max_connections", "api.max_connections", c.max_connections, 1, 100000);
@@ -219,7 +220,8 @@ json to_json(const DaemonConfig& c) {
           {"api",
            {{"enabled", c.api.enabled}, {"bind_address", c.api.bind_address}, {"port", c.api.port},
             {"token_file", c.api.token_file}, {"body_limit_bytes", c.api.body_limit_bytes},
-            {"header_limit_bytes", c.api.header_limit_bytes}, {"request_timeout_s", c.api.request_timeout_s},
+            {"header_limit_bytes", c.api.header_limit_bytes}, {"header_timeout_s", c.api.header_timeout_s},
+            {"request_timeout_s", c.api.request_timeout_s},
             {"threads", c.api.threads}, {"max_connections", c.api.max_connections}}},
           {"log_level", c.log_level},
           {"summary_interval_s", c.summary_interval_s}};

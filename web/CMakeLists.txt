@@ -10,6 +10,7 @@ add_library(regait_web
   api_token.cpp
   metrics.cpp
   router.cpp
+  connections.cpp
   http_session.cpp
   listener.cpp
   api_server.cpp

@@ -16,9 +16,18 @@ struct ApiConfig {
   std::string token_file;                  // "" = api.token next to the archive (generated)
   std::size_t body_limit_bytes = 64 * 1024;
   std::size_t header_limit_bytes = 8 * 1024;
-  double request_timeout_s = 10;           // s, per request, from its first byte (and idle keep-alive)
+  // A connection's next request header must be complete within header_timeout_s of the
+  // connection's start or of the previous response (an idle keep-alive connection is
+  // closed then too); the whole request, body included, within request_timeout_s; the
+  // response must be written within request_timeout_s.
+  double header_timeout_s = 5;             // s; at most request_timeout_s counts
+  double request_timeout_s = 10;           // s
   int threads = 2;                         // HTTP threads; a deployment by hand blocks one for its check
-  int max_connections = 64;                // connections beyond are closed at once
+  // At max_connections, a new connection takes the place of the one that has waited
+  // longest for its request (web/connections.hpp); refused only if all are busy. The
+  // server raises its RLIMIT_NOFILE soft limit towards the hard one to have the file
+  // descriptors, and serves fewer if the hard limit is lower (logged at start).
+  int max_connections = 1024;
 };
 
 // True if `text` is a numeric IPv4 or IPv6 address.

@@ -1,6 +1,7 @@
 #include "web/api_server.hpp"
 
 #include <boost/asio/ip/address.hpp>
+#include <sstream>
 
 #include "base/log.hpp"
 #include "web/api_token.hpp"
@@ -10,12 +11,24 @@ namespace regait::web {
 
 namespace net = boost::asio;
 
+namespace {
+
+std::string seconds_text(double s) {
+  std::ostringstream out;
+  out << s;
+  return out.str();
+}
+
+}  // namespace
+
 ApiServer::ApiServer(DaemonFacade& daemon, ApiConfig config, bool create_token)
     : config_(std::move(config)),
       limits_(std::make_shared<const ApiConfig>(config_)),
       token_(load_token(config_.token_file, create_token)),
       router_(daemon, token_),
-      io_(config_.threads) {}
+      io_(config_.threads) {
+  router_.set_connection_stats([connections = connections_] { return connections->stats(); });
+}
 
 ApiServer::~ApiServer() { stop(); }
 
@@ -27,7 +40,8 @@ std::shared_ptr<const ApiConfig> ApiServer::limits() const {
 void ApiServer::start() {
   const net::ip::tcp::endpoint wanted(net::ip::make_address(config_.bind_address), static_cast<unsigned short>(config_.port));
   try {
-    listener_ = std::make_shared<Listener>(io_, wanted, router_, [this] { return limits(); });
+    listener_ = std::make_shared<Listener>(io_, wanted, router_, [this] { return limits(); }, connections_,
+                                           fit_file_descriptor_limit(config_.max_connections));
   } catch (const boost::system::system_error& e) {
     throw std::runtime_error("api: cannot listen on " + config_.bind_address + ":" + std::to_string(config_.port) +
                              ": " + e.code().message());
@@ -36,7 +50,10 @@ void ApiServer::start() {
   for (int i = 0; i < config_.threads; ++i) threads_.emplace_back([this] { io_.run(); });
   const auto bound = listener_->local_endpoint();
   log::info("api.listening", {{"address", bound.address().to_string()}, {"port", std::to_string(bound.port())},
-                              {"token_file", config_.token_file}});
+                              {"token_file", config_.token_file},
+                              {"max_connections", std::to_string(config_.max_connections)},
+                              {"header_timeout_s", seconds_text(config_.header_timeout_s)},
+                              {"request_timeout_s", seconds_text(config_.request_timeout_s)}});
 }
 
 void ApiServer::stop() {
@@ -65,12 +82,14 @@ void ApiServer::reload(const ApiConfig& config) {
     next->token_file = token_file;
     next->body_limit_bytes = config.body_limit_bytes;
     next->header_limit_bytes = config.header_limit_bytes;
+    next->header_timeout_s = config.header_timeout_s;
     next->request_timeout_s = config.request_timeout_s;
     next->max_connections = config.max_connections;
     limits_ = std::move(next);
   }
+  if (listener_) listener_->set_connection_cap(fit_file_descriptor_limit(config.max_connections));
   log::info("api.reloaded", {{"token_file", token_file},
-                             {"limits", "body_limit_bytes header_limit_bytes request_timeout_s max_connections"},
+                             {"limits", "body_limit_bytes header_limit_bytes header_timeout_s request_timeout_s max_connections"},
                              {"needs_restart", restart_needed.empty() ? "-" : restart_needed.substr(1)}});
 }
 

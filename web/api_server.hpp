@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "web/api_config.hpp"
+#include "web/connections.hpp"
 #include "web/daemon_facade.hpp"
 #include "web/router.hpp"
 
@@ -22,8 +23,8 @@ class Listener;
 
 // The api.* keys reload() applies at run time (the SIGHUP listener's keys, daemon/reload.hpp).
 inline const std::vector<std::string> kReloadableApiKeys = {"api.token_file", "api.body_limit_bytes",
-                                                            "api.header_limit_bytes", "api.request_timeout_s",
-                                                            "api.max_connections"};
+                                                            "api.header_limit_bytes", "api.header_timeout_s",
+                                                            "api.request_timeout_s", "api.max_connections"};
 
 class ApiServer {
  public:
@@ -36,11 +37,12 @@ class ApiServer {
 
   // Binds (throws std::runtime_error naming the address) and starts serving; logs
   // api.listening with the address and the port actually bound (port 0: a free one).
+  // Raises the RLIMIT_NOFILE soft limit first if max_connections needs it (logged).
   void start();
   // Closes the listener, cuts open connections, joins the threads. Idempotent.
   void stop();
   // SIGHUP: re-reads the token file (config.token_file; empty: the one in use) and takes
-  // the new limits (body, header, timeout, connections) for new connections; the
+  // the new limits (body, header, timeouts, connections) for new connections; the
   // address, port and threads need a restart, and a change there is logged as such.
   // Any thread. Throws TokenError (the old token stays).
   void reload(const ApiConfig& config);
@@ -55,6 +57,7 @@ class ApiServer {
   std::shared_ptr<const ApiConfig> limits_;  // what new connections use
   TokenStore token_;
   Router router_;
+  std::shared_ptr<Connections> connections_ = std::make_shared<Connections>();
   boost::asio::io_context io_;
   std::shared_ptr<Listener> listener_;
   std::vector<std::thread> threads_;

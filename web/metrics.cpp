@@ -70,7 +70,8 @@ std::string label_value(const std::string& v) {
 
 }  // namespace
 
-std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::uint64_t>& api_responses) {
+std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::uint64_t>& api_responses,
+                           const ConnectionStats& connections) {
   Exposition e;
   e.one("regait_uptime_seconds", "gauge", "Seconds since the daemon started.", m.uptime_s);
   e.one("regait_ticks_total", "counter", "Control ticks run.", static_cast<double>(m.ticks));
@@ -128,6 +129,18 @@ std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::ui
   e.family("regait_api_responses_total", "counter", "HTTP responses of the API, by status code.");
   for (const auto& [status, count] : api_responses)
     e.sample("regait_api_responses_total", static_cast<double>(count), "code=\"" + std::to_string(status) + "\"");
+  e.one("regait_api_connections_open", "gauge", "HTTP connections open now.", static_cast<double>(connections.open));
+  e.one("regait_api_connections_accepted_total", "counter", "HTTP connections accepted.",
+        static_cast<double>(connections.accepted));
+  e.one("regait_api_connections_evicted_total", "counter",
+        "HTTP connections dropped at api.max_connections to make room for a new one (the longest waiting).",
+        static_cast<double>(connections.evicted));
+  e.one("regait_api_connections_refused_total", "counter",
+        "HTTP connections closed at once: api.max_connections open and every one busy.",
+        static_cast<double>(connections.refused));
+  e.one("regait_api_timeouts_total", "counter",
+        "HTTP connections closed because a request header or request was not complete in time.",
+        static_cast<double>(connections.timeouts));
   return e.take();
 }
 

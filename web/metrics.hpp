@@ -13,7 +13,17 @@ namespace regait::web {
 
 inline constexpr const char* kMetricsContentType = "text/plain; version=0.0.4; charset=utf-8";
 
+// The API server's own connections (web/connections.hpp).
+struct ConnectionStats {
+  std::uint64_t open = 0;      // now
+  std::uint64_t accepted = 0;  // since start
+  std::uint64_t evicted = 0;   // dropped to make room for a newer connection
+  std::uint64_t refused = 0;   // closed at once: every open connection was busy
+  std::uint64_t timeouts = 0;  // closed because the header or the request was not complete in time
+};
+
 // `api_responses`: responses the API has sent, by HTTP status.
-std::string render_metrics(const MetricsSnapshot& daemon, const std::map<int, std::uint64_t>& api_responses);
+std::string render_metrics(const MetricsSnapshot& daemon, const std::map<int, std::uint64_t>& api_responses,
+                           const ConnectionStats& connections = {});
 
 }  // namespace regait::web

@@ -260,7 +260,7 @@ Response Router::dispatch(const Request& request) {
     return r;
   } else if (s[0] == "metrics") {
     r.set(http::field::content_type, kMetricsContentType);
-    r.body() = render_metrics(daemon_.metrics(), responses());
+    r.body() = render_metrics(daemon_.metrics(), responses(), connection_stats_ ? connection_stats_() : ConnectionStats{});
     r.prepare_payload();
     return r;
   } else if (s[1] == "status") {

@@ -7,12 +7,14 @@
 #include <boost/beast/http/message.hpp>
 #include <boost/beast/http/string_body.hpp>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <string>
 
 #include "web/daemon_facade.hpp"
+#include "web/metrics.hpp"
 
 namespace regait::web {
 
@@ -44,6 +46,9 @@ class Router {
   // Counts a response sent (also those the session makes itself: 413, 431).
   void count(int status);
   std::map<int, std::uint64_t> responses() const;
+  // Where /metrics reads the server's connection counters (web/connections.hpp); set
+  // once before serving. Without it they are 0.
+  void set_connection_stats(std::function<ConnectionStats()> source) { connection_stats_ = std::move(source); }
 
  private:
   Response dispatch(const Request& request);
@@ -52,6 +57,7 @@ class Router {
   const TokenStore& token_;
   mutable std::mutex responses_mutex_;
   std::map<int, std::uint64_t> responses_;
+  std::function<ConnectionStats()> connection_stats_;
 };
 
 }  // namespace regait::web

@@ -52,7 +52,8 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
                  "drift_min_epochs": 6, "drift_min_r2": 0.9, "drift_decide_epochs": 20,
                  "tilt_settle_ticks": 400, "tilt_baseline_ticks": 300, "tilt_upright_settle_ticks": 500},
     "api": {"enabled": true, "bind_address": "127.0.0.2", "port": 8181, "token_file": "t.token",
-            "body_limit_bytes": 1000, "header_limit_bytes": 2000, "request_timeout_s": 3.0, "threads": 1,
+            "body_limit_bytes": 1000, "header_limit_bytes": 2000, "header_timeout_s": 2.0, "request_timeout_s": 3.0,
+            "threads": 1,
             "max_connections": 8},
     "log_level": "debug", "summary_interval_s": 5.0})");
   EXPECT_EQ(to_json(daemon_config_from_json(every)), every);
