@@ -4,6 +4,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -19,6 +20,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -113,17 +115,25 @@ inline Reply request(int port, http::verb method, const std::string& target, con
 inline Reply get(int port, const std::string& target) { return request(port, http::verb::get, target); }
 
 // A `regait daemon` child: its stderr in a log file, its API port read from the
-// api.listening line. SIGTERM on destruction.
+// api.listening line. SIGTERM on destruction (SIGKILL if it has not exited 30 s later),
+// and SIGKILL from the kernel if the test process dies first. `in_child` runs in the
+// child before exec (e.g. to lower a resource limit).
 class Daemon {
  public:
-  Daemon(const fs::path& dir, const json& config, const std::vector<std::string>& extra_args = {}) : dir_(dir) {
+  Daemon(const fs::path& dir, const json& config, const std::vector<std::string>& extra_args = {},
+         const std::function<void()>& in_child = {})
+      : dir_(dir) {
     config_path_ = dir / "daemon.json";
     std::ofstream(config_path_) << config.dump(2);
     log_path_ = dir / "daemon.log";
     std::vector<std::string> args = {REGAIT_BINARY, "daemon", "--config", config_path_.string()};
     args.insert(args.end(), extra_args.begin(), extra_args.end());
+    const pid_t parent = ::getpid();
     pid_ = ::fork();
     if (pid_ == 0) {
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+      if (::getppid() != parent) ::_exit(127);
+      if (in_child) in_child();
       const int fd = ::open(log_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       ::dup2(fd, 2);
       std::vector<char*> argv;
