@@ -29,12 +29,23 @@ bool TokenStore::matches(std::string_view candidate) const {
   return differ == 0;
 }
 
+namespace {
+
+// A response body. Messages and values may carry bytes of the request that are not UTF-8
+// (a path "/\xe7api", a decoded "%ff", a fault string the facade quotes back): they are
+// sent as U+FFFD. nlohmann's default is to throw type_error 316, which from inside
+// Router::handle's catch escaped the HTTP thread and terminated the daemon on one
+// unauthenticated GET (found by fuzz/router_fuzz.cpp; tests/web/router_test.cpp).
+std::string json_text(const json& value) { return value.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+}  // namespace
+
 Response error_response(int status, const std::string& code, const std::string& message, unsigned version,
                         bool keep_alive) {
   Response r{static_cast<http::status>(status), version};
   r.set(http::field::content_type, "application/json");
   r.keep_alive(keep_alive);
-  r.body() = json{{"error", code}, {"message", message}}.dump() + "\n";
+  r.body() = json_text(json{{"error", code}, {"message", message}}) + "\n";
   r.prepare_payload();
   return r;
 }
@@ -307,7 +318,7 @@ Response Router::dispatch(const Request& request) {
   } else {
     body = daemon_.run_stats(parse_id(s[2], "run"));
   }
-  r.body() = body.dump() + "\n";
+  r.body() = json_text(body) + "\n";
   r.prepare_payload();
   return r;
 }

@@ -311,6 +311,12 @@ TEST_F(Api, RefusalsAndAfterThemTheDaemonStillServesWithoutMissedTicks) {
   EXPECT_EQ(no_route.as_json()["error"], "not_found");
   EXPECT_EQ(get(port_, "/api/runs/1/stats/more").status, 404);
   EXPECT_EQ(get(port_, "/../etc/passwd").status, 404);
+  // bytes that are not UTF-8, quoted back in the message (one such GET terminated the
+  // daemon: fuzz/router_fuzz.cpp, tests/web/router_test.cpp)
+  const Reply not_utf8 = get(port_, "/api/runs/%ff/stats");
+  EXPECT_EQ(not_utf8.status, 400);
+  EXPECT_EQ(not_utf8.as_json()["error"], "bad_request");
+  EXPECT_EQ(get(port_, "/\xe7" "api/status").status, 404);
 
   // 405: wrong methods, with Allow
   const Reply wrong = mutate(http::verb::delete_, "/api/status");
