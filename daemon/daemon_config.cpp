@@ -193,7 +193,10 @@ DaemonConfig load_daemon_config(const std::string& path) {
   s << in.rdbuf();
   try {
     return daemon_config_from_json(json::parse(s.str()));
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // Not only parse_error: a number too large for a double ("1e999") is out_of_range 406,
+    // which escaped as a bare nlohmann exception without the file's name (found by
+    // fuzz/daemon_config_fuzz.cpp). daemon_config_from_json throws no json::exception.
     throw DaemonConfigError(path + ": invalid JSON: " + e.what());
   } catch (const DaemonConfigError& e) {
     throw DaemonConfigError(path + ": " + e.what());

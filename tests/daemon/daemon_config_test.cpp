@@ -1,6 +1,10 @@
 #include "daemon/daemon_config.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
 
 #include <nlohmann/json.hpp>
 
@@ -8,6 +12,7 @@ namespace {
 
 using regait::daemon::daemon_config_from_json;
 using regait::daemon::DaemonConfigError;
+using regait::daemon::load_daemon_config;
 using nlohmann::json;
 
 std::string refusal(const char* text) {
@@ -75,6 +80,25 @@ TEST(DaemonConfig, BadValuesAreRefusedNamingTheField) {
             "daemon config: fallback: expected \"hold_stand\" or \"torque_off\", got \"sit\"");
   EXPECT_NE(refusal(R"({"log_level": "loud"})").find("daemon config: log_level:"), std::string::npos);
   EXPECT_EQ(refusal(R"({"recovery": {"threads": "two"}})"), "daemon config: recovery.threads: expected an integer, got \"two\"");
+}
+
+// fuzz/daemon_config_fuzz.cpp's input (build-fuzz/crashes/daemon_config-crash-c2d1969f…):
+// a number too large for a double escaped load_daemon_config as nlohmann's out_of_range,
+// not a DaemonConfigError naming the file.
+TEST(DaemonConfig, ANumberTooLargeInTheFileIsRefusedNamingTheFile) {
+  const auto path = std::filesystem::temp_directory_path() / ("regait-config-" + std::to_string(::getpid()) + ".json");
+  for (const std::string& text : {std::string("999999999999999999999999999e999999evaYYYYY9- -\"1a\"\"}"),
+                                 std::string(R"({"rate_hz": 1e999})")}) {
+    std::ofstream(path) << text;
+    try {
+      load_daemon_config(path.string());
+      ADD_FAILURE() << "accepted " << text;
+    } catch (const DaemonConfigError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(path.string() + ": invalid JSON: ", 0), 0u) << e.what();
+      EXPECT_NE(std::string(e.what()).find("number overflow"), std::string::npos) << e.what();
+    }
+  }
+  std::filesystem::remove(path);
 }
 
 }  // namespace
