@@ -59,6 +59,7 @@ struct Spawn {
   Output out = Output::pipe();
   Output err = Output::null();
   std::filesystem::path cwd = {};  // empty: the test's
+  std::function<void()> before_exec = {};  // runs in the child just before exec
 };
 
 // The exit code of a wait status; -1 if the process was killed by a signal.
@@ -211,6 +212,7 @@ class ChildGuard {
       sigemptyset(&none);
       ::sigprocmask(SIG_SETMASK, &none, nullptr);
       for (int sig : {SIGPIPE, SIGINT, SIGTERM, SIGHUP}) ::signal(sig, SIG_DFL);
+      if (spawn && spawn->before_exec) spawn->before_exec();
       ::dup2(in, STDIN_FILENO);
       ::dup2(out, STDOUT_FILENO);
       ::dup2(err == -2 ? out : err, STDERR_FILENO);

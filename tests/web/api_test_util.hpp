@@ -4,6 +4,7 @@
 
 #include <signal.h>
 #include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 // GCC 12 under the sanitizers also warns of maybe-uninitialized boost::optional state
@@ -21,6 +22,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -140,13 +142,16 @@ class Daemon {
  public:
   static constexpr int kRunForBackstopS = 200;
 
-  Daemon(const fs::path& dir, const json& config, const std::vector<std::string>& extra_args = {})
+  // `in_child` runs in the child before exec (e.g. to lower a resource limit).
+  Daemon(const fs::path& dir, const json& config, const std::vector<std::string>& extra_args = {},
+         const std::function<void()>& in_child = {})
       : dir_(dir), config_path_(dir / "daemon.json"), log_path_(dir / "daemon.log") {
     std::ofstream(config_path_) << config.dump(2);
     test_support::Spawn spawn{{REGAIT_BINARY, "daemon", "--config", config_path_.string()},
                               {},
                               test_support::Output::null(),
                               test_support::Output::file(log_path_)};
+    spawn.before_exec = in_child;
     spawn.argv.insert(spawn.argv.end(), extra_args.begin(), extra_args.end());
     if (std::find(extra_args.begin(), extra_args.end(), "--run-for") == extra_args.end())
       spawn.argv.insert(spawn.argv.end(), {"--run-for", std::to_string(kRunForBackstopS)});
