@@ -12,9 +12,10 @@ add_library(regait_cli
   cmd_model.cpp
   cmd_daemon.cpp
   fault_spec.cpp
+  cmd_bus_emulator.cpp
 )
 target_include_directories(regait_cli PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(regait_cli PUBLIC regait_daemon regait_sim regait_evolution regait_models regait_storage regait_base)
+target_link_libraries(regait_cli PUBLIC regait_dynamixel regait_daemon regait_sim regait_evolution regait_models regait_storage regait_base)
 target_compile_definitions(regait_cli PRIVATE
   REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait")

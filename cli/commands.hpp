@@ -15,6 +15,7 @@ int cmd_replay(int argc, char** argv);
 int cmd_evolve(int argc, char** argv);
 int cmd_archive(int argc, char** argv);
 int cmd_model(int argc, char** argv);
+int cmd_bus_emulator(int argc, char** argv);
 
 // The model used when no --model is given: $REGAIT_MODEL, else the source tree's or
 // the installed models/elvina.json.

@@ -24,6 +24,7 @@ commands:
   show     print a genome file as the paper's C-style listing
   archive  query the genome archive: best, show, lineage, runs, stats, export, import
   model    validate or print a robot model, apply faults to it
+  bus-emulator  the simulated robot behind a pseudo-terminal, as Dynamixel servos
 
 Run 'regait COMMAND --help' for a command's options.
 )";
@@ -40,6 +41,7 @@ constexpr Command kCommands[] = {
     {"show", regait::cli::cmd_show},
     {"archive", regait::cli::cmd_archive},
     {"model", regait::cli::cmd_model},
+    {"bus-emulator", regait::cli::cmd_bus_emulator},
 };
 
 }  // namespace
