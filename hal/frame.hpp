@@ -14,10 +14,16 @@ namespace regait::hal {
 inline constexpr int kJointCount = models::kJointCount;
 inline constexpr int kMaxFeet = 4;
 
-// Hardware error flags of one servo (as sim::ServoErrorBits and a Dynamixel bus report).
+// Hardware error flags of one servo (as sim::ServoErrorBits and a Dynamixel bus report;
+// the SimHal sets the first two, the Dynamixel backend any: hal/dynamixel/dynamixel_hal.hpp).
 enum JointErrorBits : std::uint8_t {
-  kJointOverheated = 1,  // shut down by its thermal protection
-  kJointOverload = 2,    // at its torque limit for 0.5 s or more
+  kJointOverheated = 1,       // shut down by its thermal protection
+  kJointOverload = 2,         // at its torque limit for 0.5 s or more
+  kJointInputVoltage = 4,     // supply outside the servo's voltage limits
+  kJointElectricalShock = 8,  // electrical shock on its circuit, or too little power
+  kJointMotorEncoder = 16,    // its encoder failed
+  kJointNoReply = 32,         // it did not answer this tick: the reading is its last one
+  kJointTorqueOff = 64,       // its torque is off (a shutdown, or rebooting)
 };
 
 struct JointReading {
