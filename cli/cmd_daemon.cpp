@@ -19,6 +19,7 @@
 #include "daemon/reload.hpp"
 #include "daemon/service_notify.hpp"
 #include "daemon/supervisor.hpp"
+#include "hal/dynamixel/dynamixel_hal.hpp"
 #include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
 #include "sim/run_config.hpp"
@@ -137,9 +138,32 @@ int cmd_daemon(int argc, char** argv) {
   std::optional<evolution::Genome> start_genome;
   if (!config.genome_path.empty()) start_genome = evolution::load_genome_file(config.genome_path);
 
-  auto sim_backend = std::make_unique<hal::SimHal>(model, config.sim);
-  hal::SimHal* sim = sim_backend.get();
-  hal::HardwareComponent hardware(std::move(sim_backend));
+  // ---- the HAL backend: the simulated twin, or Dynamixel servos on a serial bus ----
+  // With the bus there is no SimHal: fault injection is refused (inject into the bus
+  // emulator instead) and the ground truth (walked_m) is the emulator's.
+  std::unique_ptr<hal::Backend> backend;
+  hal::SimHal* sim = nullptr;
+  hal::dynamixel::DynamixelHal* bus = nullptr;
+  if (config.hal_backend == "dynamixel") {
+    if (inject) {
+      std::cerr << "regait daemon: --inject needs the sim backend (with the bus emulator, write 'fault SPEC' to its "
+                   "control FIFO)\n";
+      return 2;
+    }
+    if (config.loop.time_scale != 1) {
+      std::cerr << "regait daemon: hal.backend \"dynamixel\" runs in real time: time_scale must be 1\n";
+      return 2;
+    }
+    auto dynamixel = std::make_unique<hal::dynamixel::DynamixelHal>(model, config.dynamixel);
+    bus = dynamixel.get();
+    backend = std::move(dynamixel);
+  } else {
+    auto sim_backend = std::make_unique<hal::SimHal>(model, config.sim);
+    sim = sim_backend.get();
+    backend = std::move(sim_backend);
+  }
+  // ---- end of the backend ----
+  hal::HardwareComponent hardware(std::move(backend));
   daemon::Detector detector(model, config.detector);
   daemon::ControlLoop loop(hardware, &detector, config.loop, sim::start_pose(*model));
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, config.recovery);
@@ -150,6 +174,7 @@ int cmd_daemon(int argc, char** argv) {
                              {"fallback", daemon::to_string(config.loop.fallback)},
                              {"genome", config.genome_path.empty() ? "-" : config.genome_path}});
   daemon::ApiFacade api_facade(model, supervisor, loop, sim, archive);
+  if (bus) api_facade.set_bus(bus);
   std::unique_ptr<web::ApiServer> api;
   try {
     api = start_api(config.api, config.archive_path, api_facade);
@@ -209,6 +234,7 @@ int cmd_daemon(int argc, char** argv) {
       notifier.ready(service_status());
     }
     if (watchdog && ready) watchdog->poll(Clock::now(), loop.status());
+    if (bus) bus->log_events();  // what the tick queued: hardware errors, reboots, silent servos
     const double wall_s = std::chrono::duration<double>(Clock::now() - started).count();
     if (run_for > 0 && wall_s >= run_for) break;
     const daemon::LoopStatus s = loop.status();
@@ -224,13 +250,17 @@ int cmd_daemon(int argc, char** argv) {
     if (std::chrono::duration<double>(Clock::now() - last_summary).count() >= summary_interval_s) {
       last_summary = Clock::now();
       const auto c = supervisor.counters();
-      const auto truth = sim->truth();
+      const auto truth = sim ? sim->truth() : hal::SimTruth{};
+      const auto bus_stats = bus ? bus->bus_stats() : hal::BusStats{};
       log::info("summary", {{"ticks", std::to_string(s.ticks)}, {"deadline_misses", std::to_string(s.deadline_misses)},
                             {"max_tick_us", fixed(s.max_tick_us, 0)}, {"mode", daemon::to_string(s.mode)},
                             {"realtime", s.realtime ? "true" : "false"},
                             {"genome", s.genome_hash.substr(0, 12)}, {"condition", c.condition},
                             {"genome_distance_m", fixed(c.running_distance_m, 3)},
-                            {"walked_m", fixed(truth.forward_m, 3)}, {"falls", std::to_string(truth.falls)},
+                            {"walked_m", sim ? fixed(truth.forward_m, 3) : "-"},
+                            {"falls", sim ? std::to_string(truth.falls) : std::to_string(s.falls)},
+                            {"bus_p50_us", bus ? fixed(bus_stats.p50_us, 0) : "-"},
+                            {"bus_p99_us", bus ? fixed(bus_stats.p99_us, 0) : "-"},
                             {"child", c.child_pid ? std::to_string(*c.child_pid) : "-"}});
       notifier.status(daemon::service_status_line(s, c));
     }
@@ -240,6 +270,14 @@ int cmd_daemon(int argc, char** argv) {
   if (api) api->stop();
   supervisor.stop();
   loop.stop();
+  if (bus) {
+    bus->log_events();
+    const hal::BusStats b = bus->bus_stats();
+    log::info("bus.stats", {{"port", b.port}, {"ticks", std::to_string(b.ticks)}, {"retries", std::to_string(b.retries)},
+                            {"missed_replies", std::to_string(b.missed_replies)}, {"crc_errors", std::to_string(b.crc_errors)},
+                            {"reboots", std::to_string(b.reboots)}, {"bus_p50_us", fixed(b.p50_us, 0)},
+                            {"bus_p99_us", fixed(b.p99_us, 0)}, {"bus_max_us", fixed(b.max_us, 0)}});
+  }
   const auto s = loop.status();
   const auto last = loop.last_command();
   log::info("daemon.stop", {{"ticks", std::to_string(s.ticks)}, {"deadline_misses", std::to_string(s.deadline_misses)},

@@ -14,4 +14,4 @@ add_library(regait_daemon
   api_facade.cpp
 )
 target_include_directories(regait_daemon PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(regait_daemon PUBLIC regait_hal regait_sim regait_storage regait_web regait_base Threads::Threads)
+target_link_libraries(regait_daemon PUBLIC regait_hal regait_dynamixel regait_sim regait_storage regait_web regait_base Threads::Threads)

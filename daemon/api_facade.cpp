@@ -72,7 +72,25 @@ json error_bits_json(std::uint8_t bits) {
   json names = json::array();
   if (bits & hal::kJointOverheated) names.push_back("overheated");
   if (bits & hal::kJointOverload) names.push_back("overload");
+  if (bits & hal::kJointInputVoltage) names.push_back("input_voltage");
+  if (bits & hal::kJointElectricalShock) names.push_back("electrical_shock");
+  if (bits & hal::kJointMotorEncoder) names.push_back("motor_encoder");
+  if (bits & hal::kJointNoReply) names.push_back("no_reply");
+  if (bits & hal::kJointTorqueOff) names.push_back("torque_off");
   return names;
+}
+
+// The servo bus (docs/hardware.md): per-tick bus time, lost replies, hardware errors, reboots.
+json bus_json(const hal::BusStats& b, const models::RobotModel& model) {
+  json servos = json::array();
+  for (int j = 0; j < hal::kJointCount; ++j)
+    servos.push_back({{"joint", model.joints[j].name}, {"id", b.ids[j]}, {"torque", b.torque[j]},
+                      {"hardware_error", b.hardware_error[j]}, {"reboots", b.joint_reboots[j]},
+                      {"voltage_v", b.voltage_v[j]}});
+  return {{"port", b.port}, {"baud", b.baud}, {"ticks", b.ticks}, {"bus_time_p50_us", b.p50_us},
+          {"bus_time_p99_us", b.p99_us}, {"bus_time_max_us", b.max_us}, {"retries", b.retries},
+          {"missed_replies", b.missed_replies}, {"crc_errors", b.crc_errors}, {"bad_packets", b.bad_packets},
+          {"reboots", b.reboots}, {"hardware_errors", b.hardware_errors}, {"servos", servos}};
 }
 
 models::FaultSet parse_condition(const std::string& text) {
@@ -137,7 +155,7 @@ json ApiFacade::status() {
     // the status stays available while the archive is busy
   }
   const LoopConfig& config = loop_.config();
-  return {{"state", to_string(s.mode)},
+  json out = {{"state", to_string(s.mode)},
           {"uptime_s", uptime_s()},
           {"ticks", s.ticks},
           {"rate_hz", config.rate_hz},
@@ -155,6 +173,8 @@ json ApiFacade::status() {
           {"recovery", recovery},
           {"deployments", c.deployments},
           {"last_deployment", last_deployment}};
+  if (bus_) out["bus"] = bus_json(bus_->bus_stats(), *model_);
+  return out;
 }
 
 json ApiFacade::frame() {
@@ -394,6 +414,20 @@ web::MetricsSnapshot ApiFacade::metrics() {
   m.improvements_verified = static_cast<std::uint64_t>(c.verified);
   m.deployments = static_cast<std::uint64_t>(c.deployments);
   m.manual_deployments = static_cast<std::uint64_t>(c.manual_deployments);
+  if (bus_) {
+    const hal::BusStats b = bus_->bus_stats();
+    m.bus = true;
+    m.bus_bucket_bounds_us = b.bucket_bounds_us;
+    m.bus_bucket_counts = b.bucket_counts;
+    m.bus_sum_us = b.sum_us;
+    m.bus_p50_us = b.p50_us;
+    m.bus_p99_us = b.p99_us;
+    m.bus_max_us = b.max_us;
+    m.bus_retries = b.retries;
+    m.bus_missed_replies = b.missed_replies;
+    m.bus_crc_errors = b.crc_errors;
+    m.bus_reboots = b.reboots;
+  }
   return m;
 }
 

@@ -10,6 +10,7 @@
 
 #include "daemon/control_loop.hpp"
 #include "daemon/supervisor.hpp"
+#include "hal/bus_stats.hpp"
 #include "hal/sim_hal.hpp"
 #include "models/robot_model.hpp"
 #include "storage/archive.hpp"
@@ -36,6 +37,10 @@ class ApiFacade final : public web::DaemonFacade {
   nlohmann::json run_stats(std::int64_t run_id) override;
   web::MetricsSnapshot metrics() override;
 
+  // A backend on a servo bus (the Dynamixel one): its stats in status() ("bus") and
+  // metrics(). Must outlive the facade; call before the API serves.
+  void set_bus(const hal::BusMonitor* bus) noexcept { bus_ = bus; }
+
  private:
   double uptime_s() const;
   // Ticks per wall second over the last second or so (the first call: since start).
@@ -46,6 +51,7 @@ class ApiFacade final : public web::DaemonFacade {
   Supervisor& supervisor_;
   ControlLoop& loop_;
   hal::SimHal* sim_;
+  const hal::BusMonitor* bus_ = nullptr;
   storage::Archive& archive_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 

@@ -2,6 +2,7 @@
 
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <array>
 #include <set>
 #include <sstream>
 #include <type_traits>
@@ -107,6 +108,81 @@ json detector_to_json(const DetectorConfig& d) {
   return out;
 }
 
+// Twelve values, one per joint in the model's order.
+template <typename T>
+std::array<T, hal::kJointCount> twelve(const json& o, const std::string& key, const std::string& field,
+                                       std::array<T, hal::kJointCount> value, double lo, double hi) {
+  const auto it = o.find(key);
+  if (it == o.end()) return value;
+  if (!it->is_array() || it->size() != hal::kJointCount)
+    fail(field, "expected an array of 12 values (one per joint, in the model's order), got " + it->dump());
+  for (int j = 0; j < hal::kJointCount; ++j) {
+    const json& v = (*it)[j];
+    const bool ok = std::is_integral_v<T> ? v.is_number_integer() : v.is_number();
+    if (!ok || !(v.get<double>() >= lo && v.get<double>() <= hi)) {
+      std::ostringstream msg;
+      msg << "element " << j << ": expected " << (std::is_integral_v<T> ? "an integer" : "a number") << " in " << lo
+          << ".." << hi << ", got " << v.dump();
+      fail(field, msg.str());
+    }
+    value[j] = v.get<T>();
+  }
+  return value;
+}
+
+long baud(const json& o, const std::string& key, const std::string& field, long value) {
+  const auto it = o.find(key);
+  if (it == o.end()) return value;
+  const long rates[] = {9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000};
+  if (it->is_number_integer())
+    for (const long r : rates)
+      if (it->get<long long>() == r) return r;
+  fail(field, "expected one of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, got " + it->dump());
+}
+
+void dynamixel_from_json(const json& h, hal::dynamixel::DynamixelOptions& x) {
+  // the short form beside the section, not both
+  for (const char* key : {"port", "baud"})
+    if (h.contains(key) && h.contains("dynamixel") && h["dynamixel"].is_object() && h["dynamixel"].contains(key))
+      fail(std::string("hal.") + key, std::string("given twice: as hal.") + key + " and hal.dynamixel." + key);
+  x.port = text(h, "port", "hal.port", x.port);
+  x.baud = baud(h, "baud", "hal.baud", x.baud);
+  if (!h.contains("dynamixel")) return;
+  const json& d = h["dynamixel"];
+  only_keys(d, "hal.dynamixel", {"port", "baud", "ids", "directions", "offsets_units", "return_delay_us", "watchdog_ms",
+                                 "max_reboots_per_minute", "missed_ticks_error", "read_budget_us"});
+  x.port = text(d, "port", "hal.dynamixel.port", x.port);
+  if (x.port.empty()) fail("hal.dynamixel.port", "expected a serial device, got \"\"");
+  x.baud = baud(d, "baud", "hal.dynamixel.baud", x.baud);
+  x.ids = twelve<int>(d, "ids", "hal.dynamixel.ids", x.ids, 0, 252);
+  for (int j = 0; j < hal::kJointCount; ++j)
+    for (int k = 0; k < j; ++k)
+      if (x.ids[j] == x.ids[k]) fail("hal.dynamixel.ids", "id " + std::to_string(x.ids[j]) + " given twice");
+  x.directions = twelve<int>(d, "directions", "hal.dynamixel.directions", x.directions, -1, 1);
+  for (const int v : x.directions)
+    if (v == 0) fail("hal.dynamixel.directions", "expected +1 or -1 per joint, got 0");
+  x.offsets_units = twelve<double>(d, "offsets_units", "hal.dynamixel.offsets_units", x.offsets_units, -64, 64);
+  x.return_delay_us = integer(d, "return_delay_us", "hal.dynamixel.return_delay_us", x.return_delay_us, 0, 508);
+  x.watchdog_ms = integer(d, "watchdog_ms", "hal.dynamixel.watchdog_ms", x.watchdog_ms, 0, 2540);
+  x.max_reboots_per_minute =
+      integer(d, "max_reboots_per_minute", "hal.dynamixel.max_reboots_per_minute", x.max_reboots_per_minute, 0, 16);
+  x.missed_ticks_error = integer(d, "missed_ticks_error", "hal.dynamixel.missed_ticks_error", x.missed_ticks_error, 1, 1000);
+  x.read_budget_us = integer(d, "read_budget_us", "hal.dynamixel.read_budget_us", x.read_budget_us, 500, 1'000'000);
+}
+
+json dynamixel_to_json(const hal::dynamixel::DynamixelOptions& x) {
+  return {{"port", x.port},
+          {"baud", x.baud},
+          {"ids", x.ids},
+          {"directions", x.directions},
+          {"offsets_units", x.offsets_units},
+          {"return_delay_us", x.return_delay_us},
+          {"watchdog_ms", x.watchdog_ms},
+          {"max_reboots_per_minute", x.max_reboots_per_minute},
+          {"missed_ticks_error", x.missed_ticks_error},
+          {"read_budget_us", x.read_budget_us}};
+}
+
 }  // namespace
 
 web::ApiConfig api_config_from_json(const json& a) {
@@ -143,13 +219,19 @@ DaemonConfig daemon_config_from_json(const json& d) {
   } else {
     fail("fallback", "expected \"hold_stand\" or \"torque_off\", got \"" + fallback + "\"");
   }
+  c.dynamixel.torque_off_at_stop = c.loop.fallback == FallbackPolicy::torque_off;
   c.loop.realtime = boolean(d, "realtime", "realtime", c.loop.realtime);
   c.loop.realtime_priority = integer(d, "realtime_priority", "realtime_priority", c.loop.realtime_priority, 1, 99);
   if (d.contains("hal")) {
     const json& h = d["hal"];
-    only_keys(h, "hal", {"backend", "model", "reset_after_fall_s"});
+    only_keys(h, "hal", {"backend", "model", "reset_after_fall_s", "port", "baud", "dynamixel"});
     c.hal_backend = text(h, "backend", "hal.backend", c.hal_backend);
-    if (c.hal_backend != "sim") fail("hal.backend", "expected \"sim\" (the only backend so far), got \"" + c.hal_backend + "\"");
+    if (c.hal_backend != "sim" && c.hal_backend != "dynamixel")
+      fail("hal.backend", "expected \"sim\" or \"dynamixel\", got \"" + c.hal_backend + "\"");
+    if (c.hal_backend != "dynamixel")
+      for (const char* key : {"port", "baud", "dynamixel"})
+        if (h.contains(key)) fail(std::string("hal.") + key, "only for hal.backend \"dynamixel\"");
+    dynamixel_from_json(h, c.dynamixel);
     c.model_path = text(h, "model", "hal.model", c.model_path);
     c.sim.reset_after_fall_s = number(h, "reset_after_fall_s", "hal.reset_after_fall_s", c.sim.reset_after_fall_s, 0, 3600);
   }
@@ -200,12 +282,14 @@ DaemonConfig load_daemon_config(const std::string& path) {
 }
 
 json to_json(const DaemonConfig& c) {
+  json hal = {{"backend", c.hal_backend}, {"model", c.model_path}, {"reset_after_fall_s", c.sim.reset_after_fall_s}};
+  if (c.hal_backend == "dynamixel") hal["dynamixel"] = dynamixel_to_json(c.dynamixel);
   return {{"rate_hz", c.loop.rate_hz},
           {"time_scale", c.loop.time_scale},
           {"fallback", to_string(c.loop.fallback)},
           {"realtime", c.loop.realtime},
           {"realtime_priority", c.loop.realtime_priority},
-          {"hal", {{"backend", c.hal_backend}, {"model", c.model_path}, {"reset_after_fall_s", c.sim.reset_after_fall_s}}},
+          {"hal", hal},
           {"archive", c.archive_path},
           {"genome", c.genome_path},
           {"evaluation", c.evaluation},

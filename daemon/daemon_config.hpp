@@ -10,6 +10,7 @@
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
 #include "daemon/supervisor.hpp"
+#include "hal/dynamixel/dynamixel_hal.hpp"
 #include "hal/sim_hal.hpp"
 #include "sim/evaluation.hpp"
 #include "web/api_config.hpp"
@@ -23,9 +24,12 @@ class DaemonConfigError : public std::runtime_error {
 
 struct DaemonConfig {
   LoopConfig loop;                 // rate_hz, time_scale, fallback, realtime, realtime_priority
-  std::string hal_backend = "sim"; // hal.backend: only "sim" so far
+  std::string hal_backend = "sim"; // hal.backend: "sim" or "dynamixel"
   std::string model_path;          // hal.model: "" = the default model
   hal::SimHalOptions sim;          // hal.reset_after_fall_s
+  // hal.dynamixel.* (docs/hardware.md; hal.port and hal.baud are a short form of its port
+  // and baud); torque_off_at_stop follows `fallback`.
+  hal::dynamixel::DynamixelOptions dynamixel;
   std::string archive_path;        // archive: "" = the user's data directory
   std::string genome_path;         // genome: the starting genome ("" = models/genomes/start.genome)
   std::string evaluation = "default";  // evaluation preset or run-config file for checks and children

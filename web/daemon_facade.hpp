@@ -57,6 +57,12 @@ struct MetricsSnapshot {
   std::uint64_t improvements_verified = 0;
   std::uint64_t deployments = 0;
   std::uint64_t manual_deployments = 0;
+  // A servo bus (hal.backend "dynamixel"; docs/hardware.md): per-tick bus time, µs.
+  bool bus = false;
+  std::vector<double> bus_bucket_bounds_us;
+  std::vector<std::uint64_t> bus_bucket_counts;  // per bucket, not cumulative; bounds + 1
+  double bus_sum_us = 0, bus_p50_us = 0, bus_p99_us = 0, bus_max_us = 0;
+  std::uint64_t bus_retries = 0, bus_missed_replies = 0, bus_crc_errors = 0, bus_reboots = 0;
 };
 
 class DaemonFacade {

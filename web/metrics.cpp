@@ -125,6 +125,32 @@ std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::ui
   e.one("regait_manual_deployments_total", "counter", "Genomes deployed by hand through the API.",
         static_cast<double>(m.manual_deployments));
 
+  if (m.bus) {
+    e.family("regait_bus_time_seconds", "histogram",
+             "Servo bus time of one control tick (the sync read with its retries and the sync write).");
+    std::uint64_t bus_cumulative = 0;
+    for (std::size_t b = 0; b < m.bus_bucket_counts.size(); ++b) {
+      bus_cumulative += m.bus_bucket_counts[b];
+      const std::string le = b < m.bus_bucket_bounds_us.size() ? number(m.bus_bucket_bounds_us[b] / 1e6) : "+Inf";
+      e.sample("regait_bus_time_seconds_bucket", static_cast<double>(bus_cumulative), "le=\"" + le + "\"");
+    }
+    if (m.bus_bucket_counts.size() != m.bus_bucket_bounds_us.size() + 1)
+      e.sample("regait_bus_time_seconds_bucket", static_cast<double>(bus_cumulative), "le=\"+Inf\"");
+    e.sample("regait_bus_time_seconds_sum", m.bus_sum_us / 1e6);
+    e.sample("regait_bus_time_seconds_count", static_cast<double>(bus_cumulative));
+    e.family("regait_bus_time_quantile_seconds", "gauge", "Servo bus time per tick: p50, p99 and max since start.");
+    e.sample("regait_bus_time_quantile_seconds", m.bus_p50_us / 1e6, "quantile=\"0.5\"");
+    e.sample("regait_bus_time_quantile_seconds", m.bus_p99_us / 1e6, "quantile=\"0.99\"");
+    e.sample("regait_bus_time_quantile_seconds", m.bus_max_us / 1e6, "quantile=\"1\"");
+    e.one("regait_bus_retries_total", "counter", "Servo bus requests sent again within a tick.",
+          static_cast<double>(m.bus_retries));
+    e.one("regait_bus_missed_replies_total", "counter", "Servo replies still missing at the end of a tick.",
+          static_cast<double>(m.bus_missed_replies));
+    e.one("regait_bus_crc_errors_total", "counter", "Servo replies refused for their CRC.",
+          static_cast<double>(m.bus_crc_errors));
+    e.one("regait_bus_reboots_total", "counter", "Servos rebooted after a shutdown.", static_cast<double>(m.bus_reboots));
+  }
+
   e.family("regait_api_responses_total", "counter", "HTTP responses of the API, by status code.");
   for (const auto& [status, count] : api_responses)
     e.sample("regait_api_responses_total", static_cast<double>(count), "code=\"" + std::to_string(status) + "\"");

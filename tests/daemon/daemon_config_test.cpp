@@ -68,12 +68,56 @@ TEST(DaemonConfig, BadValuesAreRefusedNamingTheField) {
   EXPECT_EQ(refusal(R"({"detector": {"tilt_window": 250}})"), "daemon config: detector.tilt_window: unknown key");
   EXPECT_EQ(refusal(R"({"recovery": {"margin": -1}})"),
             "daemon config: recovery.margin: expected a number in 0..1e+06, got -1");
-  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel"}})"),
-            "daemon config: hal.backend: expected \"sim\" (the only backend so far), got \"dynamixel\"");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "can"}})"),
+            "daemon config: hal.backend: expected \"sim\" or \"dynamixel\", got \"can\"");
   EXPECT_EQ(refusal(R"({"fallback": "sit"})"),
             "daemon config: fallback: expected \"hold_stand\" or \"torque_off\", got \"sit\"");
   EXPECT_NE(refusal(R"({"log_level": "loud"})").find("daemon config: log_level:"), std::string::npos);
   EXPECT_EQ(refusal(R"({"recovery": {"threads": "two"}})"), "daemon config: recovery.threads: expected an integer, got \"two\"");
+}
+
+// The Dynamixel backend's settings (docs/hardware.md): the issue's short form, the
+// section, the round trip, and the refusals.
+TEST(DaemonConfig, DynamixelBackend) {
+  const auto short_form =
+      daemon_config_from_json(json::parse(R"({"hal": {"backend": "dynamixel", "port": "/tmp/regait-bus", "baud": 1000000}})"));
+  EXPECT_EQ(short_form.hal_backend, "dynamixel");
+  EXPECT_EQ(short_form.dynamixel.port, "/tmp/regait-bus");
+  EXPECT_EQ(short_form.dynamixel.baud, 1000000);
+  EXPECT_EQ(short_form.dynamixel.ids[11], 12);
+  EXPECT_FALSE(short_form.dynamixel.torque_off_at_stop) << "fallback hold_stand: hold at stop";
+  EXPECT_EQ(to_json(short_form)["hal"]["dynamixel"]["port"], "/tmp/regait-bus") << "printed in the long form";
+
+  const json every = json::parse(R"({"backend": "dynamixel", "model": "", "reset_after_fall_s": 2.0,
+    "dynamixel": {"port": "/dev/ttyUSB1", "baud": 2000000, "ids": [21, 22, 23, 24, 25, 26, 31, 32, 33, 34, 35, 36],
+                  "directions": [1, 1, 1, 1, 1, -1, -1, -1, -1, -1, 1, -1],
+                  "offsets_units": [0.0, 1.5, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.0],
+                  "return_delay_us": 2, "watchdog_ms": 200, "max_reboots_per_minute": 1,
+                  "missed_ticks_error": 5, "read_budget_us": 6000}})");
+  const auto c = daemon_config_from_json({{"hal", every}, {"fallback", "torque_off"}});
+  EXPECT_EQ(c.dynamixel.ids[6], 31);
+  EXPECT_EQ(c.dynamixel.directions[5], -1);
+  EXPECT_EQ(c.dynamixel.offsets_units[1], 1.5);
+  EXPECT_TRUE(c.dynamixel.torque_off_at_stop) << "fallback torque_off: torque off at stop";
+  EXPECT_EQ(to_json(c)["hal"], every);
+  EXPECT_EQ(to_json(daemon_config_from_json(to_json(c))), to_json(c));
+  EXPECT_FALSE(to_json(daemon_config_from_json(json::object()))["hal"].contains("dynamixel")) << "sim: no section";
+
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "baud": 1000001}})"),
+            "daemon config: hal.baud: expected one of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, got 1000001");
+  EXPECT_EQ(refusal(R"({"hal": {"port": "/dev/ttyUSB0"}})"), "daemon config: hal.port: only for hal.backend \"dynamixel\"");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "port": "a", "dynamixel": {"port": "b"}}})"),
+            "daemon config: hal.port: given twice: as hal.port and hal.dynamixel.port");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "dynamixel": {"ids": [1, 2, 3]}}})"),
+            "daemon config: hal.dynamixel.ids: expected an array of 12 values (one per joint, in the model's order), got [1,2,3]");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "dynamixel": {"ids": [1, 1, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]}}})"),
+            "daemon config: hal.dynamixel.ids: id 1 given twice");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "dynamixel": {"directions": [1, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]}}})"),
+            "daemon config: hal.dynamixel.directions: expected +1 or -1 per joint, got 0");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "dynamixel": {"ids": [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 253]}}})"),
+            "daemon config: hal.dynamixel.ids: element 11: expected an integer in 0..252, got 253");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "dynamixel": {"latency": 1}}})"),
+            "daemon config: hal.dynamixel.latency: unknown key");
 }
 
 }  // namespace

@@ -52,6 +52,33 @@ TEST(Metrics, LabelValuesAreEscaped) {
   EXPECT_TRUE(e.problems.empty());
 }
 
+// A servo bus (hal.backend "dynamixel"): its per-tick time as a histogram and p50/p99/max
+// gauges, its retries, lost replies and reboots; nothing of it without a bus.
+TEST(Metrics, TheServoBusWhenThereIsOne) {
+  EXPECT_EQ(render_metrics(example(), {}).find("regait_bus_"), std::string::npos);
+  MetricsSnapshot m = example();
+  m.bus = true;
+  m.bus_bucket_bounds_us = {2000, 4000};
+  m.bus_bucket_counts = {5, 90, 5};
+  m.bus_sum_us = 300000;
+  m.bus_p50_us = 2750;
+  m.bus_p99_us = 4825;
+  m.bus_max_us = 11055;
+  m.bus_retries = 4;
+  m.bus_missed_replies = 5;
+  m.bus_reboots = 1;
+  const auto e = api_test::parse_exposition(render_metrics(m, {}));
+  for (const auto& p : e.problems) ADD_FAILURE() << p;
+  EXPECT_EQ(e.types.at("regait_bus_time_seconds"), "histogram");
+  EXPECT_EQ(e.value("regait_bus_time_seconds_bucket{le=\"0.004\"}"), 95);
+  EXPECT_EQ(e.value("regait_bus_time_seconds_count"), 100);
+  EXPECT_DOUBLE_EQ(e.value("regait_bus_time_quantile_seconds{quantile=\"0.99\"}"), 0.004825);
+  EXPECT_DOUBLE_EQ(e.value("regait_bus_time_quantile_seconds{quantile=\"1\"}"), 0.011055);
+  EXPECT_EQ(e.value("regait_bus_retries_total"), 4);
+  EXPECT_EQ(e.value("regait_bus_missed_replies_total"), 5);
+  EXPECT_EQ(e.value("regait_bus_reboots_total"), 1);
+}
+
 TEST(Metrics, TheCheckerCatchesBrokenText) {
   EXPECT_FALSE(api_test::parse_exposition("x_total 1\n").problems.empty()) << "no TYPE";
   EXPECT_FALSE(api_test::parse_exposition("# HELP x x\n# TYPE x counter\nx 1\n").problems.empty()) << "no _total";
