@@ -1,0 +1,157 @@
+// End to end over a real pseudo-terminal: `regait bus-emulator` and `regait daemon` with
+// hal.backend "dynamixel", as two processes, the way docs/hardware.md runs them. The
+// daemon walks the shipped walker through the bus; each bus fault injected through the
+// emulator's control FIFO gives its log line, the fallback and a recovery when the bus
+// comes back, without a crash; a knee locked in the emulator is diagnosed through it.
+// Every process is killed with its group on every exit path (ProcessGroup).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <memory>
+
+#include "daemon_process.hpp"
+#include "process_group.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using daemon_test::eventually;
+using daemon_test::ProcessGroup;
+using namespace std::chrono_literals;
+
+struct Bus {
+  explicit Bus(const std::string& name)
+      : dir(daemon_test::scratch_dir(name)), link((dir / "bus").string()) {
+    start_emulator();
+  }
+  void start_emulator() {
+    emulator_process = std::make_unique<ProcessGroup>(
+        std::vector<std::string>{REGAIT_BINARY, "bus-emulator", "--link", link, "--summary-interval", "1"},
+        dir / ("emulator-" + std::to_string(++emulators) + ".log"));
+    EXPECT_TRUE(eventually([&] { return fs::exists(link) && fs::exists(link + ".ctl"); }, 10s)) << emulator().log();
+  }
+  ProcessGroup& emulator() { return *emulator_process; }
+  // A line to the emulator's control FIFO; the emulator logs it with its result.
+  void command(const std::string& line) {
+    std::ofstream(link + ".ctl") << line << "\n";
+    const std::string logged = line.find(' ') == std::string::npos ? "line=" + line : "line=\"" + line + "\"";
+    EXPECT_TRUE(eventually([&] { return emulator().log_has(logged); }, 5s)) << line;
+  }
+  // The emulator's walked distance, from a fresh "status" command.
+  double walked_m() {
+    const int before = emulator().count("event=emulator.command line=status");
+    std::ofstream(link + ".ctl") << "status\n";
+    eventually([&] { return emulator().count("event=emulator.command line=status") > before; }, 5s);
+    const std::string log = emulator().log();
+    const auto at = log.rfind("result=\"walked_m=");
+    return at == std::string::npos ? -1 : std::stod(log.substr(at + 17));
+  }
+  std::unique_ptr<ProcessGroup> start_daemon(const std::string& extra = "") {
+    const fs::path config = dir / "config.json";
+    std::ofstream(config) << R"({"hal": {"backend": "dynamixel", "port": ")" << link
+                          << R"(", "baud": 1000000}, "summary_interval_s": 1, "api": {"port": 0}, "archive": ")"
+                          << (dir / "archive.db").string() << R"(", "recovery": {"population": 32, "budget_minutes": 1, "work_dir": ")"
+                          << (dir / "recovery").string() << R"("})" << extra << "}";
+    auto d = std::make_unique<ProcessGroup>(std::vector<std::string>{REGAIT_BINARY, "daemon", "--config", config.string()},
+                                            dir / "daemon.log");
+    EXPECT_TRUE(eventually([&] { return d->log_has("event=dynamixel.configured"); }, 30s)) << d->log();
+    EXPECT_TRUE(eventually([&] { return d->log_has("mode=running"); }, 30s)) << d->log();
+    return d;
+  }
+  fs::path dir;
+  std::string link;
+  int emulators = 0;
+  std::unique_ptr<ProcessGroup> emulator_process;
+};
+
+// The last summary's mode.
+std::string mode(const ProcessGroup& d) {
+  const std::string log = d.log();
+  const auto at = log.rfind("event=summary ");
+  if (at == std::string::npos) return "";
+  const auto m = log.find("mode=", at);
+  return log.substr(m + 5, log.find(' ', m) - m - 5);
+}
+
+TEST(BusDaemon, WalksThroughTheBusAndRidesOutEveryBusFault) {
+  Bus bus("bus-walk");
+  auto daemon = bus.start_daemon();
+  const double start_m = bus.walked_m();
+  std::this_thread::sleep_for(10s);
+  const double walked = bus.walked_m() - start_m;
+  EXPECT_GT(walked, 0.3) << "the walker covers about 0.5 m in 10 s; " << bus.emulator().log();
+  EXPECT_FALSE(daemon->log_has("event=diagnosis")) << "a healthy robot over the bus";
+
+  // a servo that stops answering: a clear line, the fallback, and back when it answers
+  bus.command("silence knee_l");
+  EXPECT_TRUE(eventually([&] { return daemon->log_has("event=bus.servo_silent joint=knee_l id=3"); }, 5s)) << daemon->log();
+  EXPECT_TRUE(eventually([&] { return mode(*daemon) == "hal_error"; }, 5s)) << daemon->log();
+  const int configured = daemon->count("event=dynamixel.configured");
+  bus.command("answer knee_l");
+  EXPECT_TRUE(eventually([&] { return daemon->count("event=dynamixel.configured") > configured; }, 10s)) << daemon->log();
+  EXPECT_TRUE(eventually([&] { return mode(*daemon) == "running"; }, 10s)) << daemon->log();
+
+  // replies lost and corrupt: retried within the tick, said in the log, still running
+  bus.command("drop 0.05");
+  bus.command("corrupt 0.05");
+  EXPECT_TRUE(eventually([&] { return daemon->log_has("event=bus.degraded"); }, 10s)) << daemon->log();
+  std::this_thread::sleep_for(2s);
+  EXPECT_EQ(mode(*daemon), "running");
+  bus.command("bus-ok");
+
+  // an overload shutdown: rebooted, torque back
+  bus.command("overload ankle_pitch_r");
+  EXPECT_TRUE(eventually([&] { return daemon->log_has("event=bus.reboot joint=ankle_pitch_r id=9 reason=overload"); }, 5s))
+      << daemon->log();
+  EXPECT_TRUE(eventually([&] { return daemon->log_has("event=bus.torque_back joint=ankle_pitch_r"); }, 5s)) << daemon->log();
+
+  // the bus gone (the emulator killed): the daemon holds its fallback and keeps trying;
+  // a bus back (a new emulator, servos fresh from power-on) is configured and walked again
+  bus.emulator().kill_all();
+  EXPECT_TRUE(eventually([&] { return mode(*daemon) == "hal_error"; }, 5s)) << daemon->log();
+  const int before = daemon->count("event=dynamixel.configured");
+  bus.start_emulator();
+  EXPECT_TRUE(eventually([&] { return daemon->count("event=dynamixel.configured") > before; }, 10s)) << daemon->log();
+  EXPECT_TRUE(eventually([&] { return mode(*daemon) == "running"; }, 10s)) << daemon->log();
+  EXPECT_TRUE(daemon->log_has("eeprom_writes=36")) << "the new servos' EEPROM set up again";
+
+  EXPECT_TRUE(daemon->running());
+  daemon->signal(SIGTERM);
+  const auto status = daemon->wait(20s);
+  ASSERT_TRUE(status.has_value()) << "stops within 20 s";
+  EXPECT_TRUE(WIFEXITED(*status) && WEXITSTATUS(*status) == 0) << daemon->log();
+  EXPECT_TRUE(daemon->log_has("event=dynamixel.deactivated torque=\"on (holding)\""));
+  EXPECT_TRUE(daemon->log_has("event=bus.stats"));
+  EXPECT_TRUE(bus.emulator().running()) << "the emulator outlives its client";
+}
+
+TEST(BusDaemon, ALockedKneeInTheEmulatorIsDiagnosedThroughTheBus) {
+  Bus bus("bus-locked");
+  auto daemon = bus.start_daemon();
+  std::this_thread::sleep_for(6s);  // the detector's first windows
+  bus.command("fault knee_l:locked");
+  EXPECT_TRUE(eventually([&] { return daemon->log_has("event=diagnosis fault=knee_l:locked"); }, 30s)) << daemon->log();
+}
+
+TEST(BusDaemon, RefusesToInjectAndToRunFasterThanRealTime) {
+  const fs::path dir = daemon_test::scratch_dir("bus-refuse");
+  const fs::path config = dir / "config.json";
+  std::ofstream(config) << R"({"hal": {"backend": "dynamixel", "port": "/nonexistent"}, "time_scale": 8})";
+  ProcessGroup fast({REGAIT_BINARY, "daemon", "--config", config.string(), "--archive", (dir / "a.db").string()},
+                    dir / "fast.log");
+  const auto status = fast.wait(20s);
+  ASSERT_TRUE(status.has_value());
+  EXPECT_EQ(WEXITSTATUS(*status), 2);
+  EXPECT_TRUE(fast.log_has("runs in real time: time_scale must be 1")) << fast.log();
+  std::ofstream(config) << R"({"hal": {"backend": "dynamixel", "port": "/nonexistent"}})";
+  ProcessGroup inject({REGAIT_BINARY, "daemon", "--config", config.string(), "--archive", (dir / "a.db").string(),
+                       "--inject", "knee_l:limp"},
+                      dir / "inject.log");
+  const auto status2 = inject.wait(20s);
+  ASSERT_TRUE(status2.has_value());
+  EXPECT_EQ(WEXITSTATUS(*status2), 2);
+  EXPECT_TRUE(inject.log_has("--inject needs the sim backend")) << inject.log();
+}
+
+}  // namespace
