@@ -90,7 +90,8 @@ json bus_json(const hal::BusStats& b, const models::RobotModel& model) {
   return {{"port", b.port}, {"baud", b.baud}, {"ticks", b.ticks}, {"bus_time_p50_us", b.p50_us},
           {"bus_time_p99_us", b.p99_us}, {"bus_time_max_us", b.max_us}, {"retries", b.retries},
           {"missed_replies", b.missed_replies}, {"crc_errors", b.crc_errors}, {"bad_packets", b.bad_packets},
-          {"reboots", b.reboots}, {"hardware_errors", b.hardware_errors}, {"servos", servos}};
+          {"reboots", b.reboots}, {"hardware_errors", b.hardware_errors}, {"watchdog_trips", b.watchdog_trips},
+          {"servos", servos}};
 }
 
 models::FaultSet parse_condition(const std::string& text) {

@@ -17,13 +17,14 @@ namespace {
 
 using namespace xl430;
 
-// The state block every tick reads: Indirect Data 1..9, which configure points at
+// The state block every tick reads: Indirect Data 1..10, which configure points at
 // Present Position (132..135), Present Load (126, 127), Present Temperature (146) and
-// Present Input Voltage (144, 145). 9 bytes a servo instead of the 21 of 126..146.
-constexpr std::array<std::uint16_t, 9> kIndirectTargets = {132, 133, 134, 135, 126, 127, 146, 144, 145};
+// Present Input Voltage (144, 145) and Bus Watchdog (98: -1 once it has stopped the servo).
+// 10 bytes a servo instead of the 21 of 126..146 (and a read of 98 besides).
+constexpr std::array<std::uint16_t, 10> kIndirectTargets = {132, 133, 134, 135, 126, 127, 146, 144, 145, 98};
 constexpr std::uint16_t kStateAddress = kAddrIndirectData1;
 constexpr std::uint16_t kStateLength = kIndirectTargets.size();
-constexpr std::size_t kPositionAt = 0, kLoadAt = 4, kTemperatureAt = 6, kVoltageAt = 7;
+constexpr std::size_t kPositionAt = 0, kLoadAt = 4, kTemperatureAt = 6, kVoltageAt = 7, kWatchdogAt = 9;
 constexpr std::int64_t kLatencyNs = 1'000'000;  // adapter latency (an FTDI's timer at 1 ms) and scheduling slack
 constexpr std::int64_t kMs = 1'000'000;
 constexpr double kTwoPi = 2 * std::numbers::pi;
@@ -220,6 +221,7 @@ void DynamixelHal::decode_state(int j, std::span<const std::uint8_t> block, std:
   s.temperature_c = block[kTemperatureAt];
   s.voltage_v = get16(block, kVoltageAt) * 0.1;
   s.alert = (error & kAlertBit) != 0;
+  s.watchdog_tripped = block[kWatchdogAt] == 0xFF;
   s.answered = true;
   voltage_[j].store(s.voltage_v, std::memory_order_relaxed);
   if ((error & 0x7F) != 0) status_errors_.fetch_add(1, std::memory_order_relaxed);
@@ -296,7 +298,7 @@ std::uint32_t DynamixelHal::sync_read_state(std::uint32_t wanted, std::int64_t d
   return got;
 }
 
-// Points Indirect Address 1..9 at the state block's items, if they do not already. They
+// Points Indirect Address 1..10 at the state block's items, if they do not already. They
 // are writable only with torque off (the servo's torque is switched off for it if
 // `torque_off` is false) and RAM: lost at every reboot.
 bool DynamixelHal::write_indirect_addresses(int joint, std::int64_t deadline_ns, bool& torque_off) noexcept {
@@ -347,7 +349,7 @@ bool DynamixelHal::on_configure() {
       rx_size_ = 0;
       port_.flush_input();
       const std::size_t n = build_ping(tx_, static_cast<std::uint8_t>(options_.ids[j]));
-      const std::int64_t deadline = monotonic_ns() + 10 * kMs;
+      const std::int64_t deadline = monotonic_ns() + 5 * kMs;
       std::array<std::uint8_t, 3> info{};
       if (send(std::span<const std::uint8_t>(tx_.data(), n), deadline) &&
           receive_status(options_.ids[j], 3, deadline, info, nullptr))
@@ -493,8 +495,9 @@ void DynamixelHal::push_event(Event event) noexcept {
 void DynamixelHal::handle_alerts(std::int64_t now, std::int64_t deadline_ns) noexcept {
   const std::int64_t one_transaction = 30 * byte_ns() + kMs / 2;
   for (int k = 0; k < kJointCount; ++k) {
-    if (monotonic_ns() + one_transaction > deadline_ns) return;
+    if (monotonic_ns() + 2 * one_transaction > deadline_ns) return;
     const int j = (alert_cursor_ + k) % kJointCount;
+    const std::int64_t at = monotonic_ns();  // deadlines from now: earlier servos took time
     JointState& s = joints_[j];
     const std::uint8_t id = static_cast<std::uint8_t>(options_.ids[j]);
     if (s.state == ServoState::rebooting) {
@@ -505,9 +508,9 @@ void DynamixelHal::handle_alerts(std::int64_t now, std::int64_t deadline_ns) noe
         const std::uint8_t watchdog[1] = {static_cast<std::uint8_t>(wd)};
         std::uint8_t error = 0;
         bool torque_off = true;  // after a boot
-        const bool ok = write_indirect_addresses(j, now + 2 * one_transaction, torque_off) &&
-                        write_register(j, kAddrTorqueEnable, on, now + 3 * one_transaction, &error) &&
-                        write_register(j, kAddrBusWatchdog, watchdog, now + 4 * one_transaction);
+        const bool ok = write_indirect_addresses(j, at + 2 * one_transaction, torque_off) &&
+                        write_register(j, kAddrTorqueEnable, on, at + 3 * one_transaction, &error) &&
+                        write_register(j, kAddrBusWatchdog, watchdog, at + 4 * one_transaction);
         if (ok) {
           s.state = ServoState::ok;
           s.state_since_ns = now;
@@ -526,12 +529,27 @@ void DynamixelHal::handle_alerts(std::int64_t now, std::int64_t deadline_ns) noe
       continue;
     }
     if (s.missed > 0) continue;
+    if (s.watchdog_tripped && s.state == ServoState::ok) {
+      // The watchdog stopped it (no packet for watchdog_ms: the loop held up, or the HAL
+      // was down): it refuses goals until cleared. Cleared and armed again.
+      const std::uint8_t zero[1] = {0};
+      const int wd = std::clamp((options_.watchdog_ms + 19) / 20, 1, 127);
+      const std::uint8_t watchdog[1] = {static_cast<std::uint8_t>(wd)};
+      alert_cursor_ = j + 1;
+      if (write_register(j, kAddrBusWatchdog, zero, at + one_transaction) &&
+          write_register(j, kAddrBusWatchdog, watchdog, at + 2 * one_transaction)) {
+        s.watchdog_tripped = false;
+        watchdog_trips_.fetch_add(1, std::memory_order_relaxed);
+        push_event({Event::watchdog_cleared, static_cast<std::uint8_t>(j), 0, 0});
+      }
+      continue;  // the next one too, while the budget lasts
+    }
     const bool stale = s.hardware_read_ns == 0 || now - s.hardware_read_ns > 1000 * kMs;
     if (s.alert && (stale || (s.hardware_error == 0))) {
       std::array<std::uint8_t, 1> bits{};
       s.hardware_read_ns = now;
       alert_cursor_ = j + 1;
-      if (!read_register(j, kAddrHardwareErrorStatus, 1, bits, now + one_transaction)) return;
+      if (!read_register(j, kAddrHardwareErrorStatus, 1, bits, at + one_transaction)) return;
       if (bits[0] != s.hardware_error && bits[0] != 0) {
         hardware_errors_.fetch_add(1, std::memory_order_relaxed);
         push_event({Event::hardware_error, static_cast<std::uint8_t>(j), bits[0], 0});
@@ -569,8 +587,8 @@ void DynamixelHal::handle_alerts(std::int64_t now, std::int64_t deadline_ns) noe
       port_.flush_input();
       const std::size_t n = build_reboot(tx_, id);
       alert_cursor_ = j + 1;
-      if (!send(std::span<const std::uint8_t>(tx_.data(), n), now + one_transaction)) return;
-      receive_status(id, 0, now + one_transaction, {}, nullptr);  // its status, before it goes
+      if (!send(std::span<const std::uint8_t>(tx_.data(), n), at + one_transaction)) return;
+      receive_status(id, 0, at + one_transaction, {}, nullptr);  // its status, before it goes
       if (window > 0) s.reboot_times[s.reboot_count % window] = now;
       ++s.reboot_count;
       s.state = ServoState::rebooting;
@@ -696,6 +714,7 @@ BusStats DynamixelHal::bus_stats() const {
   s.status_errors = status_errors_.load();
   s.reboots = reboots_.load();
   s.hardware_errors = hardware_errors_.load();
+  s.watchdog_trips = watchdog_trips_.load();
   s.sum_us = bus_sum_us_.load();
   s.max_us = bus_max_us_.load();
   std::array<std::uint32_t, kBuckets> counts{};
@@ -762,6 +781,10 @@ void DynamixelHal::log_events() {
         break;
       case Event::answering:
         log::info("bus.servo_answering", {{"joint", joint}, {"id", id}});
+        break;
+      case Event::watchdog_cleared:
+        log::warn("bus.watchdog_cleared", {{"joint", joint}, {"id", id},
+                                           {"note", "its bus watchdog had stopped it (no packet for watchdog_ms); armed again"}});
         break;
       case Event::reboot_lost:
         log::error("bus.reboot_lost", {{"joint", joint}, {"id", id},

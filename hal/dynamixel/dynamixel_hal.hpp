@@ -7,12 +7,13 @@
 //                 write what differs, with that servo's torque off; clear a tripped bus
 //                 watchdog
 //   on_activate   goal = present position, torque on, bus watchdog armed
-//   read (tick)   one Sync Read of Indirect Data 1..9 (position, load, temperature,
-//                 voltage: configure points the indirect addresses at them) from every
-//                 servo; replies missing or refused are asked for
+//   read (tick)   one Sync Read of Indirect Data 1..10 (position, load, temperature,
+//                 voltage, bus watchdog: configure points the indirect addresses at them)
+//                 from every servo; replies missing or refused are asked for
 //                 again (a Sync Read of the missing ids) while the tick's budget lasts; an
 //                 Alert bit gets a Read of Hardware Error Status; an overload shutdown a
-//                 Reboot and torque back (at most max_reboots_per_minute per servo)
+//                 Reboot and torque back (at most max_reboots_per_minute per servo); a
+//                 tripped bus watchdog (the loop held up) is cleared and armed again
 //   write (tick)  one Sync Write of the 12 goal positions (torque switched when the
 //                 command's torque flag changes)
 //   on_deactivate torque off, or hold (torque on, watchdog off), as `torque_off_at_stop`
@@ -88,7 +89,9 @@ class DynamixelHal final : public Backend, public BusMonitor {
  private:
   enum class ServoState : std::uint8_t { ok, shutdown, rebooting };
   struct Event {
-    enum Kind : std::uint8_t { hardware_error, reboot, torque_back, reboot_refused, silent, answering, reboot_lost };
+    enum Kind : std::uint8_t {
+      hardware_error, reboot, torque_back, reboot_refused, silent, answering, reboot_lost, watchdog_cleared
+    };
     Kind kind = hardware_error;
     std::uint8_t joint = 0;
     std::uint8_t bits = 0;
@@ -141,6 +144,7 @@ class DynamixelHal final : public Backend, public BusMonitor {
     double voltage_v = 0;
     std::uint8_t hardware_error = 0;
     bool alert = false;
+    bool watchdog_tripped = false;  // Bus Watchdog reads -1
     bool answered = false;  // ever
     int missed = 0;         // ticks in a row
     ServoState state = ServoState::ok;
@@ -163,7 +167,7 @@ class DynamixelHal final : public Backend, public BusMonitor {
   std::array<std::atomic<std::uint32_t>, kBuckets> histogram_{};
   std::atomic<double> bus_sum_us_{0}, bus_max_us_{0};
   std::atomic<std::uint64_t> ticks_{0}, retries_{0}, missed_{0}, crc_errors_{0}, bad_packets_{0}, status_errors_{0},
-      reboots_{0}, hardware_errors_{0};
+      reboots_{0}, hardware_errors_{0}, watchdog_trips_{0};
   std::array<std::atomic<std::uint8_t>, kJointCount> hardware_error_{};
   std::array<std::atomic<bool>, kJointCount> torque_{};
   std::array<std::atomic<std::uint64_t>, kJointCount> joint_reboots_{};

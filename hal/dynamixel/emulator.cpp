@@ -521,6 +521,11 @@ void Emulator::send_replies(std::vector<Reply>& replies, std::int64_t end_of_ins
   std::int64_t t = end_of_instruction_ns;
   std::uint64_t collided = 0;
   for (Reply& r : replies) {
+    if (collided > 0) {  // the rest of a cut chain: gone, and no time on the line
+      r.drop = true;
+      ++collided;
+      continue;
+    }
     t += r.delay_ns;
     if (!r.drop) t += static_cast<std::int64_t>(r.bytes.size() * byte_ns);
     if (options_.pace) sleep_until(t);
@@ -530,6 +535,7 @@ void Emulator::send_replies(std::vector<Reply>& replies, std::int64_t end_of_ins
     if (::poll(&p, 1, 0) > 0 && (p.revents & POLLIN)) {
       r.drop = true;
       ++collided;
+      t = now_ns();
       continue;
     }
     if (r.drop) continue;
