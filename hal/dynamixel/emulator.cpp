@@ -367,7 +367,19 @@ void Emulator::start() {
     linked_ = true;
   }
   stop_ = false;
+  physics_ready_ = 0;
   physics_ = std::thread([this] { physics_thread(); });
+  {
+    // A servo answers with its present values from power-up: the bus opens once the body's
+    // first frame is in the control table.
+    std::unique_lock lock(mutex_);
+    if (!physics_ready_cv_.wait_for(lock, std::chrono::seconds(10), [this] { return physics_ready_ != 0; }) ||
+        physics_ready_ < 0) {
+      lock.unlock();
+      stop();
+      throw std::runtime_error("bus emulator: the simulated body did not start (see the log)");
+    }
+  }
   bus_ = std::thread([this] { bus_thread(); });
 }
 
@@ -756,6 +768,11 @@ void Emulator::physics_thread() noexcept {
     body_->on_activate();  // the ODE world belongs to this thread
   } catch (const std::exception& e) {
     log::error("emulator.body_failed", {{"what", e.what()}});
+    {
+      std::lock_guard lock(mutex_);
+      physics_ready_ = -1;
+    }
+    physics_ready_cv_.notify_all();
     return;
   }
   const auto period = static_cast<std::int64_t>(1e9 / model_->world.control_hz);
@@ -870,6 +887,10 @@ void Emulator::physics_tick(std::int64_t now) {
       s.table[kAddrBusWatchdog] = 0xFF;
       s.set(kAddrGoalPosition, 4, present);
     }
+  }
+  if (physics_ready_ == 0) {
+    physics_ready_ = 1;
+    physics_ready_cv_.notify_all();
   }
 }
 

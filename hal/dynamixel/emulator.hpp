@@ -40,6 +40,7 @@
 
 #include <array>
 #include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -183,6 +184,9 @@ class Emulator {
   bool warned_baud_ = false;
 
   std::atomic<bool> stop_{false};
+  // the physics thread's first frame is in the control table (1) or its body failed (-1)
+  std::condition_variable physics_ready_cv_;
+  int physics_ready_ = 0;  // guarded by mutex_
   std::atomic<bool> body_started_{false};
   std::thread bus_;
   std::thread physics_;

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -54,9 +55,13 @@ TEST(BusEmulator, BroadcastPingIsAnsweredByEveryServoInIdOrderAfterItsReturnDela
   EXPECT_GT(ms, 7.0);
   // with return delay 0 (register 9 written with torque off) the same takes about 1.7 ms
   for (int id = 1; id <= 12; ++id) ASSERT_EQ(c.one(write(id, kAddrReturnDelay, {0})).error, 0);
-  const auto t1 = std::chrono::steady_clock::now();
-  ASSERT_EQ(c.transact(ping(kBroadcastId), 12, 200).size(), 12u);
-  const double fast_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
+  // A loaded machine only adds time: the fastest of a few tries shows what the emulator waits.
+  double fast_ms = 1e9;
+  for (int attempt = 0; attempt < 8 && fast_ms >= ms - 3.0; ++attempt) {
+    const auto t1 = std::chrono::steady_clock::now();
+    ASSERT_EQ(c.transact(ping(kBroadcastId), 12, 200).size(), 12u);
+    fast_ms = std::min(fast_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count());
+  }
   EXPECT_LT(fast_ms, ms - 3.0);
 }
 

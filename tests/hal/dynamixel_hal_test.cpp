@@ -314,7 +314,14 @@ TEST(DynamixelHal, AHungControllerIsStoppedByTheBusWatchdog) {
   // ticking again, the backend finds them stopped and arms them again
   rig.log_on_error = false;
   testing::internal::CaptureStderr();
+  // A tick arms what its bus budget leaves time for; on a loaded machine that takes more ticks.
+  const auto all_armed = [&] {
+    for (const auto& s : rig.emulator->truth().servos)
+      if (s.watchdog != 5) return false;
+    return true;
+  };
   ASSERT_EQ(rig.ticks(30, stand()), Status::ok);
+  for (int more = 0; more < 30 && !all_armed(); ++more) ASSERT_EQ(rig.ticks(10, stand()), Status::ok);
   rig.bus->log_events();
   const std::string log = testing::internal::GetCapturedStderr();
   for (const auto& s : rig.emulator->truth().servos) EXPECT_EQ(s.watchdog, 5) << "id " << s.id;
