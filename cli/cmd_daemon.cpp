@@ -16,6 +16,7 @@
 #include "daemon/control_loop.hpp"
 #include "daemon/daemon_config.hpp"
 #include "daemon/detector.hpp"
+#include "daemon/odometry.hpp"
 #include "daemon/reload.hpp"
 #include "daemon/service_notify.hpp"
 #include "daemon/supervisor.hpp"
@@ -165,7 +166,11 @@ int cmd_daemon(int argc, char** argv) {
   // ---- end of the backend ----
   hal::HardwareComponent hardware(std::move(backend));
   daemon::Detector detector(model, config.detector);
-  daemon::ControlLoop loop(hardware, &detector, config.loop, sim::start_pose(*model));
+  // the daemon's own estimate of the distance walked, from the frames alone (docs/daemon.md, "Odometry")
+  std::optional<daemon::Odometry> odometry;
+  if (model->sensors.imu) odometry.emplace(model);
+  daemon::ObserverChain observers{&detector, odometry ? &*odometry : nullptr};
+  daemon::ControlLoop loop(hardware, &observers, config.loop, sim::start_pose(*model));
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, config.recovery);
 
   log::info("daemon.start", {{"pid", std::to_string(::getpid())}, {"model", model->name},
@@ -175,6 +180,7 @@ int cmd_daemon(int argc, char** argv) {
                              {"genome", config.genome_path.empty() ? "-" : config.genome_path}});
   daemon::ApiFacade api_facade(model, supervisor, loop, sim, archive);
   if (bus) api_facade.set_bus(bus);
+  if (odometry) api_facade.set_odometry(&*odometry);
   std::unique_ptr<web::ApiServer> api;
   try {
     api = start_api(config.api, config.archive_path, api_facade);
@@ -258,6 +264,7 @@ int cmd_daemon(int argc, char** argv) {
                             {"genome", s.genome_hash.substr(0, 12)}, {"condition", c.condition},
                             {"genome_distance_m", fixed(c.running_distance_m, 3)},
                             {"walked_m", sim ? fixed(truth.forward_m, 3) : "-"},
+                            {"estimated_m", odometry ? fixed(odometry->forward_m(), 3) : "-"},
                             {"falls", sim ? std::to_string(truth.falls) : std::to_string(s.falls)},
                             {"bus_p50_us", bus ? fixed(bus_stats.p50_us, 0) : "-"},
                             {"bus_p99_us", bus ? fixed(bus_stats.p99_us, 0) : "-"},

@@ -1,5 +1,7 @@
 #include "daemon/api_facade.hpp"
 
+#include <numbers>
+
 #include "evolution/genome.hpp"
 #include "models/faults.hpp"
 #include "sim/sim_version.hpp"
@@ -66,6 +68,22 @@ json deployment_json(const storage::Deployment& d) {
           {"body_condition", optional_json(d.body_condition_id)},
           {"fitness_before", optional_json(d.fitness_before)},
           {"fitness_after", optional_json(d.fitness_after)}};
+}
+
+// The daemon's own estimate of the distance walked (docs/api.md, "odometry").
+json odometry_json(const Odometry& odometry) {
+  const OdometryStatus o = odometry.status();
+  const auto last_10s = odometry.distance_over(10);
+  return {{"forward_m", o.forward_m},
+          {"lateral_m", o.lateral_m},
+          {"heading_deg", o.heading_rad * 180 / std::numbers::pi},
+          {"path_m", o.path_m},
+          {"last_10s_m", last_10s ? json(*last_10s) : json(nullptr)},
+          {"tracking", o.tracking},
+          {"stance_foot", o.stance_foot},
+          {"stance_changes", o.stance_changes},
+          {"suspensions", o.suspensions},
+          {"discontinuities", o.discontinuities}};
 }
 
 json error_bits_json(std::uint8_t bits) {
@@ -173,7 +191,8 @@ json ApiFacade::status() {
           {"active_faults", active},
           {"recovery", recovery},
           {"deployments", c.deployments},
-          {"last_deployment", last_deployment}};
+          {"last_deployment", last_deployment},
+          {"odometry", odometry_ ? odometry_json(*odometry_) : json(nullptr)}};
   if (bus_) out["bus"] = bus_json(bus_->bus_stats(), *model_);
   return out;
 }
@@ -428,6 +447,13 @@ web::MetricsSnapshot ApiFacade::metrics() {
     m.bus_missed_replies = b.missed_replies;
     m.bus_crc_errors = b.crc_errors;
     m.bus_reboots = b.reboots;
+  }
+  if (odometry_) {
+    const OdometryStatus o = odometry_->status();
+    m.odometry = true;
+    m.odometry_forward_m = o.forward_m;
+    m.odometry_path_m = o.path_m;
+    m.odometry_heading_rad = o.heading_rad;
   }
   return m;
 }

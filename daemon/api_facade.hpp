@@ -9,6 +9,7 @@
 #include <mutex>
 
 #include "daemon/control_loop.hpp"
+#include "daemon/odometry.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/fault_injector.hpp"
 #include "hal/bus_stats.hpp"
@@ -41,6 +42,10 @@ class ApiFacade final : public web::DaemonFacade {
   // metrics(). Must outlive the facade; call before the API serves.
   void set_bus(const hal::BusMonitor* bus) noexcept { bus_ = bus; }
 
+  // The odometry whose estimate the status and the metrics show (null: none); it must
+  // outlive the facade. Set before the API serves.
+  void set_odometry(const Odometry* odometry) noexcept { odometry_ = odometry; }
+
  private:
   double uptime_s() const;
   // Ticks per wall second over the last second or so (the first call: since start).
@@ -53,6 +58,7 @@ class ApiFacade final : public web::DaemonFacade {
   hal::FaultInjector* injector_;  // null: no injection
   const hal::BusMonitor* bus_ = nullptr;
   storage::Archive& archive_;
+  const Odometry* odometry_ = nullptr;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 
   std::mutex rate_mutex_;

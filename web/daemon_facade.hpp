@@ -63,6 +63,10 @@ struct MetricsSnapshot {
   std::vector<std::uint64_t> bus_bucket_counts;  // per bucket, not cumulative; bounds + 1
   double bus_sum_us = 0, bus_p50_us = 0, bus_p99_us = 0, bus_max_us = 0;
   std::uint64_t bus_retries = 0, bus_missed_replies = 0, bus_crc_errors = 0, bus_reboots = 0;
+  bool odometry = false;             // the daemon estimates the distance walked (the numbers below)
+  double odometry_forward_m = 0;     // m, forward along the start heading, from the robot's sensors
+  double odometry_path_m = 0;        // m, horizontal path length
+  double odometry_heading_rad = 0;   // rad, from the start heading
 };
 
 class DaemonFacade {

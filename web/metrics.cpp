@@ -125,6 +125,15 @@ std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::ui
         static_cast<double>(m.deployments));
   e.one("regait_manual_deployments_total", "counter", "Genomes deployed by hand through the API.",
         static_cast<double>(m.manual_deployments));
+  if (m.odometry) {
+    e.one("regait_odometry_forward_meters", "gauge",
+          "Forward distance walked along the start heading, estimated from the robot's own sensors.",
+          m.odometry_forward_m);
+    e.one("regait_odometry_path_meters", "gauge", "Horizontal path length walked, estimated from the robot's own sensors.",
+          m.odometry_path_m);
+    e.one("regait_odometry_heading_radians", "gauge", "Heading from the start heading, from the IMU.",
+          m.odometry_heading_rad);
+  }
 
   if (m.bus) {
     e.family("regait_bus_time_seconds", "histogram",

@@ -86,6 +86,16 @@ TEST_F(Api, StatusReportsTheLoopAndTheGenome) {
   EXPECT_EQ(s["condition"], "");
   EXPECT_TRUE(s["active_faults"].is_array());
   EXPECT_TRUE(s["recovery"].is_null());
+  // the daemon's own estimate of the distance walked, from the frames
+  ASSERT_TRUE(s["odometry"].is_object()) << s.dump();
+  for (const char* key : {"forward_m", "lateral_m", "heading_deg", "path_m"})
+    EXPECT_TRUE(s["odometry"][key].is_number()) << key << ": " << s.dump();
+  // it watches the frames: the robot stands on a foot, and after 10 s of robot time the
+  // history has the progress of the last 10 s
+  EXPECT_TRUE(wait_for([] {
+    const json o = get(port_, "/api/status").as_json()["odometry"];
+    return o["tracking"] == true && o["stance_foot"].get<int>() >= 0 && o["last_10s_m"].is_number();
+  }, 30s)) << get(port_, "/api/status").body;
 }
 
 TEST_F(Api, FrameHasEveryJoint) {
@@ -118,8 +128,9 @@ TEST_F(Api, MetricsFollowThePrometheusTextFormat) {
   for (const auto& [series, value] : e.samples) temperatures += series.starts_with("regait_servo_temperature_celsius{");
   EXPECT_EQ(temperatures, 12);
   EXPECT_GE(e.value("regait_deployments_total"), 1);
+  EXPECT_EQ(e.types.at("regait_odometry_forward_meters"), "gauge");
   for (const char* family : {"regait_faults_injected_total", "regait_faults_diagnosed_total", "regait_recoveries_total",
-                             "regait_faults_active"})
+                             "regait_faults_active", "regait_odometry_path_meters", "regait_odometry_heading_radians"})
     EXPECT_TRUE(e.types.count(family)) << family;
 }
 

@@ -33,6 +33,21 @@ TEST(Metrics, FollowsTheTextFormat) {
   EXPECT_EQ(e.value("regait_deadline_misses_total"), 2);
   EXPECT_EQ(e.value("regait_deployments_total"), 3);
   EXPECT_EQ(e.value("regait_api_responses_total{code=\"401\"}"), 1);
+  EXPECT_EQ(e.types.count("regait_odometry_forward_meters"), 0u) << "no odometry, no gauge";
+}
+
+TEST(Metrics, TheOdometrysEstimateIsAGaugeInMetres) {
+  MetricsSnapshot m = example();
+  m.odometry = true;
+  m.odometry_forward_m = 2.5;
+  m.odometry_path_m = 3.25;
+  m.odometry_heading_rad = -0.5;
+  const auto e = api_test::parse_exposition(render_metrics(m, {}));
+  for (const auto& p : e.problems) ADD_FAILURE() << p;
+  EXPECT_EQ(e.types.at("regait_odometry_forward_meters"), "gauge");
+  EXPECT_EQ(e.value("regait_odometry_forward_meters"), 2.5);
+  EXPECT_EQ(e.value("regait_odometry_path_meters"), 3.25);
+  EXPECT_EQ(e.value("regait_odometry_heading_radians"), -0.5);
 }
 
 TEST(Metrics, HistogramIsCumulativeInSecondsWithInf) {
