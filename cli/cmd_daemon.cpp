@@ -172,6 +172,7 @@ int cmd_daemon(int argc, char** argv) {
   daemon::ObserverChain observers{&detector, odometry ? &*odometry : nullptr};
   daemon::ControlLoop loop(hardware, &observers, config.loop, sim::start_pose(*model));
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, config.recovery);
+  if (odometry) supervisor.set_odometry(&*odometry);  // a swap's progress measured on the robot
 
   log::info("daemon.start", {{"pid", std::to_string(::getpid())}, {"model", model->name},
                              {"hal", config.hal_backend}, {"rate_hz", fixed(config.loop.rate_hz, 1)},

@@ -149,6 +149,9 @@ void Odometry::restart() noexcept {
   last_sample_s_ = -1e300;
   frames_ = stance_changes_ = suspensions_ = discontinuities_ = 0;
   history_floor_.store(samples_written_, std::memory_order_release);
+  x_m_.store(0, std::memory_order_relaxed);
+  y_m_.store(0, std::memory_order_relaxed);
+  generation_.fetch_add(1, std::memory_order_release);
 }
 
 void Odometry::close_segment() noexcept {
@@ -330,6 +333,9 @@ void Odometry::publish(double time_s) noexcept {
   path_m_.store(path, std::memory_order_relaxed);
   heading_rad_.store(started_ ? wrap_angle(yaw_ - yaw0_) : 0.0, std::memory_order_relaxed);
   time_s_.store(time_s, std::memory_order_relaxed);
+  x_m_.store(position_.x(), std::memory_order_relaxed);
+  y_m_.store(position_.y(), std::memory_order_relaxed);
+  yaw_out_.store(yaw_, std::memory_order_relaxed);
   tracking_out_.store(tracking_, std::memory_order_relaxed);
   stance_out_.store(tracking_ ? anchor_foot_ : -1, std::memory_order_relaxed);
   frames_out_.store(frames_, std::memory_order_relaxed);
@@ -380,6 +386,24 @@ std::optional<OdometryProgress> Odometry::progress_over(double seconds) const no
     if (t <= target + 1e-9) return OdometryProgress{t1 - t, f1 - f};
   }
   return std::nullopt;
+}
+
+OdometryMark Odometry::mark() const noexcept {
+  OdometryMark m;
+  m.generation = generation_.load(std::memory_order_acquire);
+  m.x_m = x_m_.load(std::memory_order_relaxed);
+  m.y_m = y_m_.load(std::memory_order_relaxed);
+  m.yaw_rad = yaw_out_.load(std::memory_order_relaxed);
+  m.time_s = time_s_.load(std::memory_order_relaxed);
+  return m;
+}
+
+std::optional<OdometryProgress> Odometry::progress_since(const OdometryMark& mark) const noexcept {
+  const OdometryMark now = this->mark();
+  if (now.generation != mark.generation) return std::nullopt;
+  // the robot's forward at yaw psi in the world: (sin psi, -cos psi) (forward -y at yaw 0)
+  const double forward = (now.x_m - mark.x_m) * std::sin(mark.yaw_rad) - (now.y_m - mark.y_m) * std::cos(mark.yaw_rad);
+  return OdometryProgress{now.time_s - mark.time_s, forward};
 }
 
 OdometryStatus Odometry::status() const noexcept {

@@ -83,6 +83,16 @@ struct OdometryProgress {
   double forward_m = 0;
 };
 
+// Where the robot was and which way it faced at some frame (Odometry::mark()), to measure
+// the progress since along that heading: a controller swapped in starts walking along the
+// heading the robot has then, as its simulated evaluation walks along the start pose's.
+struct OdometryMark {
+  double x_m = 0, y_m = 0;   // m, the torso in the odometry's world frame
+  double yaw_rad = 0;        // rad, the IMU's yaw
+  double time_s = 0;         // s, robot time
+  std::uint64_t generation = 0;  // reset() count: a mark from before a reset is void
+};
+
 class Odometry final : public FrameObserver {
  public:
   static constexpr int kMaxBodies = 32;
@@ -107,6 +117,11 @@ class Odometry final : public FrameObserver {
     const auto p = progress_over(seconds);
     return p ? std::optional<double>(p->forward_m) : std::nullopt;
   }
+  // Any thread: the robot now, and its forward progress since `mark` along the heading it
+  // had at the mark (none if reset() came between). Unlike forward_m(), which is along the
+  // first heading, this follows a robot that has turned.
+  OdometryMark mark() const noexcept;
+  std::optional<OdometryProgress> progress_since(const OdometryMark& mark) const noexcept;
   // Any thread: from the next frame on, everything starts afresh (totals, heading
   // reference, history), as a new Odometry would.
   void reset() noexcept { reset_requested_.store(true, std::memory_order_release); }
@@ -196,6 +211,8 @@ class Odometry final : public FrameObserver {
   std::atomic<bool> tracking_out_{false};
   std::atomic<int> stance_out_{-1};
   std::atomic<double> forward_m_{0}, lateral_m_{0}, heading_rad_{0}, path_m_{0}, time_s_{0};
+  std::atomic<double> x_m_{0}, y_m_{0}, yaw_out_{0};
+  std::atomic<std::uint64_t> generation_{0};
   std::atomic<std::uint64_t> frames_out_{0}, stance_changes_out_{0}, suspensions_out_{0}, discontinuities_out_{0};
   std::atomic<std::uint64_t> sample_count_{0};  // samples complete (the newest is index count - 1)
   std::atomic<std::uint64_t> history_floor_{0};  // first sample index since the last reset

@@ -104,6 +104,7 @@ TEST(Odometry, TheShippedWalkerFor60SecondsWithin20Percent) {
   OdometryWalk w(daemon_test::walker());
   w.run(40);
   const double truth_at_40 = w.truth();
+  const daemon::OdometryMark at_40 = w.odometry.mark();
   w.run(20);
   std::cerr << "walker, intact, 60 s: " << w.report() << "\n";
   ASSERT_GT(w.truth(), 1.0) << "the walker walked";
@@ -118,6 +119,37 @@ TEST(Odometry, TheShippedWalkerFor60SecondsWithin20Percent) {
   const double truth_last = w.truth() - truth_at_40;
   std::cerr << "walker, last 20 s: truth " << truth_last << " m, estimate " << last->forward_m << " m\n";
   EXPECT_NEAR(last->forward_m, truth_last, 0.2 * std::abs(truth_last));
+  // ... and since a mark, along the heading then (the walker keeps to its first heading)
+  const auto since = w.odometry.progress_since(at_40);
+  ASSERT_TRUE(since.has_value());
+  EXPECT_NEAR(since->seconds, 20, 0.01);
+  EXPECT_NEAR(since->forward_m, truth_last, 0.2 * std::abs(truth_last));
+}
+
+// A robot that turns: the progress since a mark is along the heading at the mark, not
+// the first one (with knee_l weak the walker turns ~90° within 50 s).
+TEST(Odometry, TheProgressSinceAMarkFollowsTheHeadingAtTheMark) {
+  OdometryWalk w(daemon_test::walker());
+  w.run(10);
+  w.twin.sim().inject(models::FaultSet::parse("knee_l:weak@0.3"));
+  w.run(30);
+  const daemon::OdometryMark mark = w.odometry.mark();
+  const double forward_at_mark = w.estimate(), path_at_mark = w.odometry.path_m();
+  const double heading_at_mark = w.odometry.heading_rad();
+  w.run(20);
+  const auto since = w.odometry.progress_since(mark);
+  ASSERT_TRUE(since.has_value());
+  const double forward = w.estimate() - forward_at_mark, path = w.odometry.path_m() - path_at_mark;
+  std::cerr << "knee_l:weak@0.3, 40..60 s: heading " << heading_at_mark * 180 / M_PI << " -> "
+            << w.odometry.heading_rad() * 180 / M_PI << " deg; since the mark " << since->forward_m
+            << " m, along the first heading " << forward << " m, path " << path << " m\n";
+  EXPECT_GT(std::abs(heading_at_mark), 0.5) << "it had turned";
+  EXPECT_GT(since->forward_m, forward + 0.1);
+  EXPECT_LT(since->forward_m, path + 0.01);
+  EXPECT_GT(since->forward_m, 0.5 * path);
+  w.odometry.reset();
+  w.run(0.1);
+  EXPECT_FALSE(w.odometry.progress_since(mark).has_value()) << "a mark from before a reset";
 }
 
 // Damage the shipped walker keeps walking on (without falling: a fall's own travel, which
