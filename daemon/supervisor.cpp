@@ -160,6 +160,7 @@ void Supervisor::start_record() {
   record_ticks_ = s.ticks;
   record_falls_ = s.falls;
   record_forward_m_ = odometry_ ? odometry_->forward_m() : 0.0;
+  if (odometry_) record_mark_ = odometry_->mark();
 }
 
 RobotRecord Supervisor::running_record() const {
@@ -167,7 +168,12 @@ RobotRecord Supervisor::running_record() const {
   RobotRecord r;
   r.robot_s = static_cast<double>(s.ticks - std::min(s.ticks, record_ticks_)) / loop_.config().rate_hz;
   r.falls = static_cast<int>(s.falls - std::min(s.falls, record_falls_));
-  if (odometry_) r.measured_m = odometry_->forward_m() - record_forward_m_;
+  // along the heading the robot had when the record started, as the prediction walks along
+  // its start pose's; along the first heading if the odometry was reset since
+  if (odometry_) {
+    const auto p = odometry_->progress_since(record_mark_);
+    r.measured_m = p ? p->forward_m : odometry_->forward_m() - record_forward_m_;
+  }
   return r;
 }
 

@@ -167,6 +167,7 @@ class Supervisor {
   // the loop's tick and fall counts when the running genome began on this body: its record
   std::uint64_t record_ticks_ = 0, record_falls_ = 0;
   double record_forward_m_ = 0;
+  OdometryMark record_mark_;
   // A recovery swap on trial on the robot: what it replaced, to go back to.
   struct Trial {
     evolution::Genome replaced;
