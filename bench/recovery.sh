@@ -14,6 +14,7 @@
 # time scale 1, the daemon's default recovery (10 minutes, the preset's population).
 #   GENOME=models/genomes/start.genome   TIME_SCALE=1  WARMUP=10  BUDGET_MINUTES=10
 #   BUILD=build   the build directory (bench/recovery_matrix and regait)
+#   SEED_ARCHIVE=FILE   each fault starts from a copy of this archive (a repertoire build's)
 # A fault takes WARMUP s + the budget of wall time: the full matrix M is 62 faults.
 set -euo pipefail
 
@@ -37,6 +38,7 @@ args=("$@")
 has_faults=0
 for a in "$@"; do [[ "$a" == --faults || "$a" == --faults=* || "$a" == --kinds* || "$a" == --joints* ]] && has_faults=1; done
 (( has_faults )) || args=(--faults "$(matrix_m)" "${args[@]}")
+[[ -n "${SEED_ARCHIVE:-}" ]] && args=(--seed-archive "$SEED_ARCHIVE" "${args[@]}")
 
 exec nice -n 5 "$BIN" --regait "$BUILD/regait" \
   --genome "${GENOME:-models/genomes/start.genome}" \

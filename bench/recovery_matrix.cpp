@@ -88,6 +88,7 @@ int main(int argc, char** argv) try {
       .option("threads", "N", "the child's threads (default 1)")
       .option("regait", "BIN", "the regait binary (default: build/regait)")
       .option("work", "DIR", "scratch directory (default: a temp dir, removed)")
+      .option("seed-archive", "FILE", "each fault's archive starts as a copy of this one (a repertoire build's)")
       .flag("json", "one JSON object per fault, then a summary object (instead of the table)");
   if (!args.parse(argc - 1, argv + 1)) return 0;
   const auto self = fs::read_symlink("/proc/self/exe");
@@ -131,6 +132,7 @@ int main(int argc, char** argv) try {
     const fs::path dir = work / std::to_string(i);
     fs::remove_all(dir);
     fs::create_directories(dir);
+    if (args.has("seed-archive")) fs::copy_file(*args.get("seed-archive"), dir / "archive.db");
     {
       storage::Archive archive((dir / "archive.db").string());
       auto backend = std::make_unique<hal::SimHal>(model);

@@ -71,6 +71,8 @@ int cmd_evolve(int argc, char** argv) {
       .option("model", "FILE", "robot model (default: models/elvina.json)")
       .option("faults", "SPEC", "evolve on the damaged model: a canonical fault string or a JSON file (docs/faults.md)")
       .option("seed-genomes", "FILE[,FILE...]", "genome files that fill the first slots of the initial population")
+      .option("seed-variants", "F", "warm start: share 0..1 of the rest of the initial population made of\n"
+                                    "      variants of the seed genomes (1-3 point mutations each; evolution.seed_variants)")
       .option("out", "DIR", "output directory (default: runs/seed-N)")
       .option("archive", "FILE", "genome archive to record the run in (default: " +
                                      storage::default_archive_path() + ")")
@@ -88,6 +90,7 @@ int cmd_evolve(int argc, char** argv) {
   sim::RunConfig config = sim::load_run_config(args.get_or("config", "default"));
   if (args.has("population"))
     config.evolution.population_size = static_cast<int>(args.get_int("population", 0, 8, 1'000'000));
+  if (args.has("seed-variants")) config.evolution.seed_variants = args.get_double("seed-variants", 0, 0, 1);
   evolution::validate(config.evolution);
   const auto seed = static_cast<std::uint64_t>(args.get_int("seed", 1, 0, INT64_MAX));
   const int hardware = std::max(1u, std::thread::hardware_concurrency());

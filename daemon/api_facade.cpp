@@ -191,6 +191,8 @@ json ApiFacade::status() {
           {"active_faults", active},
           {"recovery", recovery},
           {"deployments", c.deployments},
+          {"repertoire", {{"conditions", c.repertoire_entries}, {"deployments", c.repertoire_deployments},
+                          {"reverts", c.reverts}}},
           {"last_deployment", last_deployment},
           {"odometry", odometry_ ? odometry_json(*odometry_) : json(nullptr)}};
   if (bus_) out["bus"] = bus_json(bus_->bus_stats(), *model_);

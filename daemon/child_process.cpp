@@ -81,13 +81,14 @@ void ChildProcess::drain(int& fd, std::string& buffer, std::vector<std::string>&
   }
 }
 
-void ChildProcess::poll(int timeout_ms, std::vector<std::string>& out_lines, std::vector<std::string>& err_lines) {
-  pollfd fds[2] = {{out_fd_, POLLIN, 0}, {err_fd_, POLLIN, 0}};
-  if (out_fd_ < 0 && err_fd_ < 0) {
+void ChildProcess::poll(int timeout_ms, std::vector<std::string>& out_lines, std::vector<std::string>& err_lines,
+                        int wake_fd) {
+  pollfd fds[3] = {{out_fd_, POLLIN, 0}, {err_fd_, POLLIN, 0}, {wake_fd, POLLIN, 0}};
+  if (out_fd_ < 0 && err_fd_ < 0 && wake_fd < 0) {
     std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
     return;
   }
-  ::poll(fds, 2, timeout_ms);
+  ::poll(fds, 3, timeout_ms);  // negative descriptors are ignored
   drain(out_fd_, out_buffer_, out_lines);
   drain(err_fd_, err_buffer_, err_lines);
 }

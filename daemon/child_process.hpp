@@ -20,8 +20,10 @@ class ChildProcess {
   ChildProcess& operator=(const ChildProcess&) = delete;
 
   pid_t pid() const noexcept { return pid_; }
-  // Waits up to timeout_ms for output; returns complete lines (stdout, stderr) read.
-  void poll(int timeout_ms, std::vector<std::string>& out_lines, std::vector<std::string>& err_lines);
+  // Waits up to timeout_ms for output, or for `wake_fd` (if >= 0) to be readable, which
+  // it leaves to its owner to read; returns complete lines (stdout, stderr) read.
+  void poll(int timeout_ms, std::vector<std::string>& out_lines, std::vector<std::string>& err_lines,
+            int wake_fd = -1);
   // Non-blocking: the exit, once it happened. A raw wait status.
   std::optional<int> exited();
   // SIGTERM, then SIGKILL after grace_ms; reaps. Returns the wait status.

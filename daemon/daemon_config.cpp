@@ -242,7 +242,8 @@ DaemonConfig daemon_config_from_json(const json& d) {
   if (d.contains("recovery")) {
     const json& r = d["recovery"];
     only_keys(r, "recovery", {"budget_minutes", "margin", "threads", "population", "seed", "max_restarts",
-                              "restart_backoff_s", "hang_timeout_s", "work_dir", "nice"});
+                              "restart_backoff_s", "hang_timeout_s", "work_dir", "nice", "repertoire",
+                              "repertoire_max_param_distance", "seed_variants"});
     RecoveryConfig& rc = c.recovery;
     rc.budget_minutes = number(r, "budget_minutes", "recovery.budget_minutes", rc.budget_minutes, 0.001, 1e6);
     rc.margin = number(r, "margin", "recovery.margin", rc.margin, 0, 1e6);
@@ -255,6 +256,11 @@ DaemonConfig daemon_config_from_json(const json& d) {
     rc.hang_timeout_s = number(r, "hang_timeout_s", "recovery.hang_timeout_s", rc.hang_timeout_s, 1, 86400);
     rc.child_nice = integer(r, "nice", "recovery.nice", rc.child_nice, 0, 19);
     rc.work_dir = text(r, "work_dir", "recovery.work_dir", rc.work_dir);
+    rc.repertoire = boolean(r, "repertoire", "recovery.repertoire", rc.repertoire);
+    rc.repertoire_max_param_distance = number(r, "repertoire_max_param_distance",
+                                              "recovery.repertoire_max_param_distance",
+                                              rc.repertoire_max_param_distance, 0, 100);
+    rc.seed_variants = number(r, "seed_variants", "recovery.seed_variants", rc.seed_variants, 0, 1);
   }
   if (d.contains("detector")) c.detector = detector_from_json(d["detector"], c.detector);
   if (d.contains("api")) c.api = api_config_from_json(d["api"]);
@@ -302,7 +308,10 @@ json to_json(const DaemonConfig& c) {
             {"threads", c.recovery.child_threads}, {"population", c.recovery.population},
             {"seed", c.recovery.seed}, {"max_restarts", c.recovery.max_restarts},
             {"restart_backoff_s", c.recovery.restart_backoff_s}, {"hang_timeout_s", c.recovery.hang_timeout_s},
-            {"nice", c.recovery.child_nice}, {"work_dir", c.recovery.work_dir}}},
+            {"nice", c.recovery.child_nice}, {"work_dir", c.recovery.work_dir},
+            {"repertoire", c.recovery.repertoire},
+            {"repertoire_max_param_distance", c.recovery.repertoire_max_param_distance},
+            {"seed_variants", c.recovery.seed_variants}}},
           {"detector", detector_to_json(c.detector)},
           {"api",
            {{"enabled", c.api.enabled}, {"bind_address", c.api.bind_address}, {"port", c.api.port},

@@ -46,11 +46,6 @@ std::string fixed(double v, int digits = 3) {
   return buffer;
 }
 
-storage::EvaluationNumbers numbers_of(const evolution::Outcome& o) {
-  return {o.fitness, o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks, o.fell, o.steps, o.slip_m,
-          o.energy_j, o.diverged};
-}
-
 std::string params_json(const models::Fault& f) { return json(f.params).dump(); }
 
 }  // namespace
@@ -65,11 +60,16 @@ Supervisor::Supervisor(std::shared_ptr<const models::RobotModel> model, storage:
       detector_(detector),
       injector_(injector),
       evaluation_(evaluation),
-      config_(std::move(config)) {
+      config_(std::move(config)),
+      repertoire_(evaluation_, sim::joint_layout(*model_), RepertoireConfig{config_.repertoire_max_param_distance}) {
   std::filesystem::create_directories(config_.work_dir);
+  detector_.set_wakeup(&wakeup_);
 }
 
-Supervisor::~Supervisor() { stop(); }
+Supervisor::~Supervisor() {
+  stop();
+  detector_.set_wakeup(nullptr);
+}
 
 std::int64_t Supervisor::condition_id(const models::FaultSet& faults) {
   return archive_.ensure_body_condition(model_hash_, model_->name, faults.to_string());
@@ -98,7 +98,8 @@ void Supervisor::archive_evaluation(const evolution::Genome& genome, const model
     record.text = evolution::to_text(genome);
     record.length = static_cast<int>(genome.size());
     archive_.put_genome(record);
-    archive_.put_evaluation({record.hash, condition_id(faults), sim::sim_version(), numbers_of(outcome)});
+    archive_.put_evaluation({record.hash, condition_id(faults), sim::sim_version(), to_numbers(outcome)});
+    repertoire_.add(faults.to_string(), genome, outcome);
   } catch (const std::exception& e) {
     log::warn("archive.error", {{"what", e.what()}});
   }
@@ -155,17 +156,27 @@ void Supervisor::judge_tilt_for(const std::string& hash, const evolution::Outcom
                                           {"fell", outcome.fell ? "true" : "false"}});
 }
 
+// A record begins with the robot upright: a genome swapped in while the robot lies on the
+// floor starts from the stand pose once it is up, and what the odometry saw meanwhile is
+// the fall's, not the gait's. update_record() takes it then.
 void Supervisor::start_record() {
   const LoopStatus s = loop_.status();
+  record_waits_for_running_ = s.mode == LoopMode::fallen;
+  if (record_waits_for_running_) return;
   record_ticks_ = s.ticks;
   record_falls_ = s.falls;
   record_forward_m_ = odometry_ ? odometry_->forward_m() : 0.0;
   if (odometry_) record_mark_ = odometry_->mark();
 }
 
+void Supervisor::update_record() {
+  if (record_waits_for_running_ && loop_.status().mode == LoopMode::running) start_record();
+}
+
 RobotRecord Supervisor::running_record() const {
-  const LoopStatus s = loop_.status();
   RobotRecord r;
+  if (record_waits_for_running_) return r;  // nothing yet: the prediction stands
+  const LoopStatus s = loop_.status();
   r.robot_s = static_cast<double>(s.ticks - std::min(s.ticks, record_ticks_)) / loop_.config().rate_hz;
   r.falls = static_cast<int>(s.falls - std::min(s.falls, record_falls_));
   // along the heading the robot had when the record started, as the prediction walks along
@@ -178,19 +189,29 @@ RobotRecord Supervisor::running_record() const {
 }
 
 void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason) {
+  deploy(std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_layout(*model_)), outcome, reason);
+}
+
+void Supervisor::deploy(std::shared_ptr<const DeployedController> controller, const evolution::Outcome& outcome,
+                        const std::string& reason) {
   const double before = running_ ? running_outcome_.fitness : 0.0;
   const bool had = running_.has_value();
-  auto controller = std::make_shared<const DeployedController>(genome, evaluation_, sim::joint_layout(*model_));
-  // The gait's own tilt residual, simulated before the swap, set right after it.
   const std::string hash = controller->hash;
-  const TiltProfile tilt = tilt_profile(*controller);
-  loop_.deploy(std::move(controller));
+  // The swap first: the robot gets the answer at once. Offsets and drifts are not judged
+  // until the new gait's own tilt residual has been simulated, right after.
+  detector_.judge_tilt(false);
+  loop_.deploy(controller);
+  const std::optional<hal::Frame> frame = loop_.latest_frame();  // the new genome runs from the frame after
   start_record();
-  detector_.expect_tilt(tilt);
-  judge_tilt_for(hash, outcome);
-  running_ = genome;
+  running_ = controller->genome;
   running_outcome_ = outcome;
-  archive_evaluation(genome, condition_, outcome);
+  log::info("deployment", {{"genome", short_hash(hash)}, {"condition", condition_.to_string()},
+                           {"fitness", fixed(outcome.fitness)}, {"distance_m", fixed(outcome.distance_m)},
+                           {"before", had ? fixed(before) : "-"}, {"reason", reason},
+                           {"after_frame", frame ? std::to_string(frame->sequence) : "-"}});
+  detector_.expect_tilt(tilt_profile(*controller));
+  judge_tilt_for(hash, outcome);
+  archive_evaluation(controller->genome, condition_, outcome);
   try {
     storage::NewDeployment d;
     d.genome_hash = hash;
@@ -203,15 +224,70 @@ void Supervisor::deploy(const evolution::Genome& genome, const evolution::Outcom
     log::warn("archive.error", {{"what", e.what()}});
   }
   {
+    // after its deployments row: the status's genome and its last deployment agree
     std::lock_guard lock(mutex_);
     ++counters_.deployments;
     counters_.running_genome = hash;
     counters_.running_fitness = outcome.fitness;
     counters_.running_distance_m = outcome.distance_m;
   }
-  log::info("deployment", {{"genome", short_hash(hash)}, {"condition", condition_.to_string()},
-                           {"fitness", fixed(outcome.fitness)}, {"distance_m", fixed(outcome.distance_m)},
-                           {"before", had ? fixed(before) : "-"}, {"reason", reason}});
+  if (condition_.empty()) remember_running();
+}
+
+// What the genome now running on the intact body is known to do on every condition the
+// archive has evaluated it on (a repertoire build evaluates the shipped walker on each):
+// on a diagnosis, the repertoire's genome is weighed against it without simulating.
+void Supervisor::remember_running() {
+  if (!running_) return;
+  try {
+    repertoire_.remember(archive_, evolution::content_hash(*running_), std::string(sim::sim_version()));
+  } catch (const std::exception& e) {
+    log::warn("archive.error", {{"what", e.what()}});
+  }
+}
+
+// On a new body condition, before anything is simulated, compiled or written: the
+// repertoire's genome for the nearest condition, if it serves that condition better than
+// the running genome is known to there (RecoveryPolicy, instant), or, where the running
+// genome's outcome there is not known, if it walks. It goes on trial on the robot like
+// any recovery swap; the refinement that follows weighs both on the body as diagnosed.
+void Supervisor::deploy_from_repertoire(const models::FaultSet& condition) {
+  if (!config_.repertoire || condition.empty()) return;
+  const std::optional<RepertoireMatch> match = repertoire_.nearest(condition);
+  if (!match) {
+    log::info("recovery.repertoire_miss", {{"condition", condition.to_string()},
+                                          {"entries", std::to_string(repertoire_.size())}});
+    return;
+  }
+  const RepertoireEntry& entry = *match->entry;
+  RecoveryPolicyConfig policy;
+  policy.margin_m = config_.margin;
+  std::optional<evolution::Outcome> running_there;
+  if (running_) {
+    const std::string running_hash = evolution::content_hash(*running_);
+    if (running_hash == entry.controller->hash) return;
+    running_there = repertoire_.known(running_hash, entry.condition);
+  }
+  const bool better = running_there ? should_deploy(entry.outcome, *running_there, true, policy)
+                                    : !entry.outcome.fell && entry.outcome.distance_m >= policy.walking_m;
+  log::info("recovery.repertoire", {{"condition", condition.to_string()}, {"nearest", entry.condition},
+                                    {"param_distance", fixed(match->similarity.param_distance, 3)},
+                                    {"genome", short_hash(entry.controller->hash)},
+                                    {"distance_m", fixed(entry.outcome.distance_m)},
+                                    {"fell", entry.outcome.fell ? "true" : "false"},
+                                    {"running_distance_m", running_there ? fixed(running_there->distance_m) : "-"},
+                                    {"running_fell", running_there ? (running_there->fell ? "true" : "false") : "-"},
+                                    {"decision", better ? "deploy" : "keep the running genome"}});
+  if (!better) return;
+  std::optional<Trial> trial;
+  if (running_)
+    trial = Trial{*running_, running_there.value_or(running_outcome_), running_record(), entry.controller->hash,
+                  entry.outcome.distance_m};
+  deploy(entry.controller, entry.outcome,
+         "fault " + condition.to_string() + ": repertoire genome for " + entry.condition);
+  trial_ = std::move(trial);
+  std::lock_guard lock(mutex_);
+  ++counters_.repertoire_deployments;
 }
 
 void Supervisor::deploy_intact(const std::optional<evolution::Genome>& fallback_genome) {
@@ -231,15 +307,31 @@ void Supervisor::deploy_intact(const std::optional<evolution::Genome>& fallback_
   }
   if (running_ && evolution::content_hash(*running_) == evolution::content_hash(*best)) {
     running_outcome_ = best_outcome;
-    std::lock_guard lock(mutex_);  // the status shows its numbers on the intact body
-    counters_.running_fitness = best_outcome.fitness;
-    counters_.running_distance_m = best_outcome.distance_m;
+    {
+      std::lock_guard lock(mutex_);  // the status shows its numbers on the intact body
+      counters_.running_fitness = best_outcome.fitness;
+      counters_.running_distance_m = best_outcome.distance_m;
+    }
+    remember_running();
     return;
   }
   deploy(*best, best_outcome, "intact body: best genome");
 }
 
 void Supervisor::start() {
+  if (config_.repertoire) {
+    try {
+      repertoire_.load(archive_, model_hash_, std::string(sim::sim_version()));
+      remember_running();
+    } catch (const std::exception& e) {
+      log::warn("archive.error", {{"what", e.what()}, {"while", "loading the repertoire"}});
+    }
+    {
+      std::lock_guard lock(mutex_);
+      counters_.repertoire_entries = static_cast<int>(repertoire_.size());
+    }
+    log::info("repertoire.loaded", {{"conditions", std::to_string(repertoire_.size())}});
+  }
   stop_ = false;
   thread_ = std::thread([this] { run(); });
 }
@@ -366,6 +458,7 @@ void Supervisor::run() {
     try {
       run_requests();
       on_detector_events();
+      update_record();
       check_trial();
       poll_child();
     } catch (const std::exception& e) {
@@ -396,6 +489,17 @@ void Supervisor::on_detector_events() {
     diagnosed_.clear();
     changed = true;
   }
+  // Diagnoses are written to fault_events after the repertoire's answer is on the robot.
+  std::vector<std::pair<std::pair<std::string, std::string>, storage::NewFaultEvent>> to_record;
+  const auto record_diagnoses = [&] {
+    for (auto& [key, e] : to_record) {
+      const auto id = archive_.record_fault_event(e);
+      std::lock_guard lock(mutex_);
+      open_events_[key] = id;
+      ++counters_.diagnoses;
+    }
+    to_record.clear();
+  };
   for (const DetectorEvent& event : detector_.take_events()) {
     models::Fault fault = detector_.fault_of(event);
     const std::pair<std::string, std::string> key{fault.target, std::string(models::fault_kind_name(fault.kind))};
@@ -412,23 +516,23 @@ void Supervisor::on_detector_events() {
       e.source = "detected";
       e.confidence = event.confidence;
       e.evidence_json = detector_.evidence_json(event);
-      const auto id = archive_.record_fault_event(e);
-      {
-        std::lock_guard lock(mutex_);
-        open_events_[key] = id;
-        ++counters_.diagnoses;
-      }
       log::info("diagnosis", {{"fault", models::to_string(fault)}, {"confidence", fixed(event.confidence, 2)},
+                              {"frame", std::to_string(event.frame_sequence)},
                               {"evidence", e.evidence_json.value_or("")}});
+      std::erase_if(to_record, [&](const auto& r) { return r.first == key; });
+      to_record.emplace_back(key, std::move(e));
       diagnosed_.push_back(fault);
     } else {
       std::optional<std::int64_t> id;
+      const bool unrecorded = std::erase_if(to_record, [&](const auto& r) { return r.first == key; }) > 0;
       {
         std::lock_guard lock(mutex_);
         const auto it = open_events_.find(key);
-        if (it == open_events_.end()) continue;  // a dismissed diagnosis
-        id = it->second;
-        open_events_.erase(it);
+        if (it == open_events_.end() && !unrecorded) continue;  // a dismissed diagnosis
+        if (it != open_events_.end()) {
+          id = it->second;
+          open_events_.erase(it);
+        }
         ++counters_.clearings;
       }
       if (id) archive_.clear_fault_event(*id);
@@ -437,7 +541,7 @@ void Supervisor::on_detector_events() {
     }
     changed = true;
   }
-  if (!changed) return;
+  if (!changed) return record_diagnoses();
   // Several faults at once are one body condition. Of two that contradict each other
   // (limp, then locked on one joint, before the limp verdict has cleared), the newer
   // diagnosis is the detector's better view: it stays, the older one is left out.
@@ -452,7 +556,8 @@ void Supervisor::on_detector_events() {
       log::warn("diagnosis.ignored", {{"fault", models::to_string(f)}, {"why", e.what()}});
     }
   }
-  if (condition.to_string() != condition_.to_string()) on_condition_changed(condition);
+  if (condition.to_string() == condition_.to_string()) return record_diagnoses();
+  on_condition_changed(condition, record_diagnoses);
 }
 
 namespace {
@@ -541,7 +646,20 @@ void Supervisor::end_recovery(storage::RunStatus status) {
   log::info("recovery.end", {{"run", std::to_string(*run)}, {"status", storage::to_string(status)}});
 }
 
-void Supervisor::on_condition_changed(const models::FaultSet& condition) {
+void Supervisor::on_condition_changed(const models::FaultSet& condition, const std::function<void()>& after_reaction) {
+  // The running genome's record on the robot is of the true body, whatever the diagnosis
+  // says: it starts again with the first diagnosis of a fault, not with each refinement.
+  if (condition_.empty()) start_record();
+  condition_ = condition;
+  trial_.reset();
+  rejected_.clear();
+  {
+    std::lock_guard lock(mutex_);
+    counters_.condition = condition.to_string();
+  }
+  // 0. at once: the repertoire's answer, known in advance; then the bookkeeping
+  deploy_from_repertoire(condition);
+  if (after_reaction) after_reaction();
   if (child_) {
     child_->stop(kChildReplaceGraceMs);
     child_.reset();
@@ -555,16 +673,6 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
       next_config_->regait_binary = config_.regait_binary;
       config_ = *std::exchange(next_config_, std::nullopt);
     }
-  }
-  // The running genome's record on the robot is of the true body, whatever the diagnosis
-  // says: it starts again with the first diagnosis of a fault, not with each refinement.
-  if (condition_.empty()) start_record();
-  condition_ = condition;
-  trial_.reset();
-  rejected_.clear();
-  {
-    std::lock_guard lock(mutex_);
-    counters_.condition = condition.to_string();
   }
   // the running gait's residual on the new body (until something else is deployed)
   if (const auto running = loop_.deployed()) detector_.expect_tilt(tilt_profile(*running));
@@ -586,6 +694,11 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition) {
     std::lock_guard lock(mutex_);
     counters_.running_fitness = running_outcome_.fitness;
     counters_.running_distance_m = running_outcome_.distance_m;
+  }
+  // the genome a repertoire swap replaced, weighed again on the body as diagnosed
+  if (trial_) {
+    const evolution::Genome replaced = trial_->replaced;
+    consider(replaced, "fault " + condition.to_string() + ": the genome the repertoire's replaced", true);
   }
   for (const evolution::Genome& g : archived_candidates(condition, 3)) consider(g, "fault " + condition.to_string() + ": archived genome", true);
 
@@ -704,6 +817,7 @@ void Supervisor::start_child() {
   sim::RunConfig rc = sim::run_preset("default");
   rc.evaluation = evaluation_;
   if (config_.population > 0) rc.evolution.population_size = config_.population;
+  rc.evolution.seed_variants = config_.seed_variants;
   const std::string config_path = child_dir_ + "/config.json";
   std::ofstream(config_path) << sim::to_json(rc).dump(2) << "\n";
   std::string seed_list;
@@ -775,12 +889,13 @@ void Supervisor::poll_child() {
       restart_pending_ = false;
       start_child();
     } else {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      wakeup_.wait(50);  // a diagnosis wakes the supervisor at once
     }
     return;
   }
   std::vector<std::string> out, err;
-  child_->poll(50, out, err);
+  child_->poll(50, out, err, wakeup_.fd());
+  wakeup_.consume();
   if (!out.empty() || !err.empty()) child_last_output_ = Clock::now();
   for (const auto& line : out) handle_line(line);
   for (const auto& line : err) log::debug("recovery.child_stderr", {{"line", line}});

@@ -35,6 +35,8 @@
 #include "daemon/detector.hpp"
 #include "daemon/odometry.hpp"
 #include "daemon/recovery_policy.hpp"
+#include "daemon/repertoire.hpp"
+#include "daemon/wakeup.hpp"
 #include "evolution/evaluator.hpp"
 #include "hal/fault_injector.hpp"
 #include "models/fault_set.hpp"
@@ -53,6 +55,13 @@ struct RecoveryConfig {
   int max_restarts = 5;           // per recovery
   double restart_backoff_s = 1.0; // doubles on every restart, at most 60 s
   double hang_timeout_s = 60.0;   // a child silent on both pipes this long is killed
+  // The repertoire (daemon/repertoire.hpp): on a diagnosis, its genome for the nearest
+  // condition is deployed at once if it serves that body better than the running one.
+  bool repertoire = true;
+  double repertoire_max_param_distance = 0.15;
+  // The child's warm start (evolution.seed_variants): share of its initial population made
+  // of variants of the seeds (the running genome, the nearest conditions' best).
+  double seed_variants = 0.0;
   std::string regait_binary;      // the program to run as `regait evolve`
   std::string work_dir;           // child output directories, seed genomes, config
 };
@@ -69,6 +78,8 @@ struct SupervisorCounters {
   int injections = 0;       // faults injected by hand (CLI or API)
   int manual_deployments = 0;
   int reverts = 0;          // swaps the robot walked worse than predicted and than before: undone
+  int repertoire_deployments = 0;  // repertoire genomes deployed on a diagnosis, before any simulation
+  int repertoire_entries = 0;      // body conditions the repertoire holds a genome for
   std::string condition;    // the body condition being recovered ("" intact)
   std::string running_genome;
   double running_fitness = 0;   // on that condition
@@ -123,7 +134,8 @@ class Supervisor {
   void run();
   void run_requests();
   void on_detector_events();
-  void on_condition_changed(const models::FaultSet& condition);
+  // after_reaction: run once the repertoire's answer is on the robot (the archive writes)
+  void on_condition_changed(const models::FaultSet& condition, const std::function<void()>& after_reaction = {});
   void start_child();
   void poll_child();
   void end_recovery(storage::RunStatus status);
@@ -133,7 +145,12 @@ class Supervisor {
   void handle_line(const std::string& line);
   void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
   void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
+  void deploy(std::shared_ptr<const DeployedController> controller, const evolution::Outcome& outcome,
+              const std::string& reason);
+  void deploy_from_repertoire(const models::FaultSet& condition);
+  void remember_running();
   void start_record();
+  void update_record();
   void check_trial();
   RobotRecord running_record() const;
   TiltProfile tilt_profile(const DeployedController& controller);
@@ -168,6 +185,7 @@ class Supervisor {
   std::uint64_t record_ticks_ = 0, record_falls_ = 0;
   double record_forward_m_ = 0;
   OdometryMark record_mark_;
+  bool record_waits_for_running_ = false;  // started while fallen: begins when the robot runs again
   // A recovery swap on trial on the robot: what it replaced, to go back to.
   struct Trial {
     evolution::Genome replaced;
@@ -179,6 +197,8 @@ class Supervisor {
   std::optional<Trial> trial_;
   std::vector<std::string> rejected_;  // genomes reverted on this body condition
   const Odometry* odometry_ = nullptr;
+  Repertoire repertoire_;
+  Wakeup wakeup_;  // the detector's new events
   std::unique_ptr<ChildProcess> child_;
   std::chrono::steady_clock::time_point recovery_started_, child_last_output_, restart_at_;
   bool restart_pending_ = false;

@@ -83,6 +83,7 @@ const std::vector<Field>& fields() {
       int_field("max_length", &EvolutionConfig::max_length),
       int_field("batch_tournaments", &EvolutionConfig::batch_tournaments),
       int_field("cache_capacity", &EvolutionConfig::cache_capacity),
+      double_field("seed_variants", &EvolutionConfig::seed_variants),
   };
   return all;
 }
@@ -137,6 +138,7 @@ void validate(const EvolutionConfig& c) {
   check_double("initial_length_sd", c.initial_length_sd, 0.0, c.max_length, false);
   check_int("batch_tournaments", c.batch_tournaments, 1, 64);
   check_int("cache_capacity", c.cache_capacity, 0, 100000000);
+  check_double("seed_variants", c.seed_variants, 0.0, 1.0, false);
 }
 
 EvolutionConfig evolution_config_from_json(const nlohmann::json& section) {
@@ -169,6 +171,7 @@ nlohmann::json to_json(const EvolutionConfig& c) {
       {"max_length", c.max_length},
       {"batch_tournaments", c.batch_tournaments},
       {"cache_capacity", c.cache_capacity},
+      {"seed_variants", c.seed_variants},
   };
   // clang-format on
 }

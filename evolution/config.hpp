@@ -31,6 +31,10 @@ struct EvolutionConfig {
   int max_length = 256;               // instructions, 1..256
   int batch_tournaments = 4;          // tournaments evaluated together in parallel, 1..64
   int cache_capacity = 200000;        // outcomes kept for re-born genomes; 0 disables
+  // Warm start: the share (0..1) of the initial population's slots after the seed genomes
+  // that are variants of the seeds (each a seed with 1..3 point mutations, the seeds in
+  // turn); the rest random. 0 (the paper): seeds, then random programs. Without seeds: none.
+  double seed_variants = 0.0;
   // Registers a source gene may name: 26 with the controller's clock, 24 without (the
   // paper's). Not a JSON key: derived from the controller (RunConfig, run_config.hpp).
   int source_registers = 26;

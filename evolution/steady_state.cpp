@@ -1,6 +1,7 @@
 #include "evolution/steady_state.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -35,7 +36,17 @@ std::vector<Genome> initial_genomes(std::vector<Genome> seeds, const EvolutionCo
                                     Rng& rng) {
   check_seeds(seeds, config);
   std::vector<Genome> genomes = std::move(seeds);
-  genomes.reserve(static_cast<std::size_t>(config.population_size));
+  const std::size_t seeded = genomes.size();
+  const auto size = static_cast<std::size_t>(config.population_size);
+  genomes.reserve(size);
+  // warm start: variants of the seeds, in turn, with 1, 2, 3, 1, ... point mutations
+  const auto variants = seeded == 0 ? std::size_t{0}
+                                    : static_cast<std::size_t>(std::lround(config.seed_variants * static_cast<double>(size - seeded)));
+  for (std::size_t i = 0; i < variants; ++i) {
+    Genome variant = genomes[i % seeded];
+    for (std::size_t m = 0; m <= i % 3; ++m) variant = mutate(variant, rng, config.source_registers);
+    genomes.push_back(std::move(variant));
+  }
   while (genomes.size() < static_cast<std::size_t>(config.population_size)) {
     genomes.push_back(random_genome(rng, config));
   }

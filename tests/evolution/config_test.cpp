@@ -96,7 +96,7 @@ TEST(EvolutionConfig, ErrorsNameTheKey) {
             "evolution.populaton_size: unknown key (known: preset, population_size, "
             "tournament_size, crossover_rate, homologous_ratio, mutation_rate, "
             "initial_length_mean, initial_length_sd, max_length, batch_tournaments, "
-            "cache_capacity)");
+            "cache_capacity, seed_variants)");
   EXPECT_EQ(config_error(json::array()), "evolution: expected an object, got []");
 }
 

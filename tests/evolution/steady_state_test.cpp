@@ -271,6 +271,40 @@ TEST(SteadyStateTournament, SeedsFillTheFirstSlots) {
                std::invalid_argument);
 }
 
+TEST(SteadyStateTournament, SeedVariantsWarmStartThePopulation) {
+  const PostureMatchEvaluator evaluator;
+  const std::vector<Genome> seeds = {parse_genome("0, 1, 1, 12,\n2, 3, 2, 14,\n4, 5, 3, 15,\n6, 7, 1, 16,"),
+                                     parse_genome("5, 5, 5, 23,\n1, 2, 3, 13,\n7, 8, 1, 20,")};
+  EvolutionConfig config = small_config(22, 2);
+  config.seed_variants = 0.5;  // 10 of the 20 slots after the seeds
+  SteadyStateTournament run(config, evaluator, 3, 1, seeds);
+  const auto differing = [](const Genome& a, const Genome& b) {
+    int n = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) n += !(a.code()[i] == b.code()[i]);
+    return n;
+  };
+  for (std::size_t slot = 2; slot < 12; ++slot) {
+    const Genome& parent = seeds[(slot - 2) % 2];
+    const Genome& variant = run.population()[slot].genome;
+    ASSERT_EQ(variant.size(), parent.size()) << "slot " << slot;
+    EXPECT_LE(differing(variant, parent), static_cast<int>((slot - 2) % 3 + 1)) << "slot " << slot;
+  }
+  int unlike_any_seed = 0;
+  for (std::size_t slot = 12; slot < 22; ++slot) {
+    const Genome& g = run.population()[slot].genome;
+    unlike_any_seed += (g.size() != seeds[0].size() || differing(g, seeds[0]) > 3) &&
+                       (g.size() != seeds[1].size() || differing(g, seeds[1]) > 3);
+  }
+  EXPECT_GE(unlike_any_seed, 8) << "the rest is random";
+  // the same seed, the same initial population; no seeds, no variants
+  SteadyStateTournament again(config, evaluator, 3, 1, seeds);
+  for (std::size_t slot = 0; slot < 22; ++slot) EXPECT_EQ(again.population()[slot].genome, run.population()[slot].genome);
+  EvolutionConfig plain = small_config(22, 2);
+  SteadyStateTournament unseeded_variants(config, evaluator, 3, 1), unseeded(plain, evaluator, 3, 1);
+  for (std::size_t slot = 0; slot < 22; ++slot)
+    EXPECT_EQ(unseeded_variants.population()[slot].genome, unseeded.population()[slot].genome);
+}
+
 TEST(SteadyStateTournament, RejectsBadConfigAndThreads) {
   const PostureMatchEvaluator evaluator;
   EvolutionConfig config = small_config(8, 1);
