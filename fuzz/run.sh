@@ -19,7 +19,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 build="$root/build-fuzz"
 seconds=${FUZZ_SECONDS:-120}
 jobs=${FUZZ_JOBS:-$(nproc)}
-all_targets=(genome model fault_set daemon_config router)
+all_targets=(genome model fault_set daemon_config router dynamixel_packet)
 targets=("$@")
 [[ ${#targets[@]} -eq 0 ]] && targets=("${all_targets[@]}")
 
@@ -30,6 +30,7 @@ declare -A target_args=(
   [fault_set]="-max_len=512"
   [daemon_config]="-max_len=4096"
   [router]="-max_len=4096"
+  [dynamixel_packet]="-max_len=512"
 )
 
 clang=${FUZZ_CXX:-clang++}

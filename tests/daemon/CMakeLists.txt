@@ -18,6 +18,6 @@ add_dependencies(test_daemon_service_notify regait)
 regait_add_test(daemon/reload LIBS regait_daemon Boost::headers nlohmann_json::nlohmann_json Threads::Threads TIMEOUT 90)
 target_compile_definitions(test_daemon_reload PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_daemon_reload regait)
-regait_add_test(daemon/bus_daemon LIBS regait_daemon)
+regait_add_test(daemon/bus_daemon LIBS regait_daemon TIMEOUT 180)  # 25 s measured alone, 53 s for all three under load
 target_compile_definitions(test_daemon_bus_daemon PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_daemon_bus_daemon regait)

@@ -3,22 +3,56 @@
 // daemon walks the shipped walker through the bus; each bus fault injected through the
 // emulator's control FIFO gives its log line, the fallback and a recovery when the bus
 // comes back, without a crash; a knee locked in the emulator is diagnosed through it.
-// Every process is killed with its group on every exit path (ProcessGroup).
+// Every process is a ChildGuard (tests/common/child_guard.hpp): killed with its group on
+// every exit path; every wait has a deadline.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <fstream>
+#include <iterator>
 #include <memory>
 
 #include "daemon_process.hpp"
-#include "process_group.hpp"
+#include "tests/common/child_guard.hpp"
+#include "tests/common/deadline.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
-using daemon_test::eventually;
-using daemon_test::ProcessGroup;
 using namespace std::chrono_literals;
+
+template <typename F>
+bool eventually(F&& condition, std::chrono::milliseconds timeout) {
+  return test_support::wait_until(std::forward<F>(condition), timeout, 50ms);
+}
+
+// A regait process, its stderr (the logfmt log) in a file the test reads while it runs.
+class ProcessGroup {
+ public:
+  ProcessGroup(std::vector<std::string> argv, const fs::path& log)
+      : log_(log),
+        guard_(test_support::Spawn{.argv = std::move(argv), .out = test_support::Output::null(),
+                                   .err = test_support::Output::file(log)}) {}
+  std::string log() const {
+    std::ifstream in(log_);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  }
+  bool log_has(const std::string& text) const { return log().find(text) != std::string::npos; }
+  int count(const std::string& text) const {
+    const std::string l = log();
+    int n = 0;
+    for (auto at = l.find(text); at != std::string::npos; at = l.find(text, at + 1)) ++n;
+    return n;
+  }
+  void signal(int sig) const { guard_.signal(sig); }
+  std::optional<int> wait(std::chrono::milliseconds timeout) { return guard_.wait(timeout); }
+  bool running() { return !guard_.try_reap().has_value(); }
+  void kill_all() { guard_.kill(); }
+
+ private:
+  fs::path log_;
+  test_support::ChildGuard guard_;
+};
 
 struct Bus {
   explicit Bus(const std::string& name)

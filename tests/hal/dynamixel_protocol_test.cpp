@@ -263,7 +263,7 @@ TEST(DynamixelBuild, RefusesWhatDoesNotFit) {
 }
 
 // Mutated packets never crash the parser and every verdict is one of its results; the
-// long run (10 million executions) is the libFuzzer target in tests/fuzz/.
+// long run (10 million executions) is the libFuzzer target fuzz/dynamixel_packet_fuzz.cpp.
 TEST(DynamixelParse, SurvivesMutatedPackets) {
   std::mt19937 rng(1);
   Bytes body(kMaxPacketSize);
