@@ -9,6 +9,7 @@ add_library(regait_daemon
   tilt_profile.cpp
   child_process.cpp
   recovery_policy.cpp
+  evolution_child.cpp
   repertoire.cpp
   supervisor.cpp
   daemon_config.cpp

@@ -157,13 +157,13 @@ void ControlLoop::set_realtime() {
 
 // ---- the loop thread ---------------------------------------------------------------
 
-void ControlLoop::take_pending() noexcept {
+bool ControlLoop::take_pending() noexcept {
   // Only when the retire ring has room for the slot being replaced.
   const std::size_t head = retire_head_.load(std::memory_order_relaxed);
-  if (head - retire_tail_.load(std::memory_order_acquire) >= kRetireRing) return;
-  if (!pending_.load(std::memory_order_relaxed)) return;
+  if (head - retire_tail_.load(std::memory_order_acquire) >= kRetireRing) return false;
+  if (!pending_.load(std::memory_order_relaxed)) return false;
   Slot* next = pending_.exchange(nullptr, std::memory_order_acq_rel);
-  if (!next) return;
+  if (!next) return false;
   if (next->controller) {
     const DeployedController& d = *next->controller;
     // No allocation: the controller shares the program the slot keeps alive.
@@ -180,7 +180,7 @@ void ControlLoop::take_pending() noexcept {
     retire_head_.store(head + 1, std::memory_order_release);
   }
   running_ = next;
-  swaps_.fetch_add(1, std::memory_order_relaxed);
+  return true;
 }
 
 void ControlLoop::record_duration(double us) noexcept {
@@ -200,8 +200,12 @@ void ControlLoop::count(const TickReport& r) noexcept {
 }
 
 void ControlLoop::tick() noexcept {
-  take_pending();
+  const bool swapped = take_pending();
   const TickReport report = tick_.run(hardware_, observer_);
+  if (swapped) {
+    swap_frame_.store(report.read ? tick_.frame().sequence : 0, std::memory_order_relaxed);
+    swaps_.fetch_add(1, std::memory_order_release);
+  }
   count(report);
   if (report.recovery_attempted) {
     std::unique_lock lock(publish_mutex_, std::try_to_lock);

@@ -70,6 +70,10 @@ class ControlLoop {
   std::shared_ptr<const DeployedController> deployed() const;
 
   LoopStatus status() const;
+  // Any thread: controllers taken up so far, and the sequence of the first frame the last
+  // one ran on (0: none yet). After deploy(), swaps() moving on says it runs.
+  std::uint64_t swaps() const noexcept { return swaps_.load(std::memory_order_acquire); }
+  std::uint64_t swap_frame() const noexcept { return swap_frame_.load(std::memory_order_acquire); }
   const LoopConfig& config() const noexcept { return config_; }
   // The last command written (a copy; any thread).
   hal::Command last_command() const noexcept;
@@ -83,7 +87,7 @@ class ControlLoop {
   void tick() noexcept;
   void count(const TickReport& report) noexcept;
   void publish_frame() noexcept;
-  void take_pending() noexcept;
+  bool take_pending() noexcept;  // true if it took a controller up
   void free_retired();
   void record_duration(double us) noexcept;
   void set_realtime();
@@ -125,6 +129,7 @@ class ControlLoop {
   std::atomic<LoopMode> mode_{LoopMode::starting};
   std::atomic<std::uint64_t> ticks_{0}, misses_{0}, hal_errors_{0}, recoveries_{0}, fallback_ticks_{0},
       swaps_{0}, falls_{0};
+  std::atomic<std::uint64_t> swap_frame_{0};
   std::array<std::atomic<std::uint64_t>, kTickBucketsUs.size() + 1> histogram_{};
   std::atomic<double> tick_sum_us_{0}, max_tick_us_{0};
   std::array<std::atomic<std::uint8_t>, hal::kJointCount> last_targets_{};

@@ -200,15 +200,22 @@ void Supervisor::deploy(std::shared_ptr<const DeployedController> controller, co
   // The swap first: the robot gets the answer at once. Offsets and drifts are not judged
   // until the new gait's own tilt residual has been simulated, right after.
   detector_.judge_tilt(false);
+  const std::uint64_t swaps = loop_.swaps();
   loop_.deploy(controller);
-  const std::optional<hal::Frame> frame = loop_.latest_frame();  // the new genome runs from the frame after
+  // The frame it first runs on, for the log: the loop takes it up at its next tick (waited
+  // for two ticks' worth of wall time at most; a loop not ticking shows "-").
+  const LoopConfig& lc = loop_.config();
+  const auto tick = std::chrono::duration<double>(lc.time_scale > 0 ? 1.0 / (lc.rate_hz * lc.time_scale) : 0.001);
+  const auto until = Clock::now() + std::min(std::chrono::duration<double>(0.2), 2 * tick);
+  while (loop_.swaps() == swaps && Clock::now() < until) std::this_thread::sleep_for(std::chrono::microseconds(200));
+  const std::uint64_t first_frame = loop_.swaps() != swaps ? loop_.swap_frame() : 0;  // 0: not yet
   start_record();
   running_ = controller->genome;
   running_outcome_ = outcome;
   log::info("deployment", {{"genome", short_hash(hash)}, {"condition", condition_.to_string()},
                            {"fitness", fixed(outcome.fitness)}, {"distance_m", fixed(outcome.distance_m)},
                            {"before", had ? fixed(before) : "-"}, {"reason", reason},
-                           {"after_frame", frame ? std::to_string(frame->sequence) : "-"}});
+                           {"first_frame", first_frame > 0 ? std::to_string(first_frame) : "-"}});
   detector_.expect_tilt(tilt_profile(*controller));
   judge_tilt_for(hash, outcome);
   archive_evaluation(controller->genome, condition_, outcome);
@@ -340,8 +347,7 @@ void Supervisor::stop() {
   stop_ = true;
   if (thread_.joinable()) thread_.join();
   if (child_) {
-    const int status = child_->stop(kChildStopGraceMs);
-    log::info("recovery.child_stopped", {{"pid", std::to_string(child_->pid())}, {"how", describe_wait_status(status)}});
+    child_->stop(kChildStopGraceMs);
     child_.reset();
   }
   end_recovery(storage::RunStatus::stopped);
@@ -664,7 +670,6 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition, const s
     child_->stop(kChildReplaceGraceMs);
     child_.reset();
   }
-  restart_pending_ = false;
   end_recovery(storage::RunStatus::stopped);
   {
     std::lock_guard lock(mutex_);  // a reloaded configuration starts with a new recovery
@@ -718,8 +723,6 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition, const s
   } catch (const std::exception& e) {
     log::warn("archive.error", {{"what", e.what()}});
   }
-  recovery_started_ = Clock::now();
-  restarts_ = 0;
   start_child();
 }
 
@@ -786,157 +789,66 @@ void Supervisor::check_trial() {
 }
 
 void Supervisor::start_child() {
-  const double elapsed_min = std::chrono::duration<double>(Clock::now() - recovery_started_).count() / 60.0;
-  const double minutes = config_.budget_minutes - elapsed_min;
-  if (minutes <= 0.05 / 60) {
-    end_recovery(storage::RunStatus::finished);
-    return;
-  }
   std::optional<std::int64_t> run;
   {
     std::lock_guard lock(mutex_);
     run = counters_.recover_run;
   }
-  const int attempt = restarts_;
-  child_dir_ = config_.work_dir + "/recover-" + (run ? std::to_string(*run) : "x") + "-" + std::to_string(attempt);
-  std::filesystem::create_directories(child_dir_);
-  // seeds: the running genome and the archive's best for nearby conditions
-  std::vector<std::string> seeds;
-  std::vector<evolution::Genome> genomes;
-  if (running_) genomes.push_back(*running_);
-  for (auto& g : archived_candidates(condition_, 3)) genomes.push_back(std::move(g));
-  std::vector<std::string> hashes;
-  for (const auto& g : genomes) {
-    const std::string h = evolution::content_hash(g);
-    if (std::find(hashes.begin(), hashes.end(), h) != hashes.end()) continue;
-    hashes.push_back(h);
-    const std::string path = child_dir_ + "/seed-" + short_hash(h) + ".genome";
-    evolution::save_genome_file(g, path);
-    seeds.push_back(path);
-  }
-  sim::RunConfig rc = sim::run_preset("default");
-  rc.evaluation = evaluation_;
-  if (config_.population > 0) rc.evolution.population_size = config_.population;
-  rc.evolution.seed_variants = config_.seed_variants;
-  const std::string config_path = child_dir_ + "/config.json";
-  std::ofstream(config_path) << sim::to_json(rc).dump(2) << "\n";
-  std::string seed_list;
-  for (const auto& s : seeds) seed_list += (seed_list.empty() ? "" : ",") + s;
-  std::vector<std::string> argv = {config_.regait_binary, "evolve", "--json-events",
-                                   "--config", config_path,
-                                   "--faults", condition_.to_string(),
-                                   "--seed", std::to_string(config_.seed + attempt),
-                                   "--minutes", fixed(minutes, 4),
-                                   "--threads", std::to_string(config_.child_threads),
-                                   "--out", child_dir_,
-                                   "--archive", archive_.path()};
-  if (!seed_list.empty()) argv.insert(argv.end(), {"--seed-genomes", seed_list});
-  try {
-    child_ = std::make_unique<ChildProcess>(argv, config_.child_nice);
-  } catch (const std::exception& e) {
-    log::error("recovery.child_failed_to_start", {{"what", e.what()}});
-    restart_pending_ = true;
-    restart_at_ = Clock::now() + std::chrono::seconds(5);
-    return;
-  }
-  child_last_output_ = Clock::now();
-  {
-    std::lock_guard lock(mutex_);
-    ++counters_.child_starts;
-    if (attempt > 0) ++counters_.child_restarts;
-    counters_.child_pid = child_->pid();
-  }
-  log::info(attempt > 0 ? "recovery.child_restarted" : "recovery.child_started",
-            {{"pid", std::to_string(child_->pid())}, {"attempt", std::to_string(attempt)},
-             {"minutes", fixed(minutes, 2)}, {"seeds", std::to_string(seeds.size())}, {"out", child_dir_}});
+  EvolutionChildSettings settings;
+  settings.regait_binary = config_.regait_binary;
+  settings.nice = config_.child_nice;
+  settings.threads = config_.child_threads;
+  settings.population = config_.population;
+  settings.seed_variants = config_.seed_variants;
+  settings.seed = config_.seed;
+  settings.max_restarts = config_.max_restarts;
+  settings.restart_backoff_s = config_.restart_backoff_s;
+  settings.hang_timeout_s = config_.hang_timeout_s;
+  settings.budget_minutes = config_.budget_minutes;
+  EvolutionTask task;
+  task.dir = config_.work_dir + "/recover-" + (run ? std::to_string(*run) : "x");
+  task.condition = condition_;
+  task.evaluation = evaluation_;
+  task.archive_path = archive_.path();
+  // seeds: the running genome and the archive's best for nearby conditions, at each start
+  task.seeds = [this, condition = condition_] {
+    std::vector<evolution::Genome> genomes;
+    if (running_) genomes.push_back(*running_);
+    for (auto& g : archived_candidates(condition, 3)) genomes.push_back(std::move(g));
+    return genomes;
+  };
+  EvolutionChild::Report report;
+  child_ = std::make_unique<EvolutionChild>(settings, std::move(task), report);
+  take_child_report(report);
 }
 
-void Supervisor::handle_line(const std::string& line) {
-  json event;
-  try {
-    event = json::parse(line);
-  } catch (const json::exception&) {
-    log::debug("recovery.child_stdout", {{"line", line}});
-    return;
+void Supervisor::take_child_report(const EvolutionChild::Report& report) {
+  {
+    std::lock_guard lock(mutex_);
+    counters_.child_starts += report.starts;
+    counters_.child_restarts += report.restarts;
+    counters_.child_failures += report.failures;
+    counters_.verified += static_cast<int>(report.improvements.size());
+    counters_.child_pid = child_ ? child_->pid() : std::nullopt;
   }
-  const std::string type = event.value("event", "");
-  if (type == "best") {
-    const std::string hash = event.value("genome", "");
-    evolution::Genome genome;
-    try {
-      genome = evolution::load_genome_file(child_dir_ + "/best.genome");
-    } catch (const std::exception& e) {
-      log::warn("recovery.unreadable_best", {{"what", e.what()}});
-      return;
-    }
-    // best.genome may already hold a newer best; that one is checked now, and again
-    // (from the cache) when its own line comes
-    {
-      std::lock_guard lock(mutex_);
-      ++counters_.verified;
-    }
-    const double reported = event.contains("outcome") ? event["outcome"].value("fitness", 0.0) : 0.0;
-    log::info("recovery.improvement", {{"genome", short_hash(hash)}, {"reported_fitness", fixed(reported)}});
+  for (const evolution::Genome& genome : report.improvements)
     consider(genome, "fault " + condition_.to_string() + ": recovery evolution improvement", false);
-  } else if (type == "finished") {
-    log::info("recovery.child_finished", {{"summary", event.value("summary", json::object()).dump()}});
+  if (child_ && child_->done()) {
+    const bool crashed = child_->state() == EvolutionChild::State::crashed;
+    child_.reset();
+    end_recovery(crashed ? storage::RunStatus::crashed : storage::RunStatus::finished);
   }
 }
 
 void Supervisor::poll_child() {
   if (!child_) {
-    if (restart_pending_ && Clock::now() >= restart_at_) {
-      restart_pending_ = false;
-      start_child();
-    } else {
-      wakeup_.wait(50);  // a diagnosis wakes the supervisor at once
-    }
+    wakeup_.wait(50);  // a diagnosis wakes the supervisor at once
     return;
   }
-  std::vector<std::string> out, err;
-  child_->poll(50, out, err, wakeup_.fd());
+  EvolutionChild::Report report;
+  child_->poll(50, wakeup_.fd(), report);
   wakeup_.consume();
-  if (!out.empty() || !err.empty()) child_last_output_ = Clock::now();
-  for (const auto& line : out) handle_line(line);
-  for (const auto& line : err) log::debug("recovery.child_stderr", {{"line", line}});
-  std::optional<int> status = child_->exited();
-  bool failed = false;
-  if (!status && std::chrono::duration<double>(Clock::now() - child_last_output_).count() > config_.hang_timeout_s) {
-    log::warn("recovery.child_hung", {{"pid", std::to_string(child_->pid())},
-                                      {"silent_s", fixed(config_.hang_timeout_s, 0)}});
-    child_->kill_now();
-    status = child_->exited();
-    failed = true;
-  }
-  if (!status) return;
-  // the rest of its output
-  child_->poll(0, out, err);
-  for (const auto& line : out) handle_line(line);
-  failed = failed || !WIFEXITED(*status) || WEXITSTATUS(*status) != 0;
-  const pid_t pid = child_->pid();
-  child_.reset();
-  if (!failed) {
-    log::info("recovery.child_done", {{"pid", std::to_string(pid)}});
-    end_recovery(storage::RunStatus::finished);
-    return;
-  }
-  {
-    std::lock_guard lock(mutex_);
-    ++counters_.child_failures;
-    counters_.child_pid.reset();
-  }
-  if (restarts_ >= config_.max_restarts) {
-    log::error("recovery.child_gave_up", {{"pid", std::to_string(pid)}, {"how", describe_wait_status(*status)},
-                                          {"restarts", std::to_string(restarts_)}});
-    end_recovery(storage::RunStatus::crashed);
-    return;
-  }
-  const double backoff = std::min(60.0, config_.restart_backoff_s * (1 << std::min(restarts_, 6)));
-  ++restarts_;
-  restart_pending_ = true;
-  restart_at_ = Clock::now() + std::chrono::milliseconds(static_cast<int>(backoff * 1000));
-  log::warn("recovery.child_failed", {{"pid", std::to_string(pid)}, {"how", describe_wait_status(*status)},
-                                      {"restart_in_s", fixed(backoff, 1)}});
+  take_child_report(report);
 }
 
 }  // namespace regait::daemon

@@ -1,5 +1,7 @@
 // The supervisor (DESIGN.md section 2, docs/daemon.md "Recovery"): turns the detector's
 // diagnoses into a body condition and recovers the gait on it.
+//   0. at once: the repertoire's genome for the nearest condition (daemon/repertoire.hpp),
+//      known in advance, if it beats what the running genome is known to do there;
 //   1. instant: the archive's best genomes for that condition or the nearest ones,
 //      re-checked in simulation on the damaged model; the best is hot-swapped if it
 //      beats the running controller there;
@@ -9,6 +11,7 @@
 //   3. every improvement it reports is re-checked on the damaged model and hot-swapped
 //      if it serves that body better than the running controller (RecoveryPolicy: no
 //      fall before distance, never a stander for a walker; a `deployments` row).
+// The child, its line protocol and its restarts are daemon/evolution_child.hpp.
 // A child that crashes or hangs is logged and restarted with back-off; a condition that
 // clears returns to the best genome for the intact body. Diagnoses, clearings and
 // injections go to `fault_events`; each recovery is a run of kind 'recover'.
@@ -30,7 +33,7 @@
 #include <vector>
 
 #include "daemon/bounded_cache.hpp"
-#include "daemon/child_process.hpp"
+#include "daemon/evolution_child.hpp"
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
 #include "daemon/odometry.hpp"
@@ -138,11 +141,11 @@ class Supervisor {
   void on_condition_changed(const models::FaultSet& condition, const std::function<void()>& after_reaction = {});
   void start_child();
   void poll_child();
+  void take_child_report(const EvolutionChild::Report& report);
   void end_recovery(storage::RunStatus status);
   // A `weak` diagnosis with its torque factor calibrated by simulation; none when the
   // servo at full strength explains the load best (the gait's own strain).
   std::optional<models::Fault> calibrate_weak(const models::Fault& weak, const Evidence& observed);
-  void handle_line(const std::string& line);
   void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
   void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
   void deploy(std::shared_ptr<const DeployedController> controller, const evolution::Outcome& outcome,
@@ -199,11 +202,7 @@ class Supervisor {
   const Odometry* odometry_ = nullptr;
   Repertoire repertoire_;
   Wakeup wakeup_;  // the detector's new events
-  std::unique_ptr<ChildProcess> child_;
-  std::chrono::steady_clock::time_point recovery_started_, child_last_output_, restart_at_;
-  bool restart_pending_ = false;
-  int restarts_ = 0;
-  std::string child_dir_;
+  std::unique_ptr<EvolutionChild> child_;  // the recovery's evolution (none: no recovery runs)
   BoundedCache<TiltProfile> tilt_profiles_{256};  // genome hash | body -> its gait's
 
   std::mutex requests_mutex_;  // requests_: work other threads hand to the supervisor thread

@@ -6,6 +6,8 @@
 // is simulated; and the robot walks on.
 #include <gtest/gtest.h>
 
+#include <iostream>
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -109,11 +111,13 @@ TEST(RepertoireDaemon, TheRepertoiresGenomeRunsFromTheFrameAfterTheDiagnosisAndW
   const std::string diagnosis = line_with(log, {"event=diagnosis", "fault=hip_roll_r:locked"});
   const std::string deployment = line_with(log, {"event=deployment", "repertoire genome for " + hip});
   EXPECT_NE(line_with(log, {"event=recovery.repertoire", "nearest=" + hip, "decision=deploy"}), "") << log;
-  const double frame = value_of(diagnosis, "frame"), after = value_of(deployment, "after_frame");
-  ASSERT_FALSE(std::isnan(frame) || std::isnan(after)) << diagnosis << "\n" << deployment;
-  // deployed before the next tick read its frame, or during that one tick at most
-  EXPECT_LE(after - frame, 1.0) << diagnosis << "\n" << deployment;
-  EXPECT_GE(after, frame);
+  const double frame = value_of(diagnosis, "frame"), first = value_of(deployment, "first_frame");
+  ASSERT_FALSE(std::isnan(frame) || std::isnan(first)) << diagnosis << "\n" << deployment;
+  // the repertoire's genome runs from the tick after the diagnosis (one later at most, for
+  // a supervisor thread the scheduler kept waiting on a loaded machine)
+  EXPECT_GE(first, frame + 1) << diagnosis << "\n" << deployment;
+  EXPECT_LE(first, frame + 2) << diagnosis << "\n" << deployment;
+  std::cerr << "diagnosed on frame " << frame << ", the repertoire's genome ran from frame " << first << "\n";
   // no simulation came first: the deployment is the first thing after the diagnosis
   EXPECT_LT(log.find(deployment), log.find("event=recovery.start")) << log;
 
