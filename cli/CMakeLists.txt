@@ -9,6 +9,7 @@ add_library(regait_cli
   cmd_evolve.cpp
   run_recorder.cpp
   cmd_archive.cpp
+  cmd_repertoire.cpp
   cmd_model.cpp
   cmd_daemon.cpp
   fault_spec.cpp

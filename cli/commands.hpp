@@ -14,6 +14,7 @@ int cmd_show(int argc, char** argv);
 int cmd_replay(int argc, char** argv);
 int cmd_evolve(int argc, char** argv);
 int cmd_archive(int argc, char** argv);
+int cmd_repertoire(int argc, char** argv);
 int cmd_model(int argc, char** argv);
 int cmd_bus_emulator(int argc, char** argv);
 

@@ -23,6 +23,7 @@ commands:
   replay   simulate a genome or a gait table and print its outcomes
   show     print a genome file as the paper's C-style listing
   archive  query the genome archive: best, show, lineage, runs, stats, export, import
+  repertoire  walkers evolved in advance for body conditions: build, list, export, import
   model    validate or print a robot model, apply faults to it
   bus-emulator  the simulated robot behind a pseudo-terminal, as Dynamixel servos
 
@@ -40,6 +41,7 @@ constexpr Command kCommands[] = {
     {"replay", regait::cli::cmd_replay},
     {"show", regait::cli::cmd_show},
     {"archive", regait::cli::cmd_archive},
+    {"repertoire", regait::cli::cmd_repertoire},
     {"model", regait::cli::cmd_model},
     {"bus-emulator", regait::cli::cmd_bus_emulator},
 };

@@ -10,6 +10,7 @@ add_library(regait_daemon
   child_process.cpp
   recovery_policy.cpp
   repertoire.cpp
+  repertoire_file.cpp
   supervisor.cpp
   daemon_config.cpp
   service_notify.cpp

@@ -736,6 +736,31 @@ void Archive::write_batch(const Batch& batch) {
   });
 }
 
+ImportSummary Archive::write_condition_evaluations(std::span<const GenomeRecord> genomes,
+                                                   std::span<const ConditionEvaluation> evaluations) {
+  for (const auto& genome : genomes) detail::check_genome_record(impl_->path, genome);
+  for (const auto& e : evaluations) {
+    if (!detail::is_content_hash(e.genome_hash)) {
+      impl_->invalid("evaluation: genome hash '" + e.genome_hash + "' is not a content hash");
+    }
+    detail::check_body_condition_values(impl_->path, e.model_hash, e.model_name, e.faults);
+    detail::check_sim_version(impl_->path, e.sim_version);
+    detail::check_numbers(impl_->path, e.numbers);
+  }
+  ImportSummary summary;
+  if (genomes.empty() && evaluations.empty()) return summary;
+  impl_->write("writing evaluations on body conditions", [&](Connection& c) {
+    for (const auto& genome : genomes) summary.genomes_added += detail::insert_genome(c, genome, std::nullopt).second;
+    for (const auto& e : evaluations) {
+      genome_id_by_hash(c, e.genome_hash);  // refuses an evaluation of a genome not archived
+      const std::int64_t condition = detail::ensure_condition(c, e.model_hash, e.model_name, e.faults);
+      summary.evaluations_written +=
+          detail::upsert_evaluation(c, {e.genome_hash, condition, e.sim_version, e.numbers}, std::nullopt);
+    }
+  });
+  return summary;
+}
+
 StoredGenome Archive::genome(std::string_view id) const {
   return impl_->read("looking up a genome", [&](Connection& c) { return detail::resolve_genome(c, id); });
 }

@@ -86,6 +86,17 @@ struct RunStatsRow {
   friend bool operator==(const RunStatsRow&, const RunStatsRow&) = default;
 };
 
+// An evaluation on a body condition named by its values (created if new), for writes
+// that bring their own conditions (a repertoire file's import).
+struct ConditionEvaluation {
+  std::string model_hash;  // of the intact model
+  std::string model_name;
+  std::string faults;      // canonical FaultSet string; "" = intact
+  std::string genome_hash;
+  std::string sim_version;
+  EvaluationNumbers numbers;
+};
+
 // Rows the BatchWriter collects and writes in one transaction.
 struct Batch {
   std::vector<GenomeRecord> genomes;
@@ -282,6 +293,12 @@ class Archive {
   void put_evaluation(const EvaluationRecord& evaluation);
   // Writes a whole batch in one transaction: genomes, then evaluations, then stats.
   void write_batch(const Batch& batch);
+  // Genomes, then the body conditions of `evaluations` (created if new) and the
+  // evaluations, in one transaction: all or nothing. Idempotent like import_files (a
+  // known genome is skipped, an evaluation rewritten only if a number differs); every row
+  // is checked before anything is written. files = 0 in the summary.
+  ImportSummary write_condition_evaluations(std::span<const GenomeRecord> genomes,
+                                            std::span<const ConditionEvaluation> evaluations);
 
   // `id`: the full content hash or a unique prefix of at least 8 hex characters.
   // Throws not_found ("genome 'abcd1234': no genome matches") or ambiguous

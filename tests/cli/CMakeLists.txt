@@ -10,6 +10,11 @@ regait_add_test(cli/model_cli LIBS nlohmann_json::nlohmann_json TIMEOUT 90)
 target_compile_definitions(test_cli_model_cli PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_cli_model_cli regait)
 
+# regait repertoire: tiny builds (seconds per condition), one killed and resumed, export/import
+regait_add_test(cli/repertoire_cli LIBS nlohmann_json::nlohmann_json TIMEOUT 400)
+target_compile_definitions(test_cli_repertoire_cli PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
+add_dependencies(test_cli_repertoire_cli regait)
+
 # README.md's tour, run as written (with shorter durations)
 regait_add_test(cli/readme_tour LIBS nlohmann_json::nlohmann_json TIMEOUT 300)
 target_compile_definitions(test_cli_readme_tour PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")

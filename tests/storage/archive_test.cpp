@@ -299,6 +299,44 @@ TEST_F(ArchiveTest, NearestBodyConditionRanksSameJointsFirst) {
             Kind::invalid_input);
 }
 
+TEST_F(ArchiveTest, ConditionEvaluationsWriteConditionsAndRowsInOneTransaction) {
+  const std::vector<GenomeRecord> genomes = {genome_of(1), genome_of(2)};
+  std::vector<ConditionEvaluation> rows = {
+      {kModel, "elvina", "knee_l:limp", hash_of(1), kSim, numbers_of(1.0, 0.5)},
+      {kModel, "elvina", "knee_l:locked@96", hash_of(2), kSim, numbers_of(2.0, 0.7)},
+      {kModel, "elvina", "", hash_of(2), kSim, numbers_of(3.0, 0.9)}};
+  ImportSummary written = archive.write_condition_evaluations(genomes, rows);
+  EXPECT_EQ(written.genomes_added, 2);
+  EXPECT_EQ(written.evaluations_written, 3);
+  ASSERT_TRUE(archive.find_body_condition(kModel, "knee_l:limp"));
+  const auto locked = archive.find_body_condition(kModel, "knee_l:locked@96");
+  ASSERT_TRUE(locked);
+  const auto best = archive.best({locked->id, RankBy::distance, 10, std::string(kSim)});
+  ASSERT_EQ(best.size(), 1u);
+  EXPECT_EQ(best[0].genome.hash, hash_of(2));
+  EXPECT_EQ(best[0].evaluation.numbers, numbers_of(2.0, 0.7));
+  const ArchiveCounts before = archive.counts();
+
+  // again: nothing changes
+  written = archive.write_condition_evaluations(genomes, rows);
+  EXPECT_EQ(written.genomes_added, 0);
+  EXPECT_EQ(written.evaluations_written, 0);
+  EXPECT_EQ(archive.counts().evaluations, before.evaluations);
+  EXPECT_EQ(archive.counts().body_conditions, before.body_conditions);
+
+  // one bad row (a genome not archived) refuses all, a new condition included
+  rows.push_back({kModel, "elvina", "knee_r:limp", hash_of(3), kSim, numbers_of(1.0)});
+  rows[0].numbers.fitness = 9.0;
+  EXPECT_EQ(error_of([&] { archive.write_condition_evaluations(genomes, rows); }).kind(), Kind::not_found);
+  EXPECT_FALSE(archive.find_body_condition(kModel, "knee_r:limp"));
+  const auto limp = archive.find_body_condition(kModel, "knee_l:limp");
+  EXPECT_EQ(archive.best({limp->id, RankBy::fitness, 10, std::string(kSim)}).at(0).evaluation.numbers.fitness, 1.0);
+  // and a malformed fault string is refused before anything is written
+  rows.back() = {kModel, "elvina", "knee_r:", hash_of(1), kSim, numbers_of(1.0)};
+  EXPECT_EQ(error_of([&] { archive.write_condition_evaluations(genomes, rows); }).kind(), Kind::invalid_input);
+  EXPECT_EQ(archive.counts().body_conditions, before.body_conditions);
+}
+
 TEST_F(ArchiveTest, DeploymentsAndFaultEvents) {
   archive.put_genome(genome_of(1));
   const auto deployment = archive.record_deployment(

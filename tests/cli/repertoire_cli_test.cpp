@@ -1,0 +1,249 @@
+// `regait repertoire build|list|export|import` end to end through the binary: real
+// archives in a scratch directory, real evolution children, a build killed half-way.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "cli_test_util.hpp"
+#include "tests/common/deadline.hpp"
+
+namespace {
+
+using namespace cli_test;
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+constexpr const char* kTwo = "knee_l:limp\nankle_roll_r:weak@0.3\n";
+
+fs::path write_file(const fs::path& path, const std::string& text) {
+  std::ofstream(path) << text;
+  return path;
+}
+
+int count(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+std::string tiny_build(const fs::path& dir, const std::string& conditions, const std::string& minutes = "0.05") {
+  return "repertoire build --conditions " + conditions + " --minutes-per-condition " + minutes +
+         " --population 16 --threads 2 --archive " + (dir / "a.db").string() + " --out " + (dir / "runs").string();
+}
+
+TEST(RepertoireCli, ConditionsFileErrorsNameFileAndLine) {
+  const fs::path dir = scratch("rep-conditions");
+  const fs::path bad = write_file(dir / "bad.txt", "# two conditions\n\nknee_l:limp\nknee_l:broken\n");
+  Result r = regait("repertoire build --dry-run --conditions " + bad.string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(bad.string() + ":4: fault 'knee_l:broken': unknown fault kind"), std::string::npos) << r.err;
+
+  const fs::path joint = write_file(dir / "joint.txt", "knee_x:limp\n");
+  r = regait("repertoire build --dry-run --conditions " + joint.string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(joint.string() + ":1: fault 'knee_x:limp': unknown joint 'knee_x'"), std::string::npos) << r.err;
+
+  const fs::path twice = write_file(dir / "twice.txt", "knee_l:locked@100\n  knee_l:locked@100.0  # again\n");
+  r = regait("repertoire build --dry-run --conditions " + twice.string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(twice.string() + ":2: condition 'knee_l:locked@100' is already on line 1"), std::string::npos)
+      << r.err;
+
+  const fs::path range = write_file(dir / "range.txt", "knee_l:weak@1.5\n");
+  r = regait("repertoire build --dry-run --conditions " + range.string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(range.string() + ":1: fault 'knee_l:weak@1.5'"), std::string::npos) << r.err;
+
+  r = regait("repertoire build --dry-run --conditions " + (dir / "missing.txt").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("missing.txt: cannot open"), std::string::npos) << r.err;
+
+  // a good file, comments and blanks ignored: the dry run lists both, nothing evolves
+  const fs::path good = write_file(dir / "good.txt", std::string("# elvina\n\n") + kTwo);
+  r = regait("repertoire build --dry-run --threads 2 --conditions " + good.string() + " --archive " +
+             (dir / "never.db").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("knee_l:limp"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("ankle_roll_r:weak@0.3"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("2 conditions"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir / "never.db"));
+}
+
+// Built once, used by the tests below.
+class RepertoireBuilt : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(scratch("rep-built"));
+    const fs::path conditions = write_file(*dir_ / "two.txt", kTwo);
+    first_ = new Result(regait(tiny_build(*dir_, conditions.string())));
+  }
+  static void TearDownTestSuite() {
+    delete first_;
+    delete dir_;
+  }
+  static std::string on_archive(const fs::path& db) { return " --archive " + db.string(); }
+  static fs::path* dir_;
+  static Result* first_;
+};
+fs::path* RepertoireBuilt::dir_ = nullptr;
+Result* RepertoireBuilt::first_ = nullptr;
+
+TEST_F(RepertoireBuilt, RecordsBothConditionsAndAResumedBuildSkipsThem) {
+  ASSERT_EQ(first_->status, 0) << first_->err;
+  EXPECT_EQ(count(first_->err, "repertoire 1/2 "), 1) << first_->err;
+  EXPECT_EQ(count(first_->err, "repertoire 2/2 "), 1) << first_->err;
+  EXPECT_NE(first_->err.find("(reference walker "), std::string::npos) << first_->err;
+  EXPECT_NE(first_->out.find("2 conditions done (2 built now, 0 before)"), std::string::npos) << first_->out;
+
+  const Result again = regait(tiny_build(*dir_, (*dir_ / "two.txt").string()));
+  const Result* second_ = &again;
+  ASSERT_EQ(second_->status, 0) << second_->err;
+  EXPECT_NE(second_->err.find("2 of 2 conditions already done"), std::string::npos) << second_->err;
+  EXPECT_EQ(count(second_->err, "repertoire 1/2 "), 0) << second_->err;
+  EXPECT_NE(second_->out.find("(0 built now, 2 before)"), std::string::npos) << second_->out;
+
+  const Result list = regait("repertoire list" + on_archive(*dir_ / "a.db"));
+  ASSERT_EQ(list.status, 0) << list.err;
+  EXPECT_NE(list.out.find("knee_l:limp"), std::string::npos) << list.out;
+  EXPECT_NE(list.out.find("ankle_roll_r:weak@0.3"), std::string::npos) << list.out;
+  EXPECT_EQ(count(list.out, "yes (0.05 min)"), 2) << list.out;
+
+  // two evolution runs and two markers, all finished
+  const Result runs = regait("archive runs --json" + on_archive(*dir_ / "a.db"));
+  ASSERT_EQ(runs.status, 0) << runs.err;
+  int markers = 0;
+  for (const json& run : json::parse(runs.out)) {
+    EXPECT_EQ(run["status"], "finished") << run.dump();
+    if (run["config"].contains("repertoire")) {
+      ++markers;
+      EXPECT_EQ(run["config"]["repertoire"]["minutes"], 0.05);
+      EXPECT_EQ(run["config"]["repertoire"]["entry"], run["best_genome"]);
+    }
+  }
+  EXPECT_EQ(markers, 2);
+}
+
+TEST_F(RepertoireBuilt, ExportImportRoundTripsByteForByte) {
+  ASSERT_EQ(first_->status, 0) << first_->err;
+  const fs::path a = *dir_ / "a.json", b = *dir_ / "b.json", fresh = *dir_ / "fresh.db";
+  Result r = regait("repertoire export --out " + a.string() + on_archive(*dir_ / "a.db"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const json file = json::parse(read(a));
+  EXPECT_EQ(file["format"], "regait-repertoire");
+  EXPECT_EQ(file["version"], 1);
+  EXPECT_EQ(file["model"], "elvina");
+  ASSERT_EQ(file["entries"].size(), 4u);  // per condition: the best and the reference
+  EXPECT_EQ(file["entries"][0]["condition"], "ankle_roll_r:weak@0.3");
+  EXPECT_EQ(file["entries"][0]["role"], "best");
+  EXPECT_EQ(file["entries"][1]["role"], "reference");
+  EXPECT_EQ(file["entries"][2]["condition"], "knee_l:limp");
+
+  r = regait("repertoire import " + a.string() + on_archive(fresh));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("imported 4 entries for 2 conditions"), std::string::npos) << r.out;
+  r = regait("repertoire export --out " + b.string() + on_archive(fresh));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(read(a), read(b));
+
+  r = regait("repertoire import " + a.string() + on_archive(fresh));  // again: nothing changes
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("0 new genomes, 0 evaluations written"), std::string::npos) << r.out;
+  r = regait("repertoire export --out " + b.string() + on_archive(fresh));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(read(a), read(b));
+}
+
+TEST_F(RepertoireBuilt, ImportRefusesAnotherModelOrATamperedGenomeAndChangesNothing) {
+  ASSERT_EQ(first_->status, 0) << first_->err;
+  const fs::path good = *dir_ / "good.json", target = *dir_ / "target.db";
+  ASSERT_EQ(regait("repertoire export --out " + good.string() + on_archive(*dir_ / "a.db")).status, 0);
+  // the target holds something already: the first condition's entries only
+  json part = json::parse(read(good));
+  const json all = part["entries"];
+  part["entries"] = json::array({all[0], all[1]});
+  const fs::path half = write_file(*dir_ / "half.json", part.dump(2));
+  ASSERT_EQ(regait("repertoire import " + half.string() + on_archive(target)).status, 0);
+  const auto snapshot = [&] {
+    const Result e = regait("repertoire export --out " + (*dir_ / "snap.json").string() + on_archive(target));
+    const Result l = regait("repertoire list" + on_archive(target));
+    const Result c = regait("archive best --faults knee_l:limp --json" + on_archive(target));
+    return read(*dir_ / "snap.json") + l.out + c.out;
+  };
+  const std::string before = snapshot();
+
+  json other = json::parse(read(good));
+  const std::string hash = other["model_hash"];
+  other["model_hash"] = std::string(64, 'a');
+  const fs::path wrong_model = write_file(*dir_ / "wrong-model.json", other.dump(2));
+  Result r = regait("repertoire import " + wrong_model.string() + on_archive(target));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find(std::string(64, 'a')), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(hash), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("wrong-model.json"), std::string::npos) << r.err;
+
+  json tampered = json::parse(read(good));
+  std::string text = tampered["entries"][2]["genome"];
+  const auto digit = text.find_first_of("0123456789");
+  ASSERT_NE(digit, std::string::npos);
+  text[digit] = text[digit] == '1' ? '2' : '1';
+  tampered["entries"][2]["genome"] = text;
+  const fs::path bad_genome = write_file(*dir_ / "tampered.json", tampered.dump(2));
+  r = regait("repertoire import " + bad_genome.string() + on_archive(target));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("does not match its genome's text"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("entries[2]"), std::string::npos) << r.err;
+
+  json version = json::parse(read(good));
+  version["version"] = 2;
+  r = regait("repertoire import " + write_file(*dir_ / "v2.json", version.dump()).string() + on_archive(target));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("version 2 is not supported"), std::string::npos) << r.err;
+
+  EXPECT_EQ(snapshot(), before);
+}
+
+TEST(RepertoireCli, ABuildKilledMidConditionResumesAndFinishesTheRest) {
+  const fs::path dir = scratch("rep-killed");
+  const fs::path conditions = write_file(dir / "two.txt", kTwo);
+  isolate_default_archive();
+  std::vector<std::string> argv = {REGAIT_BINARY};
+  {
+    std::istringstream words(tiny_build(dir, conditions.string(), "0.3"));
+    for (std::string w; words >> w;) argv.push_back(w);
+  }
+  {
+    test_support::ChildGuard build({argv, {}, test_support::Output::pipe(), test_support::Output::pipe()});
+    // the second condition's evolution has started
+    ASSERT_TRUE(test_support::wait_until(
+        [&] {
+          build.try_reap();
+          return build.err().find("repertoire 1/2 ") != std::string::npos && fs::exists(dir / "runs/2/condition.txt");
+        },
+        180s, 100ms))
+        << build.err();
+    std::this_thread::sleep_for(3s);
+    build.signal(SIGTERM);
+    const auto status = build.wait(60s);
+    ASSERT_TRUE(status) << build.err();
+    EXPECT_EQ(test_support::exit_code(*status), 1) << build.err();
+    EXPECT_NE(build.err().find("stopped by SIGTERM with 1 of 2 conditions done"), std::string::npos) << build.err();
+  }
+  // the evolution child was stopped with it: its run ended, none left running
+  Result r = regait("archive runs --json --archive " + (dir / "a.db").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  for (const json& run : json::parse(r.out)) EXPECT_NE(run["status"], "running") << run.dump();
+
+  r = regait(tiny_build(dir, conditions.string(), "0.3"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("1 of 2 conditions already done"), std::string::npos) << r.err;
+  EXPECT_EQ(count(r.err, "repertoire 1/2 "), 0) << r.err;
+  EXPECT_EQ(count(r.err, "repertoire 2/2 "), 1) << r.err;
+  EXPECT_NE(r.out.find("2 conditions done (1 built now, 1 before)"), std::string::npos) << r.out;
+  r = regait("repertoire list --archive " + (dir / "a.db").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(count(r.out, "yes (0.30 min)"), 2) << r.out;
+}
+
+}  // namespace
