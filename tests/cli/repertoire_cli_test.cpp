@@ -204,6 +204,34 @@ TEST_F(RepertoireBuilt, ImportRefusesAnotherModelOrATamperedGenomeAndChangesNoth
   EXPECT_EQ(snapshot(), before);
 }
 
+TEST_F(RepertoireBuilt, AnotherSimulatorsFileIsReevaluatedAnotherEvaluationRefused) {
+  ASSERT_EQ(first_->status, 0) << first_->err;
+  const fs::path good = *dir_ / "sim.json";
+  ASSERT_EQ(regait("repertoire export --out " + good.string() + on_archive(*dir_ / "a.db")).status, 0);
+  json other = json::parse(read(good));
+  const std::string ours = other["sim_version"];
+  other["sim_version"] = "regait-0.0.1/ode-0.15";
+  for (json& e : other["entries"]) e["outcome"]["distance_m"] = 9.0;  // stale numbers
+  const fs::path old_sim = write_file(*dir_ / "old-sim.json", other.dump(2));
+  Result r = regait("repertoire import " + old_sim.string() + on_archive(*dir_ / "resim.db"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("of simulator regait-0.0.1/ode-0.15, this one is " + ours + ": re-evaluated"),
+            std::string::npos)
+      << r.out;
+  // the fresh outcomes are this simulator's, the same numbers as the original file's
+  r = regait("repertoire export --out " + (*dir_ / "resim.json").string() + on_archive(*dir_ / "resim.db"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(read(*dir_ / "resim.json"), read(good));
+
+  json evaluation = json::parse(read(good));
+  evaluation["evaluation"]["ticks"] = 250;
+  const fs::path short_eval = write_file(*dir_ / "short.json", evaluation.dump(2));
+  r = regait("repertoire import " + short_eval.string() + on_archive(*dir_ / "short.db"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("evaluation configuration differs from this regait's default at 'ticks'"), std::string::npos)
+      << r.err;
+}
+
 TEST(RepertoireCli, ABuildKilledMidConditionResumesAndFinishesTheRest) {
   const fs::path dir = scratch("rep-killed");
   const fs::path conditions = write_file(dir / "two.txt", kTwo);
