@@ -33,6 +33,28 @@ std::string tiny_build(const fs::path& dir, const std::string& conditions, const
          " --population 16 --threads 2 --archive " + (dir / "a.db").string() + " --out " + (dir / "runs").string();
 }
 
+TEST(RepertoireCli, EverySubcommandHasHelpAndBadUsageExitsTwo) {
+  for (const char* sub : {"build", "list", "export", "import"}) {
+    const Result r = regait(std::string("repertoire ") + sub + " --help");
+    EXPECT_EQ(r.status, 0) << sub << r.err;
+    EXPECT_NE(r.out.find(std::string("usage: regait repertoire ") + sub), std::string::npos) << r.out;
+  }
+  EXPECT_NE(regait("repertoire build --help").out.find("--minutes-per-condition"), std::string::npos);
+  EXPECT_EQ(regait("repertoire --help").status, 0);
+  Result r = regait("repertoire rebuild");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("unknown subcommand 'rebuild'"), std::string::npos) << r.err;
+  r = regait("repertoire build --only knee_l:limp --conditions x.txt");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--conditions or --only, not both"), std::string::npos) << r.err;
+  r = regait("repertoire build --dry-run --only 'knee_l:limp;knee_q:limp'");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--only: fault 'knee_q:limp': unknown joint"), std::string::npos) << r.err;
+  r = regait("repertoire import /no/such.json --archive " + (scratch("rep-usage") / "a.db").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("repertoire '/no/such.json': cannot open it"), std::string::npos) << r.err;
+}
+
 TEST(RepertoireCli, ConditionsFileErrorsNameFileAndLine) {
   const fs::path dir = scratch("rep-conditions");
   const fs::path bad = write_file(dir / "bad.txt", "# two conditions\n\nknee_l:limp\nknee_l:broken\n");
