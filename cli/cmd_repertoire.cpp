@@ -506,9 +506,11 @@ int repertoire_build(int argc, char** argv) {
       add_seed(evolution::parse_genome(evaluated->texts[evaluated->best]));
       ++nearest;
     }
+    bool partial = false;
     if (same_condition && fs::exists(dir / "best.genome")) {
       try {
         add_seed(evolution::load_genome_file((dir / "best.genome").string()));
+        partial = true;
       } catch (const std::exception& e) {
         log::warn("repertoire.partial_unreadable", {{"file", (dir / "best.genome").string()}, {"error", e.what()}});
       }
@@ -531,7 +533,8 @@ int repertoire_build(int argc, char** argv) {
     if (population) child_args.insert(child_args.end(), {"--population", std::to_string(*population)});
     if (seed_variants) child_args.insert(child_args.end(), {"--seed-variants", "0.5"});
     log::info("repertoire.condition", {{"k", std::to_string(k + 1)}, {"condition", condition},
-                                       {"seeds", std::to_string(seed_files.size())}, {"seed", std::to_string(seed)}});
+                                       {"seeds", std::to_string(seed_files.size())}, {"nearest", std::to_string(nearest)},
+                                       {"partial", partial ? "yes" : "no"}, {"seed", std::to_string(seed)}});
     int status = 0;
     {
       daemon::ChildProcess child(child_args, 0);
@@ -734,6 +737,7 @@ int repertoire_import(int argc, char** argv) {
       .option("model", "FILE", "robot model (default: models/elvina.json)");
   if (!args.parse(argc, argv)) return 0;
   const auto model = intact_model(args);
+  daemon::read_repertoire_file(args.positionals().at(0));  // a bad file creates no archive
   storage::Archive::Options options;
   options.create_directories = !args.has("archive");
   storage::Archive archive(args.get_or("archive", storage::default_archive_path()), options);

@@ -50,9 +50,11 @@ TEST(RepertoireCli, EverySubcommandHasHelpAndBadUsageExitsTwo) {
   r = regait("repertoire build --dry-run --only 'knee_l:limp;knee_q:limp'");
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("--only: fault 'knee_q:limp': unknown joint"), std::string::npos) << r.err;
-  r = regait("repertoire import /no/such.json --archive " + (scratch("rep-usage") / "a.db").string());
+  const fs::path never = scratch("rep-usage") / "a.db";
+  r = regait("repertoire import /no/such.json --archive " + never.string());
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("repertoire '/no/such.json': cannot open it"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(never));
 }
 
 TEST(RepertoireCli, ConditionsFileErrorsNameFileAndLine) {
@@ -269,11 +271,11 @@ TEST(RepertoireCli, ABuildKilledMidConditionResumesAndFinishesTheRest) {
     ASSERT_TRUE(test_support::wait_until(
         [&] {
           build.try_reap();
-          return build.err().find("repertoire 1/2 ") != std::string::npos && fs::exists(dir / "runs/2/condition.txt");
+          return build.err().find("repertoire 1/2 ") != std::string::npos && fs::exists(dir / "runs/2/best.genome");
         },
         180s, 100ms))
         << build.err();
-    std::this_thread::sleep_for(3s);
+    std::this_thread::sleep_for(1s);
     build.signal(SIGTERM);
     const auto status = build.wait(60s);
     ASSERT_TRUE(status) << build.err();
@@ -290,6 +292,9 @@ TEST(RepertoireCli, ABuildKilledMidConditionResumesAndFinishesTheRest) {
   EXPECT_NE(r.err.find("1 of 2 conditions already done"), std::string::npos) << r.err;
   EXPECT_EQ(count(r.err, "repertoire 1/2 "), 0) << r.err;
   EXPECT_EQ(count(r.err, "repertoire 2/2 "), 1) << r.err;
+  // the stopped condition starts again from its partial best too
+  EXPECT_NE(r.err.find("event=repertoire.condition k=2 condition=ankle_roll_r:weak@0.3"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("partial=yes"), std::string::npos) << r.err;
   EXPECT_NE(r.out.find("2 conditions done (1 built now, 1 before)"), std::string::npos) << r.out;
   r = regait("repertoire list --archive " + (dir / "a.db").string());
   ASSERT_EQ(r.status, 0) << r.err;
