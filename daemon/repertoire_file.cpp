@@ -303,16 +303,16 @@ Repertoire read_repertoire_file(const std::string& path) {
 }
 
 RepertoireImport import_repertoire_file(storage::Archive& archive, const models::RobotModel& model,
-                                        const std::string& path) {
+                                        const std::string& path, const sim::EvaluationConfig& config) {
   const Repertoire r = read_repertoire_file(path);
   const std::string model_hash = intact_model_hash(model);
   if (r.model_hash != model_hash) {
     fail(path, "made for model '" + r.model + "' with content hash " + r.model_hash + ", but model '" +
                    model.name + "' has content hash " + model_hash + "; nothing imported");
   }
-  const json evaluation = sim::to_json(repertoire_evaluation());
+  const json evaluation = sim::to_json(config);
   if (r.evaluation != evaluation) {
-    fail(path, "its evaluation configuration differs from this regait's default at '" +
+    fail(path, "its evaluation configuration differs from this regait's at '" +
                    first_difference(r.evaluation, evaluation) +
                    "' (outcomes of another evaluation are not comparable); nothing imported");
   }
@@ -346,7 +346,6 @@ RepertoireImport import_repertoire_file(storage::Archive& archive, const models:
     log::info("repertoire.reevaluate", {{"file", path}, {"file_sim_version", r.sim_version},
                                         {"sim_version", sim::sim_version()},
                                         {"evaluations", std::to_string(outcomes.size())}});
-    const sim::EvaluationConfig config = repertoire_evaluation();
     std::string current;
     std::unique_ptr<sim::SimEvaluator> evaluator;
     for (auto& [key, outcome] : outcomes) {

@@ -103,8 +103,10 @@ struct RepertoireImport {
 // condition that does not fit the model, a genome whose text does not match its hash.
 // Outcomes of another simulator version are recomputed on this one (reevaluated). Writes
 // the genomes, body conditions and evaluations in one transaction; importing the same
-// file again changes nothing.
+// file again changes nothing. `evaluation`: the configuration the file's must equal (a
+// daemon configured with another evaluation passes its own).
 RepertoireImport import_repertoire_file(storage::Archive& archive, const models::RobotModel& model,
-                                        const std::string& path);
+                                        const std::string& path,
+                                        const sim::EvaluationConfig& evaluation = repertoire_evaluation());
 
 }  // namespace regait::daemon

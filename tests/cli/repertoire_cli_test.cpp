@@ -252,7 +252,7 @@ TEST_F(RepertoireBuilt, AnotherSimulatorsFileIsReevaluatedAnotherEvaluationRefus
   const fs::path short_eval = write_file(*dir_ / "short.json", evaluation.dump(2));
   r = regait("repertoire import " + short_eval.string() + on_archive(*dir_ / "short.db"));
   EXPECT_EQ(r.status, 2);
-  EXPECT_NE(r.err.find("evaluation configuration differs from this regait's default at 'ticks'"), std::string::npos)
+  EXPECT_NE(r.err.find("evaluation configuration differs from this regait's at 'ticks'"), std::string::npos)
       << r.err;
 }
 
