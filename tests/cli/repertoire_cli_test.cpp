@@ -208,11 +208,8 @@ TEST_F(RepertoireBuilt, ImportRefusesAnotherModelOrATamperedGenomeAndChangesNoth
   EXPECT_NE(r.err.find("wrong-model.json"), std::string::npos) << r.err;
 
   json tampered = json::parse(read(good));
-  std::string text = tampered["entries"][2]["genome"];
-  const auto digit = text.find_first_of("0123456789");
-  ASSERT_NE(digit, std::string::npos);
-  text[digit] = text[digit] == '1' ? '2' : '1';
-  tampered["entries"][2]["genome"] = text;
+  // one valid instruction more: a genome that parses, but not the one the hash names
+  tampered["entries"][2]["genome"] = tampered["entries"][2]["genome"].get<std::string>() + "0, 1, 1, 12,\n";
   const fs::path bad_genome = write_file(*dir_ / "tampered.json", tampered.dump(2));
   r = regait("repertoire import " + bad_genome.string() + on_archive(target));
   EXPECT_EQ(r.status, 2);
