@@ -11,6 +11,7 @@ add_library(regait_daemon
   recovery_policy.cpp
   evolution_child.cpp
   repertoire.cpp
+  repertoire_file.cpp
   supervisor.cpp
   daemon_config.cpp
   service_notify.cpp
