@@ -16,6 +16,7 @@
 #include "daemon/control_loop.hpp"
 #include "daemon/daemon_config.hpp"
 #include "daemon/detector.hpp"
+#include "daemon/odometry.hpp"
 #include "daemon/reload.hpp"
 #include "daemon/service_notify.hpp"
 #include "daemon/supervisor.hpp"
@@ -165,7 +166,17 @@ int cmd_daemon(int argc, char** argv) {
   // ---- end of the backend ----
   hal::HardwareComponent hardware(std::move(backend));
   daemon::Detector detector(model, config.detector);
-  daemon::ControlLoop loop(hardware, &detector, config.loop, sim::start_pose(*model));
+  // The robot's own odometry beside the detector on the tick (allocation- and lock-free):
+  // where the dashboard draws the torso. Only the API reads it; the supervisor's recovery
+  // policy does not (yet) take it.
+  std::optional<daemon::Odometry> odometry;
+  try {
+    odometry.emplace(model);
+  } catch (const std::invalid_argument& e) {
+    log::warn("odometry.unavailable", {{"what", e.what()}, {"note", "the dashboard shows the robot in place"}});
+  }
+  daemon::ObserverChain observers{&detector, odometry ? &*odometry : nullptr};
+  daemon::ControlLoop loop(hardware, &observers, config.loop, sim::start_pose(*model));
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, config.recovery);
 
   log::info("daemon.start", {{"pid", std::to_string(::getpid())}, {"model", model->name},
@@ -175,6 +186,7 @@ int cmd_daemon(int argc, char** argv) {
                              {"genome", config.genome_path.empty() ? "-" : config.genome_path}});
   daemon::ApiFacade api_facade(model, supervisor, loop, sim, archive);
   if (bus) api_facade.set_bus(bus);
+  if (odometry) api_facade.set_odometry(&*odometry);
   std::unique_ptr<web::ApiServer> api;
   try {
     api = start_api(config.api, config.archive_path, api_facade);

@@ -1,5 +1,7 @@
 #include "daemon/api_facade.hpp"
 
+#include <cmath>
+
 #include "evolution/genome.hpp"
 #include "models/faults.hpp"
 #include "sim/sim_version.hpp"
@@ -111,7 +113,10 @@ ApiFacade::ApiFacade(std::shared_ptr<const models::RobotModel> model, Supervisor
       supervisor_(supervisor),
       loop_(loop),
       injector_(injector),
-      archive_(archive) {}
+      archive_(archive) {
+  model_json_ = json::parse(models::to_json(*model_, -1));
+  model_json_["hash"] = model_hash_;
+}
 
 double ApiFacade::uptime_s() const { return std::chrono::duration<double>(Clock::now() - started_).count(); }
 
@@ -430,6 +435,109 @@ web::MetricsSnapshot ApiFacade::metrics() {
     m.bus_reboots = b.reboots;
   }
   return m;
+}
+
+}  // namespace regait::daemon
+
+namespace regait::daemon {
+
+json ApiFacade::model() { return model_json_; }
+
+json ApiFacade::deployments(int limit) {
+  try {
+    json list = json::array();
+    for (const storage::Deployment& d : archive_.deployments(limit)) {
+      json entry = deployment_json(d);
+      entry["faults"] = nullptr;
+      entry["outcome"] = nullptr;
+      if (d.body_condition_id) {
+        // the genome's simulated outcome on the body it was deployed for (this simulator first)
+        const std::vector<storage::StoredEvaluation> evaluations = archive_.evaluations(d.genome_hash);
+        const storage::StoredEvaluation* best = nullptr;
+        for (const auto& e : evaluations) {
+          if (e.body_condition.id != *d.body_condition_id) continue;
+          if (!best || e.sim_version == sim::sim_version()) best = &e;
+        }
+        if (best) {
+          entry["faults"] = best->body_condition.faults;
+          entry["outcome"] = storage::to_json(best->numbers);
+        } else {
+          entry["faults"] = archive_.body_condition(*d.body_condition_id).faults;
+        }
+      }
+      list.push_back(std::move(entry));
+    }
+    return {{"deployments", list}};
+  } catch (const storage::StorageError& e) {
+    rethrow_storage(e);
+  }
+}
+
+namespace {
+
+// Numbers for the stream: a tenth of a unit, a hundredth of a degree or of the load is
+// what a picture can show, and the frames stay small.
+double rounded(double v, double step) { return std::isfinite(v) ? std::round(v / step) * step : 0.0; }
+
+}  // namespace
+
+json ApiFacade::live() {
+  // What /api/status and /api/frame read (the loop's snapshots, the supervisor's
+  // counters, the injector's set), never the archive: this runs api.stream_rate_hz times
+  // a second.
+  const LoopStatus s = loop_.status();
+  const SupervisorCounters c = supervisor_.counters();
+  const std::optional<hal::Frame> f = loop_.latest_frame();
+  json out = {{"t", std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count()},
+              {"state", to_string(s.mode)},
+              {"ticks", s.ticks},
+              {"falls", s.falls},
+              {"genome", c.running_genome},
+              {"fitness", c.running_fitness},
+              {"distance_m", c.running_distance_m},
+              {"condition", c.condition},
+              {"recovery", c.recover_run ? json(*c.recover_run) : json(nullptr)},
+              // changes whenever the timeline does: the page fetches it again then
+              {"events", c.diagnoses + c.clearings + c.deployments + c.recoveries + c.injections + c.reverts}};
+  json faults = json::array();
+  if (injector_) {
+    const models::FaultSet injected = injector_->injected();
+    for (const models::Fault& fault : injected.faults()) faults.push_back(fault_json(fault, "injected"));
+  }
+  try {
+    const models::FaultSet diagnosed = models::FaultSet::parse(c.condition);
+    for (const models::Fault& fault : diagnosed.faults()) faults.push_back(fault_json(fault, "detected"));
+  } catch (const models::FaultError&) {
+  }
+  out["faults"] = std::move(faults);
+  if (f) {
+    json units = json::array(), load = json::array(), temperature = json::array(), errors = json::array();
+    for (int j = 0; j < hal::kJointCount; ++j) {
+      const hal::JointReading& r = f->joints[j];
+      units.push_back(rounded(r.position_units, 0.1));
+      load.push_back(rounded(r.load, 0.001));
+      temperature.push_back(rounded(r.temperature_c, 0.01));
+      errors.push_back(r.errors);
+    }
+    out["robot_s"] = static_cast<double>(f->timestamp_ns) * 1e-9;
+    out["sequence"] = f->sequence;
+    out["units"] = std::move(units);
+    out["load"] = std::move(load);
+    out["temperature_c"] = std::move(temperature);
+    out["errors"] = std::move(errors);
+    out["imu_rad"] = f->imu.present ? json(f->imu.orientation) : json(nullptr);
+    json feet = json::array();
+    for (int i = 0; i < f->foot_count; ++i) feet.push_back(f->foot_contact[i]);
+    out["feet"] = std::move(feet);
+  }
+  if (odometry_) {
+    const OdometryStatus o = odometry_->status();
+    out["odometry"] = {{"tracking", o.tracking}, {"forward_m", o.forward_m}, {"lateral_m", o.lateral_m},
+                       {"heading_rad", o.heading_rad}, {"path_m", o.path_m}};
+  } else {
+    out["odometry"] = nullptr;
+  }
+  return out;
 }
 
 }  // namespace regait::daemon

@@ -9,6 +9,7 @@
 #include <mutex>
 
 #include "daemon/control_loop.hpp"
+#include "daemon/odometry.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/fault_injector.hpp"
 #include "hal/bus_stats.hpp"
@@ -36,10 +37,17 @@ class ApiFacade final : public web::DaemonFacade {
   nlohmann::json runs(int limit) override;
   nlohmann::json run_stats(std::int64_t run_id) override;
   web::MetricsSnapshot metrics() override;
+  nlohmann::json model() override;
+  nlohmann::json deployments(int limit) override;
+  nlohmann::json live() override;
 
   // A backend on a servo bus (the Dynamixel one): its stats in status() ("bus") and
   // metrics(). Must outlive the facade; call before the API serves.
   void set_bus(const hal::BusMonitor* bus) noexcept { bus_ = bus; }
+  // The robot's own odometry (the tick's observer): the torso's place in live(), for the
+  // dashboard. Must outlive the facade; call before the API serves. Without it live()
+  // has no pose.
+  void set_odometry(const Odometry* odometry) noexcept { odometry_ = odometry; }
 
  private:
   double uptime_s() const;
@@ -52,6 +60,8 @@ class ApiFacade final : public web::DaemonFacade {
   ControlLoop& loop_;
   hal::FaultInjector* injector_;  // null: no injection
   const hal::BusMonitor* bus_ = nullptr;
+  const Odometry* odometry_ = nullptr;
+  nlohmann::json model_json_;  // model(), built once
   storage::Archive& archive_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 

@@ -188,7 +188,8 @@ json dynamixel_to_json(const hal::dynamixel::DynamixelOptions& x) {
 web::ApiConfig api_config_from_json(const json& a) {
   web::ApiConfig c;
   only_keys(a, "api", {"enabled", "bind_address", "port", "token_file", "body_limit_bytes", "header_limit_bytes",
-                       "header_timeout_s", "request_timeout_s", "threads", "max_connections"});
+                       "header_timeout_s", "request_timeout_s", "threads", "max_connections", "stream_rate_hz",
+                       "stream_max_clients", "stream_queue_frames"});
   c.enabled = boolean(a, "enabled", "api.enabled", c.enabled);
   c.bind_address = text(a, "bind_address", "api.bind_address", c.bind_address);
   if (!web::is_ip_address(c.bind_address))
@@ -203,6 +204,9 @@ web::ApiConfig api_config_from_json(const json& a) {
   c.request_timeout_s = number(a, "request_timeout_s", "api.request_timeout_s", c.request_timeout_s, 0.05, 3600);
   c.threads = integer(a, "threads", "api.threads", c.threads, 1, 64);
   c.max_connections = integer(a, "max_connections", "api.max_connections", c.max_connections, 1, 100000);
+  c.stream_rate_hz = number(a, "stream_rate_hz", "api.stream_rate_hz", c.stream_rate_hz, 1, 125);
+  c.stream_max_clients = integer(a, "stream_max_clients", "api.stream_max_clients", c.stream_max_clients, 0, 1000);
+  c.stream_queue_frames = integer(a, "stream_queue_frames", "api.stream_queue_frames", c.stream_queue_frames, 1, 1000);
   return c;
 }
 
@@ -309,7 +313,9 @@ json to_json(const DaemonConfig& c) {
             {"token_file", c.api.token_file}, {"body_limit_bytes", c.api.body_limit_bytes},
             {"header_limit_bytes", c.api.header_limit_bytes}, {"header_timeout_s", c.api.header_timeout_s},
             {"request_timeout_s", c.api.request_timeout_s},
-            {"threads", c.api.threads}, {"max_connections", c.api.max_connections}}},
+            {"threads", c.api.threads}, {"max_connections", c.api.max_connections},
+            {"stream_rate_hz", c.api.stream_rate_hz}, {"stream_max_clients", c.api.stream_max_clients},
+            {"stream_queue_frames", c.api.stream_queue_frames}}},
           {"log_level", c.log_level},
           {"summary_interval_s", c.summary_interval_s}};
 }

@@ -4,12 +4,18 @@
 # tests/packaging (the unit check), systemd-sysusers for `make install`.
 # `install-deps.sh fuzz` (make fuzz) also installs clang and libFuzzer's runtime, which
 # only the fuzz targets need (fuzz/).
+# The dashboard (web/dashboard/) is bundled with node and npm: Debian's nodejs and npm
+# unless both commands are there already (a node from elsewhere, with its own npm, is
+# kept); its tests (tests/dashboard/) drive Debian's chromium.
 set -eu
 PACKAGES="g++ cmake ninja-build pkg-config libode-dev libeigen3-dev libboost-dev \
 nlohmann-json3-dev libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev \
-systemd wrk curl"
+systemd wrk curl chromium"
 if [ "${1:-}" = fuzz ]; then
   PACKAGES="$PACKAGES clang libclang-rt-14-dev"
+fi
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  PACKAGES="$PACKAGES nodejs npm"
 fi
 
 missing=""

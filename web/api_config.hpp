@@ -28,6 +28,12 @@ struct ApiConfig {
   // server raises its RLIMIT_NOFILE soft limit towards the hard one to have the file
   // descriptors, and serves fewer if the hard limit is lower (logged at start).
   int max_connections = 1024;
+  // The push channel, GET /api/stream (server-sent events; docs/api.md, "Push channel"):
+  // frames per second, clients at once (more are answered 503), and the frames a slow
+  // reader may have waiting before its oldest are dropped.
+  double stream_rate_hz = 30;
+  int stream_max_clients = 8;
+  int stream_queue_frames = 8;
 };
 
 // True if `text` is a numeric IPv4 or IPv6 address.

@@ -1,7 +1,8 @@
 // The REST/JSON API and /metrics server (docs/api.md): an Asio io_context of its own on
 // `threads` threads (the supervisor has none), a Listener, an HttpSession per
 // connection, the Router over the daemon's facade. The control loop never waits for it:
-// handlers read snapshots and call thread-safe supervisor methods.
+// handlers read snapshots and call thread-safe supervisor methods, and the push channel's
+// publisher (web/stream_hub.hpp) reads the same snapshots on the server's own threads.
 #pragma once
 
 #include <boost/asio/io_context.hpp>
@@ -20,11 +21,13 @@
 namespace regait::web {
 
 class Listener;
+class StreamHub;
 
 // The api.* keys reload() applies at run time (the SIGHUP listener's keys, daemon/reload.hpp).
 inline const std::vector<std::string> kReloadableApiKeys = {"api.token_file", "api.body_limit_bytes",
                                                             "api.header_limit_bytes", "api.header_timeout_s",
-                                                            "api.request_timeout_s", "api.max_connections"};
+                                                            "api.request_timeout_s", "api.max_connections",
+                                                            "api.stream_max_clients", "api.stream_queue_frames"};
 
 class ApiServer {
  public:
@@ -42,8 +45,9 @@ class ApiServer {
   // Closes the listener, cuts open connections, joins the threads. Idempotent.
   void stop();
   // SIGHUP: re-reads the token file (config.token_file; empty: the one in use) and takes
-  // the new limits (body, header, timeouts, connections) for new connections; the
-  // address, port and threads need a restart, and a change there is logged as such.
+  // the new limits (body, header, timeouts, connections, stream clients and queue) for
+  // new connections; the address, port, threads and stream rate need a restart, and a
+  // change there is logged as such.
   // Any thread. Throws TokenError (the old token stays).
   void reload(const ApiConfig& config);
 
@@ -59,6 +63,7 @@ class ApiServer {
   Router router_;
   std::shared_ptr<Connections> connections_ = std::make_shared<Connections>();
   boost::asio::io_context io_;
+  std::shared_ptr<StreamHub> stream_;  // the push channel, GET /api/stream
   std::shared_ptr<Listener> listener_;
   std::vector<std::thread> threads_;
 };

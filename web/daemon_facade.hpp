@@ -85,6 +85,21 @@ class DaemonFacade {
   virtual nlohmann::json runs(int limit) = 0;
   virtual nlohmann::json run_stats(std::int64_t run_id) = 0;
   virtual MetricsSnapshot metrics() = 0;
+
+  // For the dashboard (docs/api.md). Not pure: a facade without them answers 404.
+  // The robot as the model file describes it: bodies (shapes at the start pose), joints
+  // (parent, child, anchor, axis, servo calibration), the IMU's body, the scene.
+  virtual nlohmann::json model() { throw ApiError(404, "not_found", "this daemon serves no model"); }
+  // Deployments, newest first, each with the simulated outcome of its genome on the body
+  // condition it was deployed for.
+  virtual nlohmann::json deployments(int limit) {
+    (void)limit;
+    throw ApiError(404, "not_found", "this daemon serves no deployments");
+  }
+  // One frame of the push channel (GET /api/stream): the latest readings, the odometry's
+  // pose, faults and counters. Read from the loop's lock-free snapshots, never the
+  // archive: the stream's publisher calls it at api.stream_rate_hz.
+  virtual nlohmann::json live() { throw ApiError(503, "no_frame", "this daemon streams nothing"); }
 };
 
 }  // namespace regait::web

@@ -9,6 +9,7 @@
 #include <algorithm>
 
 #include "base/log.hpp"
+#include "web/stream_hub.hpp"
 
 namespace regait::web {
 
@@ -22,11 +23,19 @@ std::chrono::milliseconds ms(double seconds) {
   return std::chrono::milliseconds(static_cast<std::int64_t>(seconds * 1000));
 }
 
+// GET /api/stream (any query): the push channel.
+bool is_stream_request(const Request& request) {
+  if (request.method() != http::verb::get) return false;
+  const auto target = request.target();
+  const std::string_view path(target.data(), std::min(target.size(), target.find('?')));
+  return path == "/api/stream";
+}
+
 }  // namespace
 
 HttpSession::HttpSession(net::ip::tcp::socket&& socket, Router& router, std::shared_ptr<const ApiConfig> limits,
-                         std::unique_ptr<Connections::Slot> slot)
-    : stream_(std::move(socket)), router_(router), limits_(std::move(limits)), slot_(std::move(slot)) {}
+                         std::unique_ptr<Connections::Slot> slot, StreamHub* hub)
+    : stream_(std::move(socket)), router_(router), hub_(hub), limits_(std::move(limits)), slot_(std::move(slot)) {}
 
 void HttpSession::run() {
   // Before the listener admits the next connection, so the table can always close this
@@ -77,6 +86,12 @@ void HttpSession::on_read(beast::error_code ec, std::size_t) {
     return refuse(400, "bad_request", "malformed HTTP request: " + ec.message());
   if (ec) return;  // connection reset, dropped for a newer one, and the like: nobody to answer
   slot_->set(Connections::State::busy);
+  if (hub_ && is_stream_request(parser_->get())) {
+    // The connection is the hub's from here on; this session ends, and its slot in the
+    // table with it.
+    stream_.expires_never();
+    return hub_->attach(std::move(stream_), parser_->get().version());
+  }
   Response response = router_.handle(parser_->get());
   const bool close_after = response.need_eof();
   send(std::move(response), close_after);

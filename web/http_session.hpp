@@ -3,7 +3,9 @@
 // start or the previous response, the whole request within api.request_timeout_s), hands
 // it to the Router, writes the response, and keeps the connection alive if the client
 // wants. Tells the connection table (web/connections.hpp) what it is doing, and closes
-// when the table drops it for a newer connection. Lives exactly as long as its pending
+// when the table drops it for a newer connection. A GET /api/stream leaves the table:
+// the connection goes to the push channel's hub (web/stream_hub.hpp), which has its own
+// limit. Lives exactly as long as its pending
 // async work (enable_shared_from_this).
 #pragma once
 
@@ -23,11 +25,14 @@
 
 namespace regait::web {
 
+class StreamHub;
+
 class HttpSession : public std::enable_shared_from_this<HttpSession> {
  public:
   // `slot` is the connection's place in the table, given back when the session ends.
+  // `hub` (may be null: no push channel) takes the connection of a GET /api/stream.
   HttpSession(boost::asio::ip::tcp::socket&& socket, Router& router, std::shared_ptr<const ApiConfig> limits,
-              std::unique_ptr<Connections::Slot> slot);
+              std::unique_ptr<Connections::Slot> slot, StreamHub* hub = nullptr);
   // Starts reading; call once, right after construction (it registers with the table).
   void run();
 
@@ -51,6 +56,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   boost::beast::flat_buffer buffer_;
   std::optional<boost::beast::http::request_parser<boost::beast::http::string_body>> parser_;
   Router& router_;
+  StreamHub* hub_;
   std::shared_ptr<const ApiConfig> limits_;
   std::unique_ptr<Connections::Slot> slot_;
   std::chrono::steady_clock::time_point request_start_;  // the connection's start or the previous response's end

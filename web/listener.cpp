@@ -30,14 +30,15 @@ void close_on_exec(int fd) { ::fcntl(fd, F_SETFD, ::fcntl(fd, F_GETFD) | FD_CLOE
 
 Listener::Listener(net::io_context& io, const tcp::endpoint& endpoint, Router& router,
                    std::function<std::shared_ptr<const ApiConfig>()> limits, std::shared_ptr<Connections> connections,
-                   int connection_cap)
+                   int connection_cap, StreamHub* hub)
     : io_(io),
       acceptor_(net::make_strand(io)),
       retry_(acceptor_.get_executor()),
       router_(router),
       limits_(std::move(limits)),
       connections_(std::move(connections)),
-      connection_cap_(connection_cap) {
+      connection_cap_(connection_cap),
+      hub_(hub) {
   acceptor_.open(endpoint.protocol());
   close_on_exec(acceptor_.native_handle());
   acceptor_.set_option(net::socket_base::reuse_address(true));
@@ -82,7 +83,7 @@ void Listener::on_accept(beast::error_code ec, tcp::socket socket) {
     std::shared_ptr<const ApiConfig> limits = limits_();
     const int limit = std::min(limits->max_connections, connection_cap_.load());
     if (auto slot = connections_->admit(limit)) {
-      std::make_shared<HttpSession>(std::move(socket), router_, std::move(limits), std::move(slot))->run();
+      std::make_shared<HttpSession>(std::move(socket), router_, std::move(limits), std::move(slot), hub_)->run();
     } else {
       beast::error_code ignored;
       socket.close(ignored);

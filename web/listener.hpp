@@ -19,13 +19,15 @@
 
 namespace regait::web {
 
+class StreamHub;
+
 class Listener : public std::enable_shared_from_this<Listener> {
  public:
   // Binds and listens now (throws boost::system::system_error naming the address).
   // `connection_cap` bounds max_connections (the file descriptors the process may open).
   Listener(boost::asio::io_context& io, const boost::asio::ip::tcp::endpoint& endpoint, Router& router,
            std::function<std::shared_ptr<const ApiConfig>()> limits, std::shared_ptr<Connections> connections,
-           int connection_cap);
+           int connection_cap, StreamHub* hub = nullptr);
   void run();
   void stop();  // closes the acceptor (on its strand)
   boost::asio::ip::tcp::endpoint local_endpoint() const { return endpoint_; }
@@ -45,6 +47,7 @@ class Listener : public std::enable_shared_from_this<Listener> {
   std::function<std::shared_ptr<const ApiConfig>()> limits_;
   std::shared_ptr<Connections> connections_;
   std::atomic<int> connection_cap_;
+  StreamHub* hub_;  // GET /api/stream's connections go there (null: no push channel)
   // On the acceptor's strand only.
   std::chrono::steady_clock::time_point last_report_{};
   ConnectionStats reported_{};

@@ -71,7 +71,7 @@ std::string label_value(const std::string& v) {
 }  // namespace
 
 std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::uint64_t>& api_responses,
-                           const ConnectionStats& connections) {
+                           const ConnectionStats& connections, const StreamStats& stream) {
   Exposition e;
   e.one("regait_uptime_seconds", "gauge", "Seconds since the daemon started.", m.uptime_s);
   e.one("regait_ticks_total", "counter", "Control ticks run.", static_cast<double>(m.ticks));
@@ -167,6 +167,22 @@ std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::ui
   e.one("regait_api_timeouts_total", "counter",
         "HTTP connections closed because a request header or request was not complete in time.",
         static_cast<double>(connections.timeouts));
+  e.one("regait_stream_clients", "gauge", "Clients of the push channel (GET /api/stream) now.",
+        static_cast<double>(stream.clients));
+  e.one("regait_stream_clients_accepted_total", "counter", "Push channel clients admitted.",
+        static_cast<double>(stream.accepted));
+  e.one("regait_stream_clients_refused_total", "counter",
+        "Push channel clients answered 503: api.stream_max_clients reached.", static_cast<double>(stream.refused));
+  e.one("regait_stream_frames_published_total", "counter", "Push channel frames rendered (once for all clients).",
+        static_cast<double>(stream.published));
+  e.one("regait_stream_frames_sent_total", "counter", "Push channel frames written, all clients.",
+        static_cast<double>(stream.sent));
+  e.one("regait_stream_frames_dropped_total", "counter",
+        "Push channel frames a slow reader never got: its queue (api.stream_queue_frames) was full.",
+        static_cast<double>(stream.dropped));
+  e.one("regait_stream_timeouts_total", "counter",
+        "Push channel clients closed: a frame not written within api.request_timeout_s.",
+        static_cast<double>(stream.timeouts));
   return e.take();
 }
 

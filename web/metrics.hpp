@@ -22,8 +22,19 @@ struct ConnectionStats {
   std::uint64_t timeouts = 0;  // closed because the header or the request was not complete in time
 };
 
+// The push channel, GET /api/stream (web/stream_hub.hpp).
+struct StreamStats {
+  std::uint64_t clients = 0;    // now
+  std::uint64_t accepted = 0;   // since start
+  std::uint64_t refused = 0;    // answered 503: api.stream_max_clients reached
+  std::uint64_t sent = 0;       // frames written, all clients
+  std::uint64_t dropped = 0;    // frames a slow reader's full queue dropped
+  std::uint64_t timeouts = 0;   // clients closed for a write not done within api.request_timeout_s
+  std::uint64_t published = 0;  // frames rendered
+};
+
 // `api_responses`: responses the API has sent, by HTTP status.
 std::string render_metrics(const MetricsSnapshot& daemon, const std::map<int, std::uint64_t>& api_responses,
-                           const ConnectionStats& connections = {});
+                           const ConnectionStats& connections = {}, const StreamStats& stream = {});
 
 }  // namespace regait::web

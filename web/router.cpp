@@ -7,7 +7,7 @@
 #include <optional>
 #include <vector>
 
-#include "web/dashboard_html.hpp"
+#include "web/dashboard_assets.hpp"
 #include "web/metrics.hpp"
 
 namespace regait::web {
@@ -166,6 +166,11 @@ struct Route {
 const std::vector<Route>& routes() {
   static const std::vector<Route> table = {
       {{}, {http::verb::get}},
+      {{"dashboard.js"}, {http::verb::get}},
+      {{"dashboard.css"}, {http::verb::get}},
+      {{"api", "stream"}, {http::verb::get}},
+      {{"api", "model"}, {http::verb::get}},
+      {{"api", "deployments"}, {http::verb::get}},
       {{"api", "status"}, {http::verb::get}},
       {{"api", "frame"}, {http::verb::get}},
       {{"api", "controller"}, {http::verb::get, http::verb::put}},
@@ -264,16 +269,44 @@ Response Router::dispatch(const Request& request) {
   r.set(http::field::content_type, "application/json");
   r.set(http::field::cache_control, "no-store");
   json body;
-  if (s.empty()) {
-    r.set(http::field::content_type, "text/html; charset=utf-8");
-    r.body() = std::string(kDashboardHtml);
+  if (s.empty() || s[0] == "dashboard.js" || s[0] == "dashboard.css") {
+    // The dashboard (web/dashboard/), compiled in. Revalidated by its build's tag, so a
+    // phone on a slow link fetches the bundle once per build.
+    const std::string tag = "\"" + std::string(dashboard_tag()) + "\"";
+    r.set(http::field::cache_control, "no-cache");
+    r.set(http::field::etag, tag);
+    const auto match = request.find(http::field::if_none_match);
+    if (match != request.end() && std_view(match->value()) == tag) {
+      r.result(http::status::not_modified);
+      r.prepare_payload();
+      return r;
+    }
+    if (s.empty()) {
+      r.set(http::field::content_type, "text/html; charset=utf-8");
+      r.body() = std::string(dashboard_html());
+    } else if (s[0] == "dashboard.js") {
+      r.set(http::field::content_type, "text/javascript; charset=utf-8");
+      r.body() = std::string(dashboard_js());
+    } else {
+      r.set(http::field::content_type, "text/css; charset=utf-8");
+      r.body() = std::string(dashboard_css());
+    }
     r.prepare_payload();
     return r;
   } else if (s[0] == "metrics") {
     r.set(http::field::content_type, kMetricsContentType);
-    r.body() = render_metrics(daemon_.metrics(), responses(), connection_stats_ ? connection_stats_() : ConnectionStats{});
+    r.body() = render_metrics(daemon_.metrics(), responses(), connection_stats_ ? connection_stats_() : ConnectionStats{},
+                              stream_stats_ ? stream_stats_() : StreamStats{});
     r.prepare_payload();
     return r;
+  } else if (s[1] == "stream") {
+    // The server's HTTP sessions hand this request's connection to the push channel
+    // before it gets here (web/http_session.cpp); a router alone cannot stream.
+    throw ApiError(400, "bad_request", "/api/stream is a server-sent event stream: open it with an EventSource");
+  } else if (s[1] == "model") {
+    body = daemon_.model();
+  } else if (s[1] == "deployments") {
+    body = daemon_.deployments(query_limit(target, 50, 1000));
   } else if (s[1] == "status") {
     body = daemon_.status();
   } else if (s[1] == "frame") {

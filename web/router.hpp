@@ -49,6 +49,8 @@ class Router {
   // Where /metrics reads the server's connection counters (web/connections.hpp); set
   // once before serving. Without it they are 0.
   void set_connection_stats(std::function<ConnectionStats()> source) { connection_stats_ = std::move(source); }
+  // The same for the push channel's counters (web/stream_hub.hpp).
+  void set_stream_stats(std::function<StreamStats()> source) { stream_stats_ = std::move(source); }
 
  private:
   Response dispatch(const Request& request);
@@ -58,6 +60,7 @@ class Router {
   mutable std::mutex responses_mutex_;
   std::map<int, std::uint64_t> responses_;
   std::function<ConnectionStats()> connection_stats_;
+  std::function<StreamStats()> stream_stats_;
 };
 
 }  // namespace regait::web

@@ -15,3 +15,7 @@ foreach(target test_web_api test_web_api_recovery test_web_slow_clients test_web
 endforeach()
 regait_add_test(web/api_server LIBS regait_daemon)
 target_compile_definitions(test_web_api_server PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
+# the push channel in process (a facade double): a slow reader beside a fast one
+regait_add_test(web/stream_hub LIBS regait_web TIMEOUT 60)
+target_include_directories(test_web_stream_hub PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_web_stream_hub PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")

@@ -127,8 +127,122 @@ TEST_F(Api, DashboardIsServedAtTheRoot) {
   const Reply r = get(port_, "/");
   ASSERT_EQ(r.status, 200);
   EXPECT_EQ(r.headers.at("content-type"), "text/html; charset=utf-8");
-  EXPECT_NE(r.body.find("/api/status"), std::string::npos);
-  EXPECT_NE(r.body.find("/api/faults"), std::string::npos);
+  EXPECT_NE(r.body.find("/dashboard.js"), std::string::npos);
+  EXPECT_NE(r.body.find("/dashboard.css"), std::string::npos);
+  // the bundle: the page's modules with three.js and uPlot, compiled in
+  const Reply js = get(port_, "/dashboard.js");
+  ASSERT_EQ(js.status, 200);
+  EXPECT_EQ(js.headers.at("content-type"), "text/javascript; charset=utf-8");
+  EXPECT_GT(js.body.size(), 100000u);
+  for (const char* uses : {"/api/stream", "/api/faults", "/api/model", "/api/deployments", "/api/controller"})
+    EXPECT_NE(js.body.find(uses), std::string::npos) << uses;
+  const Reply css = get(port_, "/dashboard.css");
+  ASSERT_EQ(css.status, 200);
+  EXPECT_EQ(css.headers.at("content-type"), "text/css; charset=utf-8");
+  // revalidated by the build's tag
+  const std::string tag = js.headers.at("etag");
+  EXPECT_EQ(r.headers.at("etag"), tag);
+  EXPECT_EQ(request(port_, http::verb::get, "/dashboard.js", "", "", {{"If-None-Match", tag}}).status, 304);
+}
+
+TEST_F(Api, ModelAndDeploymentsAreServed) {
+  const json model = get(port_, "/api/model").as_json();
+  EXPECT_EQ(model["name"], "elvina");
+  EXPECT_EQ(model["joints"].size(), 12u);
+  EXPECT_GT(model["bodies"].size(), 12u);
+  EXPECT_EQ(model["hash"].get<std::string>().size(), 64u);
+  EXPECT_TRUE(model["joints"][0]["servo"]["rad_per_unit"].is_number());
+  // the start's deployment, with its genome's outcome on the intact body
+  const json d = get(port_, "/api/deployments?limit=5").as_json();
+  ASSERT_FALSE(d["deployments"].empty()) << d.dump(1);
+  const json& last = d["deployments"].back();
+  EXPECT_EQ(last["faults"], "") << last.dump(1);
+  EXPECT_TRUE(last["outcome"]["distance_m"].is_number()) << last.dump(1);
+  EXPECT_EQ(get(port_, "/api/deployments?limit=0").status, 400);
+}
+
+// A raw client of the push channel: connects, sends its request, then reads what comes
+// for `seconds` (a deadline on every read).
+struct StreamRead {
+  std::string text;
+  bool closed = false;  // the server closed the connection
+};
+StreamRead read_stream(int port, double seconds, const std::string& request_text = "") {
+  boost::asio::io_context io;
+  boost::asio::ip::tcp::socket socket(io);
+  socket.connect({boost::asio::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port)});
+  const timeval step{0, 200000};
+  ::setsockopt(socket.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &step, sizeof step);
+  boost::asio::write(socket, boost::asio::buffer(request_text.empty()
+                                                     ? std::string("GET /api/stream HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+                                                     : request_text));
+  StreamRead r;
+  const auto end = Clock::now() + std::chrono::milliseconds(static_cast<int>(seconds * 1000));
+  char buffer[4096];
+  while (Clock::now() < end) {
+    const ssize_t n = ::recv(socket.native_handle(), buffer, sizeof buffer, 0);
+    if (n > 0) r.text.append(buffer, static_cast<std::size_t>(n));
+    if (n == 0) {
+      r.closed = true;
+      break;
+    }
+  }
+  return r;
+}
+
+int occurrences(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+TEST_F(Api, StreamPushesFramesAsServerSentEvents) {
+  const StreamRead r = read_stream(port_, 2.0);
+  ASSERT_EQ(r.text.rfind("HTTP/1.1 200 OK\r\n", 0), 0u) << r.text.substr(0, 300);
+  EXPECT_NE(r.text.find("Content-Type: text/event-stream\r\n"), std::string::npos);
+  EXPECT_NE(r.text.find("\r\n\r\nretry: 1000\n\n"), std::string::npos);
+  // 30 a second: at least 40 in two seconds, even on a loaded machine
+  const int frames = occurrences(r.text, "event: frame\ndata: ");
+  EXPECT_GE(frames, 40) << r.text.substr(0, 600);
+  const auto at = r.text.find("event: frame\ndata: ");
+  ASSERT_NE(at, std::string::npos);
+  const auto start = at + std::string("event: frame\ndata: ").size();
+  const json frame = json::parse(r.text.substr(start, r.text.find("\n\n", start) - start));
+  EXPECT_EQ(frame["units"].size(), 12u);
+  EXPECT_EQ(frame["temperature_c"].size(), 12u);
+  EXPECT_EQ(frame["imu_rad"].size(), 3u);
+  EXPECT_TRUE(frame["odometry"]["forward_m"].is_number()) << frame.dump(1);
+  EXPECT_EQ(frame["state"], "running");
+  EXPECT_TRUE(frame["events"].is_number());
+  // read-only: only GET
+  EXPECT_EQ(mutate(http::verb::post, "/api/stream", "{}").status, 405);
+  const Exposition e = metrics();
+  EXPECT_GE(e.value("regait_stream_frames_sent_total"), 40);
+  EXPECT_GE(e.value("regait_stream_clients_accepted_total"), 1);
+}
+
+TEST_F(Api, StreamRefusesClientsBeyondItsLimit) {
+  // api.stream_max_clients is 8 by default: eight connected readers, then a ninth
+  boost::asio::io_context io;
+  std::vector<boost::asio::ip::tcp::socket> readers;
+  for (int i = 0; i < 8; ++i) {
+    readers.emplace_back(io);
+    readers.back().connect({boost::asio::ip::make_address("127.0.0.1"), static_cast<unsigned short>(port_)});
+    boost::asio::write(readers.back(), boost::asio::buffer(std::string("GET /api/stream HTTP/1.1\r\nHost: x\r\n\r\n")));
+  }
+  ASSERT_TRUE(wait_for([] { return metrics().value("regait_stream_clients") >= 8; }, 10s));
+  const StreamRead ninth = read_stream(port_, 5.0);
+  EXPECT_EQ(ninth.text.rfind("HTTP/1.1 503 Service Unavailable\r\n", 0), 0u) << ninth.text.substr(0, 300);
+  EXPECT_NE(ninth.text.find("\"too_many_clients\""), std::string::npos) << ninth.text;
+  EXPECT_TRUE(ninth.closed);
+  EXPECT_GE(metrics().value("regait_stream_clients_refused_total"), 1);
+  // the eight read nothing; nobody waits for them, and the API answers as before
+  EXPECT_EQ(get(port_, "/api/status").status, 200);
+  readers.clear();
+  EXPECT_TRUE(wait_for([] { return metrics().value("regait_stream_clients") == 0; }, 10s));
+  // a place is free again
+  const StreamRead again = read_stream(port_, 0.5);
+  EXPECT_EQ(again.text.rfind("HTTP/1.1 200 OK\r\n", 0), 0u) << again.text.substr(0, 300);
 }
 
 TEST_F(Api, ControllerIsReadAndDeployedByHand) {
