@@ -166,18 +166,13 @@ int cmd_daemon(int argc, char** argv) {
   // ---- end of the backend ----
   hal::HardwareComponent hardware(std::move(backend));
   daemon::Detector detector(model, config.detector);
-  // The robot's own odometry beside the detector on the tick (allocation- and lock-free):
-  // where the dashboard draws the torso. Only the API reads it; the supervisor's recovery
-  // policy does not (yet) take it.
+  // the daemon's own estimate of the distance walked, from the frames alone (docs/daemon.md, "Odometry")
   std::optional<daemon::Odometry> odometry;
-  try {
-    odometry.emplace(model);
-  } catch (const std::invalid_argument& e) {
-    log::warn("odometry.unavailable", {{"what", e.what()}, {"note", "the dashboard shows the robot in place"}});
-  }
+  if (model->sensors.imu) odometry.emplace(model);
   daemon::ObserverChain observers{&detector, odometry ? &*odometry : nullptr};
   daemon::ControlLoop loop(hardware, &observers, config.loop, sim::start_pose(*model));
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, config.recovery);
+  if (odometry) supervisor.set_odometry(&*odometry);  // a swap's progress measured on the robot
 
   log::info("daemon.start", {{"pid", std::to_string(::getpid())}, {"model", model->name},
                              {"hal", config.hal_backend}, {"rate_hz", fixed(config.loop.rate_hz, 1)},
@@ -270,6 +265,7 @@ int cmd_daemon(int argc, char** argv) {
                             {"genome", s.genome_hash.substr(0, 12)}, {"condition", c.condition},
                             {"genome_distance_m", fixed(c.running_distance_m, 3)},
                             {"walked_m", sim ? fixed(truth.forward_m, 3) : "-"},
+                            {"estimated_m", odometry ? fixed(odometry->forward_m(), 3) : "-"},
                             {"falls", sim ? std::to_string(truth.falls) : std::to_string(s.falls)},
                             {"bus_p50_us", bus ? fixed(bus_stats.p50_us, 0) : "-"},
                             {"bus_p99_us", bus ? fixed(bus_stats.p99_us, 0) : "-"},

@@ -44,9 +44,9 @@ class ApiFacade final : public web::DaemonFacade {
   // A backend on a servo bus (the Dynamixel one): its stats in status() ("bus") and
   // metrics(). Must outlive the facade; call before the API serves.
   void set_bus(const hal::BusMonitor* bus) noexcept { bus_ = bus; }
-  // The robot's own odometry (the tick's observer): the torso's place in live(), for the
-  // dashboard. Must outlive the facade; call before the API serves. Without it live()
-  // has no pose.
+  // The odometry whose estimate the status, the metrics and the push channel's frames
+  // (live(): where the dashboard draws the torso) show (null: none); it must outlive the
+  // facade. Set before the API serves.
   void set_odometry(const Odometry* odometry) noexcept { odometry_ = odometry; }
 
  private:
@@ -60,9 +60,9 @@ class ApiFacade final : public web::DaemonFacade {
   ControlLoop& loop_;
   hal::FaultInjector* injector_;  // null: no injection
   const hal::BusMonitor* bus_ = nullptr;
-  const Odometry* odometry_ = nullptr;
   nlohmann::json model_json_;  // model(), built once
   storage::Archive& archive_;
+  const Odometry* odometry_ = nullptr;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 
   std::mutex rate_mutex_;
