@@ -59,7 +59,7 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
     "api": {"enabled": true, "bind_address": "127.0.0.2", "port": 8181, "token_file": "t.token",
             "body_limit_bytes": 1000, "header_limit_bytes": 2000, "header_timeout_s": 2.0, "request_timeout_s": 3.0,
             "threads": 1,
-            "max_connections": 8},
+            "max_connections": 8, "stream_rate_hz": 20.0, "stream_max_clients": 3, "stream_queue_frames": 5},
     "log_level": "debug", "summary_interval_s": 5.0})");
   EXPECT_EQ(to_json(daemon_config_from_json(every)), every);
 }
@@ -80,6 +80,10 @@ TEST(DaemonConfig, BadValuesAreRefusedNamingTheField) {
             "daemon config: fallback: expected \"hold_stand\" or \"torque_off\", got \"sit\"");
   EXPECT_NE(refusal(R"({"log_level": "loud"})").find("daemon config: log_level:"), std::string::npos);
   EXPECT_EQ(refusal(R"({"recovery": {"threads": "two"}})"), "daemon config: recovery.threads: expected an integer, got \"two\"");
+  EXPECT_EQ(refusal(R"({"api": {"stream_rate_hz": 500}})"),
+            "daemon config: api.stream_rate_hz: expected a number in 1..125, got 500");
+  EXPECT_NE(refusal(R"({"api": {"stream_queue_frames": 0}})").find("daemon config: api.stream_queue_frames:"),
+            std::string::npos);
 }
 
 // fuzz/daemon_config_fuzz.cpp's input (build-fuzz/crashes/daemon_config-crash-c2d1969f…):

@@ -215,6 +215,7 @@ TEST_F(Dashboard, InjectingAFaultShowsItsDiagnosis) {
   EXPECT_NE(r["injected_listed"].get<std::string>().find("knee_l:locked"), std::string::npos) << r.dump(1);
   EXPECT_NE(r["diagnosis"].get<std::string>().find("diagnosed knee_l:locked"), std::string::npos) << r.dump(1);
   EXPECT_TRUE(r["evidence"].get<bool>()) << r.dump(1);
+  std::cout << "[dashboard] the diagnosis on the timeline " << r["diagnosis_after_s"] << " s after the injection\n";
   EXPECT_EQ(r["console_errors"], json::array()) << r.dump(1);
   // and the daemon agrees: an injected and a detected knee_l
   const json faults = get(port, "/api/faults").as_json();
@@ -256,6 +257,7 @@ TEST_F(Dashboard, RecoversAfterTheDaemonRestarts) {
   const json r = parse_result(check.out(), check.err(), why);
   ASSERT_FALSE(r.is_null()) << why;
   EXPECT_LT(r["reconnected_after_s"].get<double>(), 30.0) << r.dump(1);
+  std::cout << "[dashboard] live again " << r["reconnected_after_s"] << " s after the link was lost\n";
   // (console errors are expected here: the browser reports the refused connections)
 }
 
