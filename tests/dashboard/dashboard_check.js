@@ -8,7 +8,7 @@
 //
 // CHECK:
 //   load                      the page loads, goes live, draws
-//   canvas                    pixels of the 3D view, twice, a second apart
+//   canvas                    pixels of the 3D view, twice, two seconds apart
 //   fitness RUN_ID            the fitness plot of run RUN_ID: its points
 //   inject TOKEN JOINT        the page's control injects JOINT:locked (TOKEN into the
 //                             dialog); waits for the timeline's diagnosis of JOINT
@@ -103,9 +103,11 @@ function sampleCanvas() {
     result.title = await page.title();
   } else if (check === "canvas") {
     const first = await page.evaluate(sampleCanvas);
+    const t0 = Date.now();
     const state0 = await page.evaluate(() => document.getElementById("odometry").textContent);
-    await new Promise((r) => setTimeout(r, 1000));
+    await new Promise((r) => setTimeout(r, 2000));
     const second = await page.evaluate(sampleCanvas);
+    result.seconds = (Date.now() - t0) / 1000;
     result.first = first;
     result.second = second;
     result.odometry_before = state0;

@@ -19,13 +19,19 @@ using namespace api_test;
 
 constexpr const char* kChromium = "/usr/bin/chromium";
 
-// Headless chromium with its DevTools on a free loopback port, as a guarded child.
+// Headless chromium with its DevTools on a free loopback port, as a guarded child. WebGL
+// in SwiftShader; the page composited on the CPU (--disable-gpu-compositing): composited
+// through SwiftShader as well, a 1280 x 1000 page showed 5 to 8 pictures a second of the
+// robot on the shared machine, on the CPU 29 (one per frame of the stream) at load
+// average 5.6 and 11 to 17 at load average 6.5 to 8.6.
 class Chromium {
  public:
   explicit Chromium(const fs::path& dir)
       : log_(dir / "chromium.log"),
         child_(test_support::Spawn{{kChromium, "--headless=new", "--no-sandbox", "--enable-unsafe-swiftshader",
-                                    "--use-angle=swiftshader", "--remote-debugging-address=127.0.0.1",
+                                    "--use-angle=swiftshader", "--disable-gpu-compositing",
+                                    "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
+                                    "--disable-backgrounding-occluded-windows", "--remote-debugging-address=127.0.0.1",
                                     "--remote-debugging-port=0", "--user-data-dir=" + (dir / "chromium").string(),
                                     "--no-first-run", "--no-default-browser-check", "--disable-extensions",
                                     "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -156,11 +162,14 @@ TEST_F(Dashboard, CanvasShowsTheRobotWalking) {
   // the robot, floor grid, path and target: not a blank canvas
   EXPECT_GT(a["differing"].get<double>(), pixels * 0.01) << r.dump(1);
   EXPECT_GT(b["differing"].get<double>(), pixels * 0.01) << r.dump(1);
-  // a second later the picture has changed (the robot moved): it was drawn again (in
-  // SwiftShader on two busy cores, 5 to 20 times a second)
+  // two seconds later the picture has changed (the robot moved); it is drawn at most once
+  // per frame of the stream (30 a second): in SwiftShader on the shared 2-core machine 11
+  // to 29 times a second, depending on the load (Chromium above); at least 8 here, so a
+  // view that stopped drawing, or drew once, fails
   EXPECT_NE(a["sum"], b["sum"]) << r.dump(1);
-  EXPECT_GT(b["rendered"].get<int>(), a["rendered"].get<int>()) << r.dump(1);
-  std::cout << "[dashboard] pictures drawn in a second: " << b["rendered"].get<int>() - a["rendered"].get<int>() << "\n";
+  const double per_second = (b["rendered"].get<double>() - a["rendered"].get<double>()) / r["seconds"].get<double>();
+  EXPECT_GE(per_second, 8.0) << r.dump(1);
+  std::cout << "[dashboard] pictures drawn per second: " << per_second << "\n";
   EXPECT_NE(r["odometry_before"], r["odometry_after"]) << r.dump(1);
   EXPECT_EQ(r["console_errors"], json::array()) << r.dump(1);
 }
