@@ -37,13 +37,16 @@ class ApiFacade final : public web::DaemonFacade {
   nlohmann::json runs(int limit) override;
   nlohmann::json run_stats(std::int64_t run_id) override;
   web::MetricsSnapshot metrics() override;
+  nlohmann::json model() override;
+  nlohmann::json deployments(int limit) override;
+  nlohmann::json live() override;
 
   // A backend on a servo bus (the Dynamixel one): its stats in status() ("bus") and
   // metrics(). Must outlive the facade; call before the API serves.
   void set_bus(const hal::BusMonitor* bus) noexcept { bus_ = bus; }
-
-  // The odometry whose estimate the status and the metrics show (null: none); it must
-  // outlive the facade. Set before the API serves.
+  // The odometry whose estimate the status, the metrics and the push channel's frames
+  // (live(): where the dashboard draws the torso) show (null: none); it must outlive the
+  // facade. Set before the API serves.
   void set_odometry(const Odometry* odometry) noexcept { odometry_ = odometry; }
 
  private:
@@ -57,6 +60,7 @@ class ApiFacade final : public web::DaemonFacade {
   ControlLoop& loop_;
   hal::FaultInjector* injector_;  // null: no injection
   const hal::BusMonitor* bus_ = nullptr;
+  nlohmann::json model_json_;  // model(), built once
   storage::Archive& archive_;
   const Odometry* odometry_ = nullptr;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
