@@ -18,6 +18,7 @@
 #include "daemon/detector.hpp"
 #include "daemon/odometry.hpp"
 #include "daemon/reload.hpp"
+#include "daemon/repertoire_file.hpp"
 #include "daemon/service_notify.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/dynamixel/dynamixel_hal.hpp"
@@ -33,6 +34,31 @@ namespace regait::cli {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// The repertoire file (recovery.repertoire_file, else the model's shipped one beside the
+// model file: models/repertoire/<model>.json) into the archive, before the supervisor
+// loads its repertoire from it. A file that cannot be used is logged and skipped: the
+// daemon runs without it, the archive untouched (the import is one transaction).
+void import_repertoire(const daemon::DaemonConfig& config, const models::RobotModel& model,
+                       const sim::EvaluationConfig& evaluation, storage::Archive& archive) {
+  if (!config.recovery.repertoire) return;
+  std::string file = config.recovery.repertoire_file;
+  if (file.empty()) {
+    const std::filesystem::path model_file = config.model_path.empty() ? default_model_path() : config.model_path;
+    const std::filesystem::path shipped = model_file.parent_path() / "repertoire" / (model.name + ".json");
+    if (!std::filesystem::exists(shipped)) return;
+    file = shipped.string();
+  }
+  try {
+    const daemon::RepertoireImport r = daemon::import_repertoire_file(archive, model, file, evaluation);
+    log::info("repertoire.imported", {{"file", file}, {"conditions", std::to_string(r.conditions)},
+                                      {"entries", std::to_string(r.entries)},
+                                      {"genomes_added", std::to_string(r.genomes_added)},
+                                      {"reevaluated", r.reevaluated ? "true" : "false"}});
+  } catch (const std::exception& e) {
+    log::warn("repertoire.refused", {{"file", file}, {"what", e.what()}});
+  }
+}
 
 std::string self_path() {
   std::error_code ec;
@@ -138,6 +164,7 @@ int cmd_daemon(int argc, char** argv) {
 
   std::optional<evolution::Genome> start_genome;
   if (!config.genome_path.empty()) start_genome = evolution::load_genome_file(config.genome_path);
+  import_repertoire(config, *model, evaluation, archive);
 
   // ---- the HAL backend: the simulated twin, or Dynamixel servos on a serial bus ----
   // With the bus there is no SimHal: fault injection is refused (inject into the bus

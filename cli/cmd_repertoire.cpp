@@ -276,7 +276,7 @@ std::optional<Evaluated> evaluated_on(const storage::Archive& archive, std::int6
   if (ranked.empty()) return std::nullopt;
   Evaluated e;
   for (const auto& r : ranked) {
-    e.candidates.push_back({r.genome.hash, daemon::outcome_of(r.evaluation.numbers)});
+    e.candidates.push_back({r.genome.hash, daemon::to_outcome(r.evaluation.numbers)});
     e.texts.push_back(r.genome.text);
   }
   e.best = daemon::best_on_damaged_body(e.candidates);
@@ -446,7 +446,7 @@ int repertoire_build(int argc, char** argv) {
     std::vector<storage::ConditionEvaluation> rows;
     for (std::size_t i = 0; i < conditions.size(); ++i) {
       rows.push_back({model_hash, model->name, conditions[i], reference_hash, sim::sim_version(),
-                      daemon::numbers_of(reference_outcomes[i])});
+                      daemon::to_numbers(reference_outcomes[i])});
     }
     const storage::GenomeRecord reference_record = record_of(reference);
     archive.write_condition_evaluations(std::span(&reference_record, 1), rows);
@@ -578,7 +578,7 @@ int repertoire_build(int argc, char** argv) {
       const evolution::Outcome o = known ? *known : evaluator.evaluate(genome);
       genomes.push_back(record_of(genome));
       rows.push_back({model_hash, model->name, condition, genomes.back().hash, sim::sim_version(),
-                      daemon::numbers_of(o)});
+                      daemon::to_numbers(o)});
       return o;
     };
     evaluate(reference, &reference_outcomes[i]);
@@ -709,7 +709,7 @@ int repertoire_export(int argc, char** argv) {
   std::vector<std::string> references;
   for (const auto& path : reference_paths(args)) references.push_back(evolution::content_hash(evolution::load_genome_file(path)));
   const storage::Archive archive = open_read_only(args);
-  const daemon::Repertoire repertoire = daemon::collect_repertoire(archive, *model, references);
+  const daemon::RepertoireFile repertoire = daemon::collect_repertoire(archive, *model, references);
   if (repertoire.entries.empty()) {
     throw std::runtime_error("archive '" + archive.path() + "': no condition of model '" + model->name +
                              "' has an evaluation of the reference walker; run 'regait repertoire build' first");

@@ -2,6 +2,7 @@
 
 #include <iostream>
 
+#include "daemon/repertoire.hpp"
 #include "sim/sim_version.hpp"
 
 namespace regait::cli {
@@ -33,11 +34,6 @@ storage::Archive open_for_writing(const RecordedRun& run) {
   storage::Archive::Options options;
   options.create_directories = run.create_directories;
   return storage::Archive(run.archive_path, options);
-}
-
-storage::EvaluationNumbers numbers_of(const evolution::Outcome& o) {
-  return {o.fitness,  o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks,
-          o.fell,     o.steps,      o.slip_m,    o.energy_j,    o.diverged};
 }
 
 }  // namespace
@@ -82,7 +78,7 @@ void RunRecorder::queue_evaluation(const evolution::Genome& genome,
                                    const std::optional<evolution::Parents>& parents,
                                    const evolution::Outcome& outcome) {
   writer_->add_evaluation(record_of(genome, parents), body_condition_, sim::sim_version(),
-                          numbers_of(outcome));
+                          daemon::to_numbers(outcome));
 }
 
 void RunRecorder::record_best(const evolution::Champion& champion) {

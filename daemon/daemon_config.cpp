@@ -247,7 +247,7 @@ DaemonConfig daemon_config_from_json(const json& d) {
     const json& r = d["recovery"];
     only_keys(r, "recovery", {"budget_minutes", "margin", "threads", "population", "seed", "max_restarts",
                               "restart_backoff_s", "hang_timeout_s", "work_dir", "nice", "repertoire",
-                              "repertoire_max_param_distance", "seed_variants"});
+                              "repertoire_max_param_distance", "seed_variants", "repertoire_file"});
     RecoveryConfig& rc = c.recovery;
     rc.budget_minutes = number(r, "budget_minutes", "recovery.budget_minutes", rc.budget_minutes, 0.001, 1e6);
     rc.margin = number(r, "margin", "recovery.margin", rc.margin, 0, 1e6);
@@ -265,6 +265,7 @@ DaemonConfig daemon_config_from_json(const json& d) {
                                               "recovery.repertoire_max_param_distance",
                                               rc.repertoire_max_param_distance, 0, 100);
     rc.seed_variants = number(r, "seed_variants", "recovery.seed_variants", rc.seed_variants, 0, 1);
+    rc.repertoire_file = text(r, "repertoire_file", "recovery.repertoire_file", rc.repertoire_file);
   }
   if (d.contains("detector")) c.detector = detector_from_json(d["detector"], c.detector);
   if (d.contains("api")) c.api = api_config_from_json(d["api"]);
@@ -315,7 +316,7 @@ json to_json(const DaemonConfig& c) {
             {"nice", c.recovery.child_nice}, {"work_dir", c.recovery.work_dir},
             {"repertoire", c.recovery.repertoire},
             {"repertoire_max_param_distance", c.recovery.repertoire_max_param_distance},
-            {"seed_variants", c.recovery.seed_variants}}},
+            {"seed_variants", c.recovery.seed_variants}, {"repertoire_file", c.recovery.repertoire_file}}},
           {"detector", detector_to_json(c.detector)},
           {"api",
            {{"enabled", c.api.enabled}, {"bind_address", c.api.bind_address}, {"port", c.api.port},

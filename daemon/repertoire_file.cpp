@@ -37,8 +37,8 @@ std::string prefix(const std::string& path) { return "repertoire '" + path + "':
 
 int role_rank(RepertoireRole role) { return role == RepertoireRole::best ? 0 : 1; }
 
-void sort_entries(std::vector<RepertoireEntry>& entries) {
-  std::sort(entries.begin(), entries.end(), [](const RepertoireEntry& a, const RepertoireEntry& b) {
+void sort_entries(std::vector<RepertoireFileEntry>& entries) {
+  std::sort(entries.begin(), entries.end(), [](const RepertoireFileEntry& a, const RepertoireFileEntry& b) {
     if (a.condition != b.condition) return a.condition < b.condition;
     if (a.role != b.role) return role_rank(a.role) < role_rank(b.role);
     return a.genome_hash < b.genome_hash;
@@ -146,19 +146,9 @@ std::size_t best_on_damaged_body(std::span<const Candidate> candidates) {
   return best;
 }
 
-evolution::Outcome outcome_of(const storage::EvaluationNumbers& n) {
-  return {n.fitness, n.distance_m, n.lateral_m, n.heading_deg, n.survived_ticks,
-          n.fell,    n.steps,      n.slip_m,    n.energy_j,    n.diverged};
-}
-
-storage::EvaluationNumbers numbers_of(const evolution::Outcome& o) {
-  return {o.fitness, o.distance_m, o.lateral_m, o.heading_deg, o.survived_ticks,
-          o.fell,    o.steps,      o.slip_m,    o.energy_j,    o.diverged};
-}
-
-Repertoire collect_repertoire(const storage::Archive& archive, const models::RobotModel& model,
+RepertoireFile collect_repertoire(const storage::Archive& archive, const models::RobotModel& model,
                               std::span<const std::string> reference_hashes) {
-  Repertoire r;
+  RepertoireFile r;
   r.model = model.name;
   r.model_hash = intact_model_hash(model);
   r.sim_version = sim::sim_version();
@@ -169,13 +159,13 @@ Repertoire collect_repertoire(const storage::Archive& archive, const models::Rob
     std::vector<Candidate> candidates;
     std::vector<std::size_t> reference_rows;
     for (std::size_t i = 0; i < ranked.size(); ++i) {
-      candidates.push_back({ranked[i].genome.hash, outcome_of(ranked[i].evaluation.numbers)});
+      candidates.push_back({ranked[i].genome.hash, to_outcome(ranked[i].evaluation.numbers)});
       if (references.count(ranked[i].genome.hash)) reference_rows.push_back(i);
     }
     if (reference_rows.empty()) continue;  // not a repertoire condition: the reference never ran on it
     const std::size_t best = best_on_damaged_body(candidates);
     const auto entry = [&](std::size_t i, RepertoireRole role) {
-      return RepertoireEntry{near.condition.faults, ranked[i].genome.hash, ranked[i].genome.text,
+      return RepertoireFileEntry{near.condition.faults, ranked[i].genome.hash, ranked[i].genome.text,
                              candidates[i].outcome, role};
     };
     r.entries.push_back(entry(best, RepertoireRole::best));
@@ -185,7 +175,7 @@ Repertoire collect_repertoire(const storage::Archive& archive, const models::Rob
   return r;
 }
 
-std::string to_json_text(const Repertoire& r) {
+std::string to_json_text(const RepertoireFile& r) {
   ordered entries = ordered::array();
   for (const auto& e : r.entries) {
     entries.push_back(ordered{{"condition", e.condition},
@@ -204,7 +194,7 @@ std::string to_json_text(const Repertoire& r) {
   return document.dump(2) + "\n";
 }
 
-void write_repertoire_file(const Repertoire& repertoire, const std::string& path) {
+void write_repertoire_file(const RepertoireFile& repertoire, const std::string& path) {
   const std::string text = to_json_text(repertoire);
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
@@ -233,7 +223,7 @@ void write_repertoire_file(const Repertoire& repertoire, const std::string& path
   }
 }
 
-Repertoire read_repertoire_file(const std::string& path) {
+RepertoireFile read_repertoire_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "cannot open it: " + std::string(std::strerror(errno)));
   std::stringstream buffer;
@@ -252,7 +242,7 @@ Repertoire read_repertoire_file(const std::string& path) {
   if (!version.is_number_integer() || version.get<long long>() != kRepertoireVersion)
     fail(path, "version " + version.dump() + " is not supported (this regait reads version " +
                    std::to_string(kRepertoireVersion) + ")");
-  Repertoire r;
+  RepertoireFile r;
   r.model = text_field(path, document, "", "model");
   r.model_hash = text_field(path, document, "", "model_hash");
   r.sim_version = text_field(path, document, "", "sim_version");
@@ -265,7 +255,7 @@ Repertoire read_repertoire_file(const std::string& path) {
     const json& e = entries[i];
     const std::string where = "entries[" + std::to_string(i) + "]";
     if (!e.is_object()) fail(path, where + ": expected an object");
-    RepertoireEntry entry;
+    RepertoireFileEntry entry;
     entry.condition = text_field(path, e, where + ".", "condition");
     try {
       const std::string canonical = models::FaultSet::parse(entry.condition).to_string();
@@ -304,7 +294,7 @@ Repertoire read_repertoire_file(const std::string& path) {
 
 RepertoireImport import_repertoire_file(storage::Archive& archive, const models::RobotModel& model,
                                         const std::string& path, const sim::EvaluationConfig& config) {
-  const Repertoire r = read_repertoire_file(path);
+  const RepertoireFile r = read_repertoire_file(path);
   const std::string model_hash = intact_model_hash(model);
   if (r.model_hash != model_hash) {
     fail(path, "made for model '" + r.model + "' with content hash " + r.model_hash + ", but model '" +
@@ -322,7 +312,7 @@ RepertoireImport import_repertoire_file(storage::Archive& archive, const models:
   result.reevaluated = r.sim_version != sim::sim_version();
 
   // Every (genome, condition) once; conditions must fit the model.
-  std::map<std::string, const RepertoireEntry*> genomes;           // hash -> an entry with its text
+  std::map<std::string, const RepertoireFileEntry*> genomes;           // hash -> an entry with its text
   std::map<std::pair<std::string, std::string>, evolution::Outcome> outcomes;  // (condition, hash)
   std::set<std::string> conditions;
   for (const auto& e : r.entries) {
@@ -369,7 +359,7 @@ RepertoireImport import_repertoire_file(storage::Archive& archive, const models:
   }
   std::vector<storage::ConditionEvaluation> rows;
   for (const auto& [key, outcome] : outcomes) {
-    rows.push_back({model_hash, model.name, key.first, key.second, sim::sim_version(), numbers_of(outcome)});
+    rows.push_back({model_hash, model.name, key.first, key.second, sim::sim_version(), to_numbers(outcome)});
   }
   try {
     const storage::ImportSummary written = archive.write_condition_evaluations(records, rows);

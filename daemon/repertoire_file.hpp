@@ -20,6 +20,7 @@
 #include "evolution/evaluator.hpp"
 #include "models/robot_model.hpp"
 #include "sim/evaluation.hpp"
+#include "daemon/repertoire.hpp"
 #include "storage/archive.hpp"
 
 namespace regait::daemon {
@@ -37,7 +38,7 @@ class RepertoireError : public std::runtime_error {
 enum class RepertoireRole { best, reference };
 const char* to_string(RepertoireRole role) noexcept;
 
-struct RepertoireEntry {
+struct RepertoireFileEntry {
   std::string condition;       // canonical FaultSet string ("" = intact)
   std::string genome_hash;     // evolution::content_hash of the genome
   std::string genome_text;     // evolution::to_text form
@@ -45,12 +46,12 @@ struct RepertoireEntry {
   RepertoireRole role = RepertoireRole::best;
 };
 
-struct Repertoire {
+struct RepertoireFile {
   std::string model;       // the model's name
   std::string model_hash;  // models::content_hash of the model without faults
   std::string sim_version;
   nlohmann::json evaluation;             // sim::to_json(EvaluationConfig)
-  std::vector<RepertoireEntry> entries;  // sorted: condition, role (best first), genome hash
+  std::vector<RepertoireFileEntry> entries;  // sorted: condition, role (best first), genome hash
 };
 
 // The evaluation a repertoire's outcomes come from: the default run preset's (the
@@ -69,25 +70,24 @@ struct Candidate {
 // hash, so the choice is deterministic. Requires a non-empty span.
 std::size_t best_on_damaged_body(std::span<const Candidate> candidates);
 
-evolution::Outcome outcome_of(const storage::EvaluationNumbers& numbers);
-storage::EvaluationNumbers numbers_of(const evolution::Outcome& outcome);
+// evolution::Outcome <-> the archive's numbers: to_outcome / to_numbers (daemon/repertoire.hpp).
 
 // From the archive: every body condition of `model` on which one of `reference_hashes`
 // has an evaluation under this build's simulator version, with the best genome evaluated
 // on it (role best) and each reference's evaluation (role reference).
-Repertoire collect_repertoire(const storage::Archive& archive, const models::RobotModel& model,
+RepertoireFile collect_repertoire(const storage::Archive& archive, const models::RobotModel& model,
                               std::span<const std::string> reference_hashes);
 
 // The file's text: deterministic (entries sorted, keys in a fixed order, numbers that
 // read back bit for bit), ending in a newline.
-std::string to_json_text(const Repertoire& repertoire);
+std::string to_json_text(const RepertoireFile& repertoire);
 // Writes atomically: a temporary file in the same directory, fsync, rename.
-void write_repertoire_file(const Repertoire& repertoire, const std::string& path);
+void write_repertoire_file(const RepertoireFile& repertoire, const std::string& path);
 
 // Reads and checks a file: format and version, every field's type, each condition a
 // canonical FaultSet string, each genome's text against its content hash. Throws
 // RepertoireError. The model, simulator and evaluation are checked by the import.
-Repertoire read_repertoire_file(const std::string& path);
+RepertoireFile read_repertoire_file(const std::string& path);
 
 struct RepertoireImport {
   int entries = 0;

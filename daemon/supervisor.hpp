@@ -62,6 +62,9 @@ struct RecoveryConfig {
   // condition is deployed at once if it serves that body better than the running one.
   bool repertoire = true;
   double repertoire_max_param_distance = 0.15;
+  // A repertoire file (docs/repertoire.md) imported into the archive at start; "" = the
+  // model's shipped one (models/repertoire/<model>.json beside the model file), if any.
+  std::string repertoire_file;
   // The child's warm start (evolution.seed_variants): share of its initial population made
   // of variants of the seeds (the running genome, the nearest conditions' best).
   double seed_variants = 0.0;

@@ -48,7 +48,7 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
     "hal": {"backend": "sim", "model": "m.json", "reset_after_fall_s": 3.0},
     "archive": "a.db", "genome": "g.genome", "evaluation": "paper",
     "recovery": {"budget_minutes": 2.0, "margin": 0.1, "threads": 2, "population": 64, "seed": 9,
-                 "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "repertoire": false, "repertoire_max_param_distance": 0.3, "seed_variants": 0.25, "nice": 10},
+                 "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "repertoire": false, "repertoire_max_param_distance": 0.3, "seed_variants": 0.25, "repertoire_file": "r.json", "nice": 10},
     "detector": {"window_ticks": 100, "confirm_evaluations": 4, "clear_evaluations": 30,
                  "tracking_error_units": 5.0, "frozen_ticks": 70, "noise_factor": 6.0,
                  "detect_offset": false, "tilt_window_ticks": 500, "tilt_min_stance_ticks": 60,

@@ -66,7 +66,7 @@ class RepertoireFileArchive : public ::testing::Test {
     const std::vector<storage::GenomeRecord> genomes = {record(reference), record(walker), record(faller)};
     const auto row = [&](const std::string& c, const evolution::Genome& g, const evolution::Outcome& o) {
       return storage::ConditionEvaluation{model_hash, "elvina", c, evolution::content_hash(g), sim::sim_version(),
-                                          numbers_of(o)};
+                                          to_numbers(o)};
     };
     const std::vector<storage::ConditionEvaluation> rows = {
         row("knee_l:limp", reference, outcome(-0.1, true, -1.0)),
@@ -84,7 +84,7 @@ TEST_F(RepertoireFileArchive, CollectsTheBestAndTheReferencePerConditionAndImpor
   const std::string ref = evolution::content_hash(reference);
   storage::Archive source((dir / "source.db").string());
   fill(source, reference);
-  const Repertoire r = collect_repertoire(source, *model, std::span(&ref, 1));
+  const RepertoireFile r = collect_repertoire(source, *model, std::span(&ref, 1));
   ASSERT_EQ(r.entries.size(), 4u);
   EXPECT_EQ(r.entries[0].condition, "hip_roll_l:weak@0.3");
   EXPECT_EQ(r.entries[0].role, RepertoireRole::best);
@@ -149,7 +149,7 @@ TEST_F(RepertoireFileArchive, AConditionThatDoesNotFitTheModelIsRefusedAndNothin
   const std::string ref = evolution::content_hash(reference);
   storage::Archive source((dir / "source.db").string());
   fill(source, reference);
-  Repertoire r = collect_repertoire(source, *model, std::span(&ref, 1));
+  RepertoireFile r = collect_repertoire(source, *model, std::span(&ref, 1));
   r.entries.back().condition = "knee_x:limp";
   const std::string file = (dir / "bad.json").string();
   write_repertoire_file(r, file);
