@@ -23,6 +23,8 @@ namespace {
 // A gait judged for offsets and drifts walks at least this far in an evaluation on the
 // body as diagnosed, without falling.
 constexpr double kTiltGaitMinDistanceM = 0.2;
+// s of robot time after a record begins in which a fall is the previous gait's.
+constexpr double kRecordSettleS = 3.0;
 }  // namespace
 
 namespace {
@@ -159,6 +161,12 @@ void Supervisor::judge_tilt_for(const std::string& hash, const evolution::Outcom
 // A record begins with the robot upright: a genome swapped in while the robot lies on the
 // floor starts from the stand pose once it is up, and what the odometry saw meanwhile is
 // the fall's, not the gait's. update_record() takes it then.
+void Supervisor::begin_record() {
+  record_waits_for_running_ = false;
+  fall_excused_ = false;
+  start_record();
+}
+
 void Supervisor::start_record() {
   const LoopStatus s = loop_.status();
   record_waits_for_running_ = s.mode == LoopMode::fallen;
@@ -169,8 +177,20 @@ void Supervisor::start_record() {
   if (odometry_) record_mark_ = odometry_->mark();
 }
 
+// A fall in the first seconds of a record is the state the robot was in when it began
+// (a walker already tipping over on the new fault when its successor was swapped in),
+// not the new gait's: the record starts again once the robot is up.
 void Supervisor::update_record() {
-  if (record_waits_for_running_ && loop_.status().mode == LoopMode::running) start_record();
+  const LoopStatus s = loop_.status();
+  if (record_waits_for_running_) {
+    if (s.mode == LoopMode::running) start_record();
+    return;
+  }
+  const double since_s = static_cast<double>(s.ticks - std::min(s.ticks, record_ticks_)) / loop_.config().rate_hz;
+  if (!fall_excused_ && s.falls > record_falls_ && since_s < kRecordSettleS) {
+    fall_excused_ = true;  // once per record: a gait that falls again at once has fallen
+    record_waits_for_running_ = true;
+  }
 }
 
 RobotRecord Supervisor::running_record() const {
@@ -209,7 +229,7 @@ void Supervisor::deploy(std::shared_ptr<const DeployedController> controller, co
   const auto until = Clock::now() + std::min(std::chrono::duration<double>(0.2), 2 * tick);
   while (loop_.swaps() == swaps && Clock::now() < until) std::this_thread::sleep_for(std::chrono::microseconds(200));
   const std::uint64_t first_frame = loop_.swaps() != swaps ? loop_.swap_frame() : 0;  // 0: not yet
-  start_record();
+  begin_record();
   running_ = controller->genome;
   running_outcome_ = outcome;
   log::info("deployment", {{"genome", short_hash(hash)}, {"condition", condition_.to_string()},
@@ -655,7 +675,7 @@ void Supervisor::end_recovery(storage::RunStatus status) {
 void Supervisor::on_condition_changed(const models::FaultSet& condition, const std::function<void()>& after_reaction) {
   // The running genome's record on the robot is of the true body, whatever the diagnosis
   // says: it starts again with the first diagnosis of a fault, not with each refinement.
-  if (condition_.empty()) start_record();
+  if (condition_.empty()) begin_record();
   condition_ = condition;
   trial_.reset();
   rejected_.clear();

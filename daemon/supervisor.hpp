@@ -155,7 +155,8 @@ class Supervisor {
               const std::string& reason);
   void deploy_from_repertoire(const models::FaultSet& condition);
   void remember_running();
-  void start_record();
+  void begin_record();   // a new record (a deployment, a first diagnosis)
+  void start_record();   // takes the loop's counts now, or once a fallen robot is up
   void update_record();
   void check_trial();
   RobotRecord running_record() const;
@@ -192,6 +193,7 @@ class Supervisor {
   double record_forward_m_ = 0;
   OdometryMark record_mark_;
   bool record_waits_for_running_ = false;  // started while fallen: begins when the robot runs again
+  bool fall_excused_ = false;              // this record's first-seconds fall was put down to the one before
   // A recovery swap on trial on the robot: what it replaced, to go back to.
   struct Trial {
     evolution::Genome replaced;
