@@ -785,7 +785,9 @@ void Supervisor::check_trial() {
   m.predicted_m = trial_->predicted_m;
   const RobotRecord& before = trial_->replaced_record;
   m.previous_known = before.robot_s >= policy.trial_s;
-  m.previous_fell = before.falls > 0;
+  // the replaced genome's falls on the robot; where it ran too briefly to be measured, its
+  // prediction (a walker the fault fells is not a genome that stays up)
+  m.previous_fell = before.falls > 0 || (!m.previous_known && trial_->replaced_outcome.fell);
   if (m.previous_known)
     m.previous_rate_m_s = before.measured_m ? *before.measured_m / before.robot_s
                                             : trial_->replaced_outcome.distance_m / policy.evaluation_s;
