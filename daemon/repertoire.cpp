@@ -32,7 +32,7 @@ bool Repertoire::add(const std::string& condition, std::shared_ptr<const Deploye
 bool Repertoire::add(const std::string& condition, std::shared_ptr<const DeployedController> controller,
                      const evolution::Outcome& outcome, const evolution::Genome* genome) {
   const std::string hash = controller ? controller->hash : evolution::content_hash(*genome);
-  known_[{hash, condition}] = outcome;
+  known_.put(hash + "|" + condition, outcome);
   if (condition.empty()) return false;
   auto it = std::find_if(entries_.begin(), entries_.end(), [&](const RepertoireEntry& e) { return e.condition == condition; });
   if (it != entries_.end()) {
@@ -73,9 +73,7 @@ std::optional<RepertoireMatch> Repertoire::nearest(const models::FaultSet& diagn
 }
 
 std::optional<evolution::Outcome> Repertoire::known(const std::string& genome_hash, const std::string& condition) const {
-  const auto it = known_.find({genome_hash, condition});
-  if (it == known_.end()) return std::nullopt;
-  return it->second;
+  return known_.find(genome_hash + "|" + condition);
 }
 
 void Repertoire::load(const storage::Archive& archive, const std::string& model_hash, const std::string& sim_version) {
@@ -98,7 +96,7 @@ void Repertoire::remember(const storage::Archive& archive, const std::string& ge
                           const std::string& sim_version) {
   for (const storage::StoredEvaluation& e : archive.evaluations(genome_hash)) {
     if (e.sim_version != sim_version) continue;
-    known_[{genome_hash, e.body_condition.faults}] = to_outcome(e.numbers);
+    known_.put(genome_hash + "|" + e.body_condition.faults, to_outcome(e.numbers));
   }
 }
 

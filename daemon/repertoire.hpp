@@ -10,13 +10,13 @@
 // recovery adds what it finds. One thread (the supervisor's).
 #pragma once
 
-#include <map>
 #include <memory>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "daemon/bounded_cache.hpp"
 #include "daemon/control_tick.hpp"
 #include "daemon/recovery_policy.hpp"
 #include "evolution/evaluator.hpp"
@@ -53,6 +53,8 @@ struct RepertoireConfig {
 
 class Repertoire {
  public:
+  static constexpr std::size_t kKnownCapacity = 16384;  // outcomes of (genome, condition) remembered
+
   Repertoire(sim::EvaluationConfig evaluation, evolution::JointLayout layout, RepertoireConfig config = {});
 
   // The outcome of `genome` on `condition` (canonical; "" intact is only remembered, never
@@ -93,7 +95,9 @@ class Repertoire {
   RepertoireConfig config_;
   RecoveryPolicyConfig policy_;
   std::vector<RepertoireEntry> entries_;
-  std::map<std::pair<std::string, std::string>, evolution::Outcome> known_;  // (hash, condition)
+  // hash + "|" + condition -> outcome; bounded (a daemon that runs for months evaluates
+  // without end), least recently used out
+  mutable BoundedCache<evolution::Outcome> known_{kKnownCapacity};
 };
 
 }  // namespace regait::daemon
