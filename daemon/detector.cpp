@@ -668,7 +668,7 @@ void Detector::push(const DetectorEvent& event) noexcept {
   }
   ring_[head % kRing] = event;
   ring_head_.store(head + 1, std::memory_order_release);
-  if (Wakeup* w = wakeup_.load(std::memory_order_relaxed)) w->notify();
+  wakeup_.notify();
 }
 
 std::vector<DetectorEvent> Detector::take_events() {

@@ -157,9 +157,12 @@ class Detector final : public FrameObserver {
   void judge_tilt(bool judged) noexcept { tilt_judged_.store(judged, std::memory_order_relaxed); }
   // The consumer's side: events since the last call, oldest first.
   std::vector<DetectorEvent> take_events();
-  // Any thread: woken (notify()) on the tick of every new event, so the consumer need not
-  // poll (not owned; it must outlive the detector's use; null: none).
-  void set_wakeup(Wakeup* wakeup) noexcept { wakeup_.store(wakeup, std::memory_order_relaxed); }
+  // The consumer's wake-up: an eventfd the tick writes with every new event, so the
+  // consumer need not poll. Readable while events wait; wait_for_events() and
+  // consume_wakeup() read it, wakeup_fd() is for a poll() beside other descriptors.
+  int wakeup_fd() const noexcept { return wakeup_.fd(); }
+  bool wait_for_events(int timeout_ms) noexcept { return wakeup_.wait(timeout_ms); }
+  void consume_wakeup() noexcept { wakeup_.consume(); }
   // The fault a detector event names, with its estimated parameters.
   models::Fault fault_of(const DetectorEvent& event) const;
   // Its evidence as JSON text (for fault_events.evidence_json).
@@ -297,7 +300,7 @@ class Detector final : public FrameObserver {
   std::atomic<std::size_t> ring_head_{0};
   std::atomic<std::size_t> ring_tail_{0};
   std::atomic<std::uint64_t> dropped_{0};
-  std::atomic<Wakeup*> wakeup_{nullptr};
+  Wakeup wakeup_;
   std::atomic<std::uint64_t> judgements_{0};
   std::atomic<bool> forget_requested_{false};
   std::array<std::atomic<double>, hal::kMaxFeet * 2> expected_tilt_{};  // foot * 2 + axis (0 roll)

@@ -65,13 +65,9 @@ Supervisor::Supervisor(std::shared_ptr<const models::RobotModel> model, storage:
       config_(std::move(config)),
       repertoire_(evaluation_, sim::joint_layout(*model_), RepertoireConfig{config_.repertoire_max_param_distance}) {
   std::filesystem::create_directories(config_.work_dir);
-  detector_.set_wakeup(&wakeup_);
 }
 
-Supervisor::~Supervisor() {
-  stop();
-  detector_.set_wakeup(nullptr);
-}
+Supervisor::~Supervisor() { stop(); }
 
 std::int64_t Supervisor::condition_id(const models::FaultSet& faults) {
   return archive_.ensure_body_condition(model_hash_, model_->name, faults.to_string());
@@ -864,12 +860,12 @@ void Supervisor::take_child_report(const EvolutionChild::Report& report) {
 
 void Supervisor::poll_child() {
   if (!child_) {
-    wakeup_.wait(50);  // a diagnosis wakes the supervisor at once
+    detector_.wait_for_events(50);  // a diagnosis wakes the supervisor at once
     return;
   }
   EvolutionChild::Report report;
-  child_->poll(50, wakeup_.fd(), report);
-  wakeup_.consume();
+  child_->poll(50, detector_.wakeup_fd(), report);
+  detector_.consume_wakeup();
   take_child_report(report);
 }
 

@@ -39,7 +39,6 @@
 #include "daemon/odometry.hpp"
 #include "daemon/recovery_policy.hpp"
 #include "daemon/repertoire.hpp"
-#include "daemon/wakeup.hpp"
 #include "evolution/evaluator.hpp"
 #include "hal/fault_injector.hpp"
 #include "models/fault_set.hpp"
@@ -206,7 +205,6 @@ class Supervisor {
   std::vector<std::string> rejected_;  // genomes reverted on this body condition
   const Odometry* odometry_ = nullptr;
   Repertoire repertoire_;
-  Wakeup wakeup_;  // the detector's new events
   std::unique_ptr<EvolutionChild> child_;  // the recovery's evolution (none: no recovery runs)
   BoundedCache<TiltProfile> tilt_profiles_{256};  // genome hash | body -> its gait's
 
