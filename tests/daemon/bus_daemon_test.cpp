@@ -33,17 +33,9 @@ class ProcessGroup {
       : log_(log),
         guard_(test_support::Spawn{.argv = std::move(argv), .out = test_support::Output::null(),
                                    .err = test_support::Output::file(log)}) {}
-  std::string log() const {
-    std::ifstream in(log_);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  }
+  std::string log() const { return daemon_test::read_log_file(log_); }
   bool log_has(const std::string& text) const { return log().find(text) != std::string::npos; }
-  int count(const std::string& text) const {
-    const std::string l = log();
-    int n = 0;
-    for (auto at = l.find(text); at != std::string::npos; at = l.find(text, at + 1)) ++n;
-    return n;
-  }
+  int count(const std::string& text) const { return daemon_test::occurrences(log(), text); }
   void signal(int sig) const { guard_.signal(sig); }
   std::optional<int> wait(std::chrono::milliseconds timeout) { return guard_.wait(timeout); }
   bool running() { return !guard_.try_reap().has_value(); }

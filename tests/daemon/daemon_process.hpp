@@ -77,6 +77,17 @@ inline double robot_seconds(const std::string& log, double rate_hz = 125) {
   return std::strtod(log.c_str() + at + key.size(), nullptr) / rate_hz;
 }
 
+// A process's log file as it is now ("" before it exists), and how often `what` is in `text`.
+inline std::string read_log_file(const fs::path& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+inline int occurrences(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
 // A daemon started without --run-for is given one: if the test and its guard both fail
 // to stop it, it still ends (and frees the test's files and port).
 constexpr int kRunForBackstopS = 150;
@@ -90,18 +101,10 @@ class DaemonProcess {
   DaemonProcess& operator=(const DaemonProcess&) = delete;
 
   pid_t pid() const { return child_.pid(); }
-  std::string log() const {
-    std::ifstream in(log_);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  }
+  std::string log() const { return read_log_file(log_); }
   bool log_has(const std::string& text) const { return log().find(text) != std::string::npos; }
   // Occurrences of `text` in the log.
-  int count(const std::string& text) const {
-    const std::string l = log();
-    int n = 0;
-    for (auto at = l.find(text); at != std::string::npos; at = l.find(text, at + 1)) ++n;
-    return n;
-  }
+  int count(const std::string& text) const { return occurrences(log(), text); }
   double robot_seconds() const { return daemon_test::robot_seconds(log()); }
   // Waits until the log has `text`, for at most `robot_s` robot seconds of the daemon's
   // (its tick counter: a loaded machine's daemon, ticking slower, gets as many ticks as an
