@@ -521,6 +521,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
   const bool settled = upright_ticks_ >= config_.upright_settle_ticks;
   std::array<Evidence, hal::kJointCount> evidence;
   int not_following_joints = 0;
+  std::uint32_t overheated = 0;
   for (int j = 0; j < hal::kJointCount; ++j) {
     evidence[j] = evidence_of(j);
     const Evidence& e = evidence[j];
@@ -575,9 +576,17 @@ void Detector::judge(std::uint64_t sequence) noexcept {
     const bool limp_held = !position_dead && !noisy && torque_on_ticks_ >= config_.window_ticks &&
                            e.command_range_units < config_.moving_command_units &&
                            e.tracking_error_units >= 2 * config_.tracking_error_units;
-    const bool limp = (not_following || limp_held) && e.mean_abs_load < config_.limp_load && !(was_locked && still);
-    const bool locked = not_following && !limp && still;
-    const bool weak = judged && settled && !limp && !locked && not_following_joints == 0 && !tilted &&
+    // A servo that reports its thermal shutdown says itself why it does not follow: it is
+    // limp until it cools, and then works again; no fault of the body (seen in the daemon:
+    // a recovery genome that loaded a hip for minutes, hip_pitch_r:limp, and the daemon
+    // kept the damaged body's genome long after the servo was back). Neither a new
+    // diagnosis nor a clearing while it reports so.
+    const bool hot = (e.error_flags & hal::kJointOverheated) != 0;
+    overheated |= hot ? 1u << j : 0u;
+    const bool limp = !hot && (not_following || limp_held) && e.mean_abs_load < config_.limp_load &&
+                      !(was_locked && still);
+    const bool locked = !hot && not_following && !limp && still;
+    const bool weak = !hot && judged && settled && !limp && !locked && not_following_joints == 0 && !tilted &&
                       e.reading_range_units >= config_.locked_range_units &&
                       e.saturated_fraction >= config_.weak_saturated_fraction;
     const double conf = weak ? confidence_of(e.saturated_fraction, config_.weak_saturated_fraction)
@@ -601,7 +610,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
       Verdict& v = joint_verdicts_[j * kJointKinds + k];
       const bool candidate = k == 0 ? limp : k == 1 ? locked : weak;
       // a diagnosed fault is kept until the joint shows it is healthy
-      const bool hold = v.diagnosed && !candidate && (keep && !healthy);
+      const bool hold = v.diagnosed && !candidate && ((keep && !healthy) || hot);
       const int confirm = k == 2 ? config_.weak_confirm_evaluations : config_.confirm_evaluations;
       // One joint is one of limp, locked, weak: a diagnosis about to be made supersedes
       // one of another kind (limp, then locked once the servo is seen pushing), cleared
@@ -623,10 +632,11 @@ void Detector::judge(std::uint64_t sequence) noexcept {
   for (int j = 0; j < hal::kJointCount; ++j) {
     const int p = position_channel_[j];
     busy[j] = (p >= 0 && (dead_verdicts_[p].diagnosed || dead_verdicts_[p].hits > 0)) ||
-              noise_verdicts_[j].diagnosed || noise_verdicts_[j].hits > 0;
+              noise_verdicts_[j].diagnosed || noise_verdicts_[j].hits > 0 || ((overheated >> j) & 1u) != 0;
     for (int k = 0; k < 2; ++k)  // limp, locked (weak does not break the prediction)
       busy[j] = busy[j] || joint_verdicts_[j * kJointKinds + k].diagnosed || joint_verdicts_[j * kJointKinds + k].hits > 0;
   }
+  overheated_.store(overheated, std::memory_order_relaxed);
   const bool imu_frozen = imu_channel_ >= 0 && frozen_[imu_channel_].present &&
                           frozen_[imu_channel_].same >= config_.frozen_ticks / 2;
   if (!imu_frozen) judge_offsets(sequence, busy, evidence);

@@ -25,7 +25,8 @@
 // diagnosis, and a diagnosed fault is cleared after clear_evaluations healthy ones.
 // weak is judged only while the robot is upright (IMU), because a fallen robot's limbs
 // pressed on the floor sit at their torque limits too, and not while a leg shows the
-// offset pattern (a joint not where its reading says strains the servos too).
+// offset pattern (a joint not where its reading says strains the servos too). A servo
+// that reports its thermal shutdown is not judged for joint faults (overheated_joints()).
 // docs/daemon.md, "Offset and drift", has what this can and cannot tell.
 //
 // Threads: observe() is the tick's (allocation-free); events() and diagnosis() belong to
@@ -179,6 +180,9 @@ class Detector final : public FrameObserver {
   TiltResidual tilt_residual(int foot) const noexcept;
   std::uint64_t dropped_events() const noexcept { return dropped_.load(); }
   std::uint64_t judgements() const noexcept { return judgements_.load(); }
+  // Any thread: the joints (bit j) whose servo reported its thermal shutdown within the
+  // last judgement's window; their joint faults are neither diagnosed nor cleared then.
+  std::uint32_t overheated_joints() const noexcept { return overheated_.load(std::memory_order_relaxed); }
   const DetectorConfig& config() const noexcept { return config_; }
 
  private:
@@ -302,6 +306,7 @@ class Detector final : public FrameObserver {
   std::atomic<std::uint64_t> dropped_{0};
   Wakeup wakeup_;
   std::atomic<std::uint64_t> judgements_{0};
+  std::atomic<std::uint32_t> overheated_{0};
   std::atomic<bool> forget_requested_{false};
   std::array<std::atomic<double>, hal::kMaxFeet * 2> expected_tilt_{};  // foot * 2 + axis (0 roll)
 };

@@ -482,6 +482,7 @@ void Supervisor::run() {
       on_detector_events();
       update_record();
       check_trial();
+      log_overheating();
       poll_child();
     } catch (const std::exception& e) {
       log::error("supervisor.error", {{"what", e.what()}});
@@ -492,6 +493,19 @@ void Supervisor::run() {
   // Requests left are dropped: their waiters get a broken promise, not a late deployment.
   std::lock_guard lock(requests_mutex_);
   requests_.clear();
+}
+
+void Supervisor::log_overheating() {
+  const std::uint32_t hot = detector_.overheated_joints();
+  for (int j = 0; j < hal::kJointCount; ++j) {
+    const bool now = (hot >> j) & 1u, before = (overheated_ >> j) & 1u;
+    if (now && !before)
+      log::warn("servo.overheated", {{"joint", model_->joints[j].name},
+                                     {"note", "thermal shutdown: limp until it cools; no fault is diagnosed"}});
+    else if (!now && before)
+      log::info("servo.cooled", {{"joint", model_->joints[j].name}});
+  }
+  overheated_ = hot;
 }
 
 void Supervisor::on_detector_events() {

@@ -158,6 +158,7 @@ class Supervisor {
   void start_record();   // takes the loop's counts now, or once a fallen robot is up
   void update_record();
   void check_trial();
+  void log_overheating();  // a servo's thermal shutdown and its end, as the detector saw them
   RobotRecord running_record() const;
   TiltProfile tilt_profile(const DeployedController& controller);
   void judge_tilt_for(const std::string& genome_hash, const evolution::Outcome& outcome);
@@ -183,6 +184,7 @@ class Supervisor {
   std::optional<RecoveryConfig> next_config_;           // set_recovery_config, taken by a new recovery
 
   // supervisor thread only
+  std::uint32_t overheated_ = 0;  // detector_.overheated_joints() as last logged
   std::vector<models::Fault> diagnosed_;
   models::FaultSet condition_;
   std::optional<evolution::Genome> running_;

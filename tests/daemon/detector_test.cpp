@@ -7,6 +7,7 @@
 #include <set>
 
 #include "daemon/control_loop.hpp"
+#include "evolution/variation.hpp"
 #include "tests/daemon/walk_harness.hpp"
 
 namespace {
@@ -422,3 +423,56 @@ TEST(Detector, ALaggingLightJointIsNotLimp) {
 }
 
 }  // namespace
+
+// A servo in its thermal shutdown is limp until it cools and works again: no fault of the
+// body (seen in the daemon: a recovery genome loaded hip_pitch_r for minutes, the hip was
+// diagnosed limp, and the daemon kept the damaged body's genome long after the servo was
+// back). The detector says which servos report it, and diagnoses nothing for them.
+// Doctored frames: the static gait, knee_l shut down (its reading stuck, no load, the
+// overheated bit) from 6 s to 12 s, then the gait as it was.
+TEST(Detector, AServoInThermalShutdownIsNoLimpJoint) {
+  Walk w;
+  const int knee = 2;  // knee_l
+  std::uint32_t seen = 0;
+  const auto events = w.run(
+      125 * 20,
+      [&](int t, hal::Frame& frame) {
+        if (t < 125 * 6 || t >= 125 * 12) return;
+        frame.joints[knee].position_units = 100 + 0.05 * std::sin(t);
+        frame.joints[knee].load = 0.001 * std::cos(t);
+        frame.joints[knee].errors |= hal::kJointOverheated;
+      },
+      [&](const hal::Frame&, const hal::Command&) { seen |= w.detector.overheated_joints(); });
+  EXPECT_TRUE(events.empty()) << describe(w, events);
+  EXPECT_EQ(seen, 1u << knee) << "the shut-down knee, and no other joint, reported overheated";
+  EXPECT_EQ(w.detector.overheated_joints(), 0u) << "cooled: the knee follows again";
+
+  // Without the overheated bit the same frames are a limp knee: the detector judges them.
+  Walk plain;
+  const auto limp = plain.run(125 * 20, [&](int t, hal::Frame& frame) {
+    if (t < 125 * 6 || t >= 125 * 12) return;
+    frame.joints[knee].position_units = 100 + 0.05 * std::sin(t);
+    frame.joints[knee].load = 0.001 * std::cos(t);
+  });
+  ASSERT_FALSE(limp.empty());
+  EXPECT_EQ(models::to_string(plain.detector.fault_of(limp.front())), "knee_l:limp") << describe(plain, limp);
+}
+
+// The same through the simulated servos' own heating: a random program (seed 14 of the
+// default evolution settings) strains hip_pitch_l until its thermal protection shuts it
+// down, about 70 s in; the robot does not fall. Nothing is diagnosed limp.
+TEST(Detector, AHipOverheatedByItsGenomeIsNoLimpJoint) {
+  evolution::Rng rng(14);
+  const daemon::DeployedController strainer(evolution::random_genome(rng, evolution::EvolutionConfig{}),
+                                            sim::run_preset("default").evaluation,
+                                            sim::joint_layout(*daemon_test::elvina()));
+  Walk w({}, strainer);
+  std::uint32_t seen = 0;
+  const auto events = w.run(125 * 90, {}, [&](const hal::Frame&, const hal::Command&) {
+    seen |= w.detector.overheated_joints();
+  });
+  ASSERT_NE(seen & (1u << 1), 0u) << "hip_pitch_l did not overheat: the test's premise is gone";
+  EXPECT_EQ(w.sim->truth().falls, 0u);
+  for (const auto& e : events)
+    EXPECT_NE(e.kind, models::FaultKind::limp) << describe(w, events);
+}
