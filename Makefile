@@ -6,7 +6,8 @@
 #                   (PREFIX=/usr/local, DESTDIR= for staging; README "Install on a robot")
 #   make uninstall  removes what install put there, keeps /etc/regait and /var/lib/regait
 #   make fuzz       libFuzzer targets (fuzz/), built with clang in build-fuzz/, each run
-#                   FUZZ_SECONDS (120) at nice 10; installs clang if missing
+#                   FUZZ_SECONDS (120) or FUZZ_RUNS executions at nice 10;
+#                   installs clang if missing
 
 SANITIZE ?=
 JOBS     ?= $(shell nproc)
@@ -79,10 +80,11 @@ install: configure
 
 # The parsers under libFuzzer (docs/performance.md, "Fuzzing"): a separate clang build in
 # build-fuzz/ (fuzz/CMakeLists.txt), not part of the gcc build above.
-FUZZ_SECONDS ?= 120
+FUZZ_SECONDS ?=
+FUZZ_RUNS ?=
 fuzz:
 	@./packaging/install-deps.sh fuzz
-	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_JOBS=$(JOBS) ./fuzz/run.sh
+	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_RUNS=$(FUZZ_RUNS) FUZZ_JOBS=$(JOBS) ./fuzz/run.sh
 
 uninstall:
 	DESTDIR=$(DESTDIR) ./packaging/uninstall.sh $(BUILD_DIR)

@@ -12,6 +12,7 @@ add_library(regait_daemon
   evolution_child.cpp
   repertoire.cpp
   repertoire_file.cpp
+  fault_log.cpp
   supervisor.cpp
   daemon_config.cpp
   service_notify.cpp

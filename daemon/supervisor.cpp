@@ -48,7 +48,6 @@ std::string fixed(double v, int digits = 3) {
   return buffer;
 }
 
-std::string params_json(const models::Fault& f) { return json(f.params).dump(); }
 
 }  // namespace
 
@@ -63,6 +62,7 @@ Supervisor::Supervisor(std::shared_ptr<const models::RobotModel> model, storage:
       injector_(injector),
       evaluation_(evaluation),
       config_(std::move(config)),
+      fault_log_(archive_),
       repertoire_(evaluation_, sim::joint_layout(*model_), RepertoireConfig{config_.repertoire_max_param_distance}) {
   std::filesystem::create_directories(config_.work_dir);
 }
@@ -374,15 +374,8 @@ std::vector<std::int64_t> Supervisor::inject(const models::FaultSet& faults) {
   injector_->inject(faults);
   std::vector<std::int64_t> ids;
   for (const models::Fault& f : faults.faults()) {
-    storage::NewFaultEvent e;
-    e.joint_or_sensor = f.target;
-    e.kind = std::string(models::fault_kind_name(f.kind));
-    e.params_json = params_json(f);
-    e.source = "injected";
-    const auto id = archive_.record_fault_event(e);
-    ids.push_back(id);
+    ids.push_back(fault_log_.open(FaultLog::Source::injected, f));
     std::lock_guard lock(mutex_);
-    injected_events_[{e.joint_or_sensor, e.kind}] = id;
     ++counters_.injections;
   }
   log::info("fault.injected", {{"faults", faults.to_string()}});
@@ -391,12 +384,7 @@ std::vector<std::int64_t> Supervisor::inject(const models::FaultSet& faults) {
 
 bool Supervisor::clear_injected_event(std::int64_t event_id) {
   if (!injector_) return false;
-  std::optional<std::pair<std::string, std::string>> key;
-  {
-    std::lock_guard lock(mutex_);
-    for (const auto& [target_kind, id] : injected_events_)
-      if (id == event_id) key = target_kind;
-  }
+  const std::optional<FaultLog::Key> key = fault_log_.injected_key(event_id);
   if (!key) return false;
   // The injector holds the fault with its parameters; clearing matches target and kind.
   const models::FaultSet injected = injector_->injected();
@@ -447,15 +435,7 @@ void Supervisor::run_requests() {
 void Supervisor::clear_injected(const models::FaultSet& faults) {
   if (!injector_) throw std::runtime_error("fault injection needs a backend that takes faults (the sim backend)");
   injector_->clear(faults);
-  for (const models::Fault& f : faults.faults()) {
-    std::optional<std::int64_t> id;
-    {
-      std::lock_guard lock(mutex_);
-      auto it = injected_events_.find({f.target, std::string(models::fault_kind_name(f.kind))});
-      if (it != injected_events_.end()) id = it->second, injected_events_.erase(it);
-    }
-    if (id) archive_.clear_fault_event(*id);
-  }
+  for (const models::Fault& f : faults.faults()) fault_log_.close(FaultLog::Source::injected, FaultLog::key_of(f));
   log::info("fault.injection_cleared", {{"faults", faults.to_string()}});
   // The operator says the body is repaired: the detector starts afresh, and the
   // supervisor thread returns to the intact body (a fault still there is found again).
@@ -512,66 +492,56 @@ void Supervisor::on_detector_events() {
   bool changed = false;
   if (forget_requested_.exchange(false)) {
     for (const models::Fault& f : diagnosed_) {
-      std::optional<std::int64_t> id;
+      fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(f));
       {
         std::lock_guard lock(mutex_);
-        const std::pair<std::string, std::string> key{f.target, std::string(models::fault_kind_name(f.kind))};
-        if (auto it = open_events_.find(key); it != open_events_.end()) id = it->second, open_events_.erase(it);
         ++counters_.clearings;
       }
-      if (id) archive_.clear_fault_event(*id);
       log::info("fault.cleared", {{"fault", models::to_string(f)}, {"by", "operator"}});
     }
     diagnosed_.clear();
     changed = true;
   }
   // Diagnoses are written to fault_events after the repertoire's answer is on the robot.
-  std::vector<std::pair<std::pair<std::string, std::string>, storage::NewFaultEvent>> to_record;
+  struct Diagnosis {
+    models::Fault fault;
+    double confidence;
+    std::string evidence_json;
+  };
+  std::vector<Diagnosis> to_record;
   const auto record_diagnoses = [&] {
-    for (auto& [key, e] : to_record) {
-      const auto id = archive_.record_fault_event(e);
+    for (Diagnosis& d : to_record) {
+      fault_log_.open(FaultLog::Source::detected, d.fault, d.confidence, std::move(d.evidence_json));
       std::lock_guard lock(mutex_);
-      open_events_[key] = id;
       ++counters_.diagnoses;
     }
     to_record.clear();
   };
+  const auto pending = [&](const FaultLog::Key& key) {
+    return std::erase_if(to_record, [&](const Diagnosis& d) { return FaultLog::key_of(d.fault) == key; }) > 0;
+  };
   for (const DetectorEvent& event : detector_.take_events()) {
     models::Fault fault = detector_.fault_of(event);
-    const std::pair<std::string, std::string> key{fault.target, std::string(models::fault_kind_name(fault.kind))};
+    const FaultLog::Key key = FaultLog::key_of(fault);
     if (event.type == DetectorEvent::Type::diagnosed && fault.kind == models::FaultKind::weak) {
       const std::optional<models::Fault> calibrated = calibrate_weak(fault, event.evidence);
       if (!calibrated) continue;  // dismissed: neither recorded nor recovered for (nor its clearing)
       fault = *calibrated;
     }
     if (event.type == DetectorEvent::Type::diagnosed) {
-      storage::NewFaultEvent e;
-      e.joint_or_sensor = fault.target;
-      e.kind = key.second;
-      e.params_json = params_json(fault);
-      e.source = "detected";
-      e.confidence = event.confidence;
-      e.evidence_json = detector_.evidence_json(event);
+      std::string evidence = detector_.evidence_json(event);
       log::info("diagnosis", {{"fault", models::to_string(fault)}, {"confidence", fixed(event.confidence, 2)},
-                              {"frame", std::to_string(event.frame_sequence)},
-                              {"evidence", e.evidence_json.value_or("")}});
-      std::erase_if(to_record, [&](const auto& r) { return r.first == key; });
-      to_record.emplace_back(key, std::move(e));
+                              {"frame", std::to_string(event.frame_sequence)}, {"evidence", evidence}});
+      pending(key);
+      to_record.push_back({fault, event.confidence, std::move(evidence)});
       diagnosed_.push_back(fault);
     } else {
-      std::optional<std::int64_t> id;
-      const bool unrecorded = std::erase_if(to_record, [&](const auto& r) { return r.first == key; }) > 0;
+      const bool unrecorded = pending(key);
+      if (!fault_log_.close(FaultLog::Source::detected, key) && !unrecorded) continue;  // a dismissed diagnosis
       {
         std::lock_guard lock(mutex_);
-        const auto it = open_events_.find(key);
-        if (it == open_events_.end() && !unrecorded) continue;  // a dismissed diagnosis
-        if (it != open_events_.end()) {
-          id = it->second;
-          open_events_.erase(it);
-        }
         ++counters_.clearings;
       }
-      if (id) archive_.clear_fault_event(*id);
       log::info("fault.cleared", {{"fault", key.first + ":" + key.second}});
       std::erase_if(diagnosed_, [&](const models::Fault& f) { return f.target == fault.target && f.kind == fault.kind; });
     }

@@ -14,7 +14,8 @@
 // The child, its line protocol and its restarts are daemon/evolution_child.hpp.
 // A child that crashes or hangs is logged and restarted with back-off; a condition that
 // clears returns to the best genome for the intact body. Diagnoses, clearings and
-// injections go to `fault_events`; each recovery is a run of kind 'recover'.
+// injections go to `fault_events` (daemon/fault_log.hpp); each recovery is a run of kind
+// 'recover'.
 //
 // Threads: its own (start/stop); inject/clear and the counters from any thread.
 #pragma once
@@ -33,9 +34,10 @@
 #include <vector>
 
 #include "daemon/bounded_cache.hpp"
-#include "daemon/evolution_child.hpp"
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
+#include "daemon/evolution_child.hpp"
+#include "daemon/fault_log.hpp"
 #include "daemon/odometry.hpp"
 #include "daemon/recovery_policy.hpp"
 #include "daemon/repertoire.hpp"
@@ -176,10 +178,9 @@ class Supervisor {
   sim::EvaluationConfig evaluation_;
   RecoveryConfig config_;
 
-  mutable std::mutex mutex_;  // counters_, the maps below, archive calls from inject()
+  FaultLog fault_log_;
+  mutable std::mutex mutex_;  // counters_, the cache below
   SupervisorCounters counters_;
-  std::map<std::pair<std::string, std::string>, std::int64_t> open_events_;  // (target, kind) -> id
-  std::map<std::pair<std::string, std::string>, std::int64_t> injected_events_;
   BoundedCache<evolution::Outcome> outcomes_{4096};      // hash + "|" + condition
   std::optional<RecoveryConfig> next_config_;           // set_recovery_config, taken by a new recovery
 

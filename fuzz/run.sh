@@ -7,6 +7,8 @@
 # build-fuzz/crashes/), 2 if it cannot build.
 #
 #   FUZZ_SECONDS=600 fuzz/run.sh genome     one target for ten minutes
+#   FUZZ_RUNS=10000000 fuzz/run.sh router   one target for ten million executions (or
+#                                           FUZZ_SECONDS, default then 86400, if sooner)
 #   FUZZ_JOBS=2                             build jobs (default: nproc)
 #   FUZZ_ARGS="-max_len=512"                more libFuzzer flags, for every target
 #
@@ -17,7 +19,8 @@ set -uo pipefail
 
 root=$(cd "$(dirname "$0")/.." && pwd)
 build="$root/build-fuzz"
-seconds=${FUZZ_SECONDS:-120}
+runs=${FUZZ_RUNS:-}
+seconds=${FUZZ_SECONDS:-$([[ -n $runs ]] && echo 86400 || echo 120)}
 jobs=${FUZZ_JOBS:-$(nproc)}
 all_targets=(genome model fault_set daemon_config router dynamixel_packet)
 targets=("$@")
@@ -82,25 +85,26 @@ for t in "${targets[@]}"; do
   [[ -d "$root/fuzz/corpus/$t" ]] && cp "$root/fuzz/corpus/$t"/* "$seeds"/ 2>/dev/null
   for f in $(seed_files "$t"); do cp "$f" "$seeds"/; done
   log="$build/$t.log"
-  echo "fuzz: $t for ${seconds} s (log: build-fuzz/$t.log)"
+  echo "fuzz: $t for ${runs:+$runs executions or }${seconds} s (log: build-fuzz/$t.log)"
+  started=$SECONDS
   # shellcheck disable=SC2086
-  nice -n 10 "$binary" "$corpus" "$seeds" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+  nice -n 10 "$binary" "$corpus" "$seeds" -max_total_time="$seconds" ${runs:+-runs=$runs} -timeout=10 -rss_limit_mb=2048 \
     -print_final_stats=1 -artifact_prefix="$build/crashes/$t-" ${target_args[$t]} ${FUZZ_ARGS:-} > "$log" 2>&1
   status=$?
-  runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
+  executed=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)
   artifact=$(sed -n 's/.*Test unit written to \(.*\)$/\1/p' "$log" | tail -1)
   if [[ $status -ne 0 ]]; then
     crashed=1
     reason=$(grep -m1 -E "ERROR: (AddressSanitizer|libFuzzer)|runtime error:|fuzz check failed|uncaught exception|terminate called" "$log")
-    line="$t: CRASH after ${runs:-?} executions (${rate:-?}/s): ${reason:-exit $status}; input: ${artifact:-none}"
+    line="$t: CRASH after ${executed:-?} executions (${rate:-?}/s): ${reason:-exit $status}; input: ${artifact:-none}"
   else
-    line="$t: ${runs:-?} executions, ${rate:-?} exec/s, 0 crashes, corpus $(ls "$corpus" | wc -l) inputs"
+    line="$t: ${executed:-?} executions in $((SECONDS - started)) s, ${rate:-?} exec/s, 0 crashes, corpus $(ls "$corpus" | wc -l) inputs"
   fi
   echo "  $line"
   summary+=("$line")
 done
 
-echo "fuzz: summary (${seconds} s per target)"
+echo "fuzz: summary (${runs:+$runs executions or }${seconds} s per target)"
 printf '  %s\n' "${summary[@]}"
 exit $crashed
