@@ -94,7 +94,9 @@ for t in "${targets[@]}"; do
   executed=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)
   artifact=$(sed -n 's/.*Test unit written to \(.*\)$/\1/p' "$log" | tail -1)
-  if [[ $status -ne 0 ]]; then
+  if [[ $status -eq 72 ]]; then  # libFuzzer's -interrupted_exitcode: SIGINT or SIGTERM, no crash
+    line="$t: interrupted after ${executed:-?} executions in $((SECONDS - started)) s, ${rate:-?} exec/s, 0 crashes"
+  elif [[ $status -ne 0 ]]; then
     crashed=1
     reason=$(grep -m1 -E "ERROR: (AddressSanitizer|libFuzzer)|runtime error:|fuzz check failed|uncaught exception|terminate called" "$log")
     line="$t: CRASH after ${executed:-?} executions (${rate:-?}/s): ${reason:-exit $status}; input: ${artifact:-none}"
