@@ -8,9 +8,10 @@
 //   diagnosis           the first diagnosed fault, and whether joint/channel and kind match
 //   first deployment    wall seconds from the injection to the first hot-swap for the fault
 //   distances           simulated (the evaluation configuration, deterministic) on the
-//                       body with the *injected* fault: the genome running at the fault and
-//                       the last one deployed for it, as fractions of the starting genome's
-//                       distance on the intact body
+//                       body with the *injected* fault (a lock given without an angle is
+//                       injected at the angle the joint stands at: where_it_stands): the
+//                       genome running at the fault and the last one deployed for it, as
+//                       fractions of the starting genome's distance on the intact body
 // One line per fault, then a table. Numbers, not a test.
 #include <unistd.h>
 
@@ -39,6 +40,7 @@ using Clock = std::chrono::steady_clock;
 
 struct Row {
   std::string fault;
+  std::string true_body;     // the fault as injected: a lock with the angle it struck at
   std::string diagnosis = "-";
   std::string false_alarms;  // diagnosed before the injection
   bool right_target = false, right_kind = false;
@@ -69,6 +71,22 @@ std::string default_param(const std::string& kind) {
   if (kind == "drift") return "@1";
   if (kind == "sensor_noise") return "@4";
   return "";
+}
+
+// A lock given without an angle strikes where the joint stands: the bench gives it that
+// angle (the joint's latest reading, rounded to a unit), so that the SimHal and the 20-s
+// evaluations on the true body lock it at the same place (an evaluation starts from the
+// start pose, where a lock without an angle would hold it; and a robot that falls and is
+// stood up again keeps the joint where it jammed).
+models::FaultSet where_it_stands(const models::FaultSet& faults, const models::RobotModel& model,
+                                 const std::optional<hal::Frame>& frame) {
+  std::vector<models::Fault> out = faults.faults();
+  for (models::Fault& f : out) {
+    const int j = model.joint_index(f.target);
+    if (f.kind == models::FaultKind::locked && f.params.empty() && j >= 0 && frame)
+      f.params = {std::round(frame->joints[j].position_units)};
+  }
+  return models::FaultSet(out);
 }
 
 }  // namespace
@@ -127,8 +145,8 @@ int main(int argc, char** argv) try {
   for (std::size_t i = 0; i < faults.size(); ++i) {
     Row row;
     row.fault = faults[i];
-    const models::FaultSet injected = models::FaultSet::parse(row.fault);
-    models::validate_faults(*model, injected);
+    const models::FaultSet spec = models::FaultSet::parse(row.fault);
+    models::validate_faults(*model, spec);
     const fs::path dir = work / std::to_string(i);
     fs::remove_all(dir);
     fs::create_directories(dir);
@@ -161,6 +179,9 @@ int main(int argc, char** argv) try {
 
       const int deployments_before = supervisor.counters().deployments;
       const int diagnoses_before = supervisor.counters().diagnoses;
+      const models::FaultSet injected = where_it_stands(spec, *model, loop.latest_frame());
+      models::validate_faults(*model, injected);
+      row.true_body = injected.to_string();
       supervisor.inject(injected);
       const std::uint64_t inject_tick = sim->truth().ticks;
       const double walked_at_injection = sim->truth().forward_m;
@@ -243,6 +264,7 @@ int main(int argc, char** argv) try {
     if (args.has("json")) {
       const auto opt = [](double v, bool known) { return known ? nlohmann::json(v) : nlohmann::json(nullptr); };
       const nlohmann::json j = {{"fault", row.fault},
+                                {"true_body", row.true_body},
                                 {"diagnosis", row.diagnosis},
                                 {"false_alarms", row.false_alarms},
                                 {"latency_ticks", opt(static_cast<double>(row.latency_ticks), row.latency_ticks >= 0)},
@@ -267,9 +289,9 @@ int main(int argc, char** argv) try {
       continue;
     }
     if (!row.false_alarms.empty()) std::printf("%-34s before the injection: %s\n", row.fault.c_str(), row.false_alarms.c_str());
-    std::printf("%-34s diagnosed %-34s latency %6lld ticks, first deployment %6.1f s, %d deployments, "
+    std::printf("%-34s (as %s) diagnosed %-34s latency %6lld ticks, first deployment %6.1f s, %d deployments, "
                 "distance intact %.3f m, before %.3f m, after %.3f m\n",
-                row.fault.c_str(), row.diagnosis.c_str(), row.latency_ticks, row.first_deploy_s, row.deployments,
+                row.fault.c_str(), row.true_body.c_str(), row.diagnosis.c_str(), row.latency_ticks, row.first_deploy_s, row.deployments,
                 row.intact_m, row.before_m, row.after_m);
     std::fflush(stdout);
     rows.push_back(row);

@@ -84,6 +84,8 @@ class ThreadStepper {
   dThreadingImplementationID impl_;
 };
 
+constexpr unsigned kStepMemoryBytes = 1u << 20;
+
 const ThreadStepper& this_thread_stepper() {
   thread_local ThreadStepper stepper;
   return stepper;
@@ -111,6 +113,12 @@ SimState::SimState(std::shared_ptr<const models::RobotModel> model) : model_(std
   dWorldSetCFM(world_, w.cfm);
   dWorldSetQuickStepNumIterations(world_, w.quickstep_iterations);
   dWorldSetAutoDisableFlag(world_, 0);
+  // The step's working memory at once for any number of contacts this robot can have:
+  // ODE reallocates it whenever a step needs more than ever before (a robot lying in a
+  // new way), which on the tick is an allocation (measured: at most 205 KB with every
+  // geom on the floor; the default reservation is 64 KB).
+  dWorldStepReserveInfo reserve{sizeof(dWorldStepReserveInfo), dWORLDSTEP_RESERVEFACTOR_DEFAULT, kStepMemoryBytes};
+  dWorldSetStepMemoryReservationPolicy(world_, &reserve);
   ground_ = dCreatePlane(nullptr, 0, 0, 1, 0);
   contacts_ = dJointGroupCreate(0);
 
