@@ -12,7 +12,6 @@ namespace regait::daemon {
 
 namespace {
 
-constexpr double kSaturatedLoad = 0.95;
 constexpr models::FaultKind kJointKind[3] = {models::FaultKind::limp, models::FaultKind::locked,
                                              models::FaultKind::weak};
 
@@ -26,23 +25,17 @@ double confidence_of(double measure, double threshold) noexcept {
 }  // namespace
 
 Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConfig config)
-    : model_(std::move(model)), config_(config), channels_(models::sensor_channels(*model_)) {
-  if (config_.window_ticks < 8 || config_.window_ticks > kMaxWindow)
-    throw std::invalid_argument("detector.window_ticks must be 8.." + std::to_string(kMaxWindow));
+    : model_(std::move(model)),
+      config_(config),
+      channels_(models::sensor_channels(*model_)),
+      joints_(*model_, config_.window_ticks, config_.max_lag_ticks) {
   if (config_.evaluate_every < 1) throw std::invalid_argument("detector.evaluate_every must be >= 1");
   for (int j = 0; j < hal::kJointCount; ++j) {
     const std::string& name = model_->joints[j].name;
     position_channel_[j] = models::channel_index(channels_, name + ".position");
     position_sigma_[j] = model_->joints[j].servo.position_noise_units;
-    const models::Joint& joint = model_->joints[j];
-    range_lo_[j] = std::min(joint.units_of(joint.lo), joint.units_of(joint.hi));
-    range_hi_[j] = std::max(joint.units_of(joint.lo), joint.units_of(joint.hi));
-    const double hz = model_->world.control_hz > 0 ? model_->world.control_hz : 125.0;
-    servo_step_[j] = std::clamp(joint.servo.gain / hz, 0.0, 1.0);
-    servo_vmax_[j] = joint.servo.rad_per_unit > 0 ? joint.servo.max_speed / joint.servo.rad_per_unit / hz : 1e9;
   }
   imu_channel_ = models::channel_index(channels_, "imu.orientation");
-  windows_.resize(hal::kJointCount);
   frozen_.resize(channels_.size());
   for (std::size_t c = 0; c < channels_.size(); ++c) {
     const auto kind = channels_[c].kind;
@@ -412,27 +405,7 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
     tilt_correction_ = {};
   }
   torque_on_ticks_ = last_command.torque_enabled ? std::min(torque_on_ticks_ + 1, 1 << 30) : 0;
-  for (int j = 0; j < hal::kJointCount; ++j) {
-    JointWindow& win = windows_[j];
-    const double reading = frame.joints[j].position_units;
-    win.reading[head_] = reading;
-    // The joint cannot go past its stops: a command beyond them is tracked at the stop.
-    const double target = std::clamp(static_cast<double>(last_command.targets[j]), range_lo_[j], range_hi_[j]);
-    // The servo model: each tick a healthy servo closes gain/rate of the gap, at most its
-    // speed limit. A reading that jumps further than a servo can move in a tick is a reset
-    // (the robot stood up again), not motion: the model starts again from it.
-    double& m = expected_[j];
-    if (!expected_valid_ || std::abs(reading - last_reading_[j]) > 2 * servo_vmax_[j]) m = reading;
-    else m += std::clamp(servo_step_[j] * (target - m), -servo_vmax_[j], servo_vmax_[j]);
-    last_reading_[j] = reading;
-    win.command[head_] = m;
-    win.target[head_] = target;
-    win.load[head_] = frame.joints[j].load;
-    win.errors[head_] = frame.joints[j].errors;
-  }
-  expected_valid_ = true;
-  head_ = (head_ + 1) % w;
-  filled_ = std::min(filled_ + 1, w);
+  joints_.record(frame, last_command);
 
   // frozen channels: bit-identical readings in a row
   const auto track = [&](int channel, double value) {
@@ -457,63 +430,10 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
 
   ++observed_;
   if (baseline_until_ > 0 && observed_ == baseline_until_) finish_baseline();
-  if (++since_judgement_ >= config_.evaluate_every && filled_ >= w && observed_ >= 2 * static_cast<std::uint64_t>(w)) {
+  if (++since_judgement_ >= config_.evaluate_every && joints_.filled() >= w && observed_ >= 2 * static_cast<std::uint64_t>(w)) {
     since_judgement_ = 0;
     judge(frame.sequence);
   }
-}
-
-Evidence Detector::evidence_of(int joint) const noexcept {
-  const JointWindow& win = windows_[joint];
-  const int n = filled_;
-  Evidence e;
-  double rmin = 1e300, rmax = -1e300, cmin = 1e300, cmax = -1e300;
-  double err = 0, load = 0;
-  int d2_count = 0;
-  int saturated = 0;
-  // oldest first
-  for (int k = 0; k < n; ++k) {
-    const int i = (head_ + k) % config_.window_ticks;
-    const double r = win.reading[i], c = win.command[i];
-    rmin = std::min(rmin, r);
-    rmax = std::max(rmax, r);
-    cmin = std::min(cmin, win.target[i]);
-    cmax = std::max(cmax, win.target[i]);
-    err += std::abs(r - c);
-    load += std::abs(win.load[i]);
-    saturated += std::abs(win.load[i]) >= kSaturatedLoad;
-    e.error_flags |= win.errors[i];
-    if (k >= 2) {
-      const int i1 = (i + config_.window_ticks - 1) % config_.window_ticks;
-      const int i2 = (i + config_.window_ticks - 2) % config_.window_ticks;
-      win.scratch[d2_count++] = std::abs(r - 2 * win.reading[i1] + win.reading[i2]);
-    }
-  }
-  e.tracking_error_units = err / n;
-  // A servo that follows a fast command at its speed limit lags it: compare the reading
-  // with the command up to max_lag_ticks earlier too, and keep the best match (a light
-  // arm swung 50 units lags by ~10 ticks at low load, which looked limp).
-  for (int lag = 1; lag <= config_.max_lag_ticks && lag < n / 2; ++lag) {
-    double lagged = 0;
-    for (int k = lag; k < n; ++k) {
-      const int i = (head_ + k) % config_.window_ticks;
-      const int il = (head_ + k - lag) % config_.window_ticks;
-      lagged += std::abs(win.reading[i] - win.command[il]);
-    }
-    e.tracking_error_units = std::min(e.tracking_error_units, lagged / (n - lag));
-  }
-  e.command_range_units = cmax - cmin;
-  e.reading_range_units = rmax - rmin;
-  e.mean_abs_load = load / n;
-  e.saturated_fraction = static_cast<double>(saturated) / n;
-  // White noise of sigma s gives second differences of sigma sqrt(6) s, whose absolute
-  // values have the median 0.6745 sqrt(6) s.
-  if (d2_count > 0) {
-    auto* mid = win.scratch.data() + d2_count / 2;
-    std::nth_element(win.scratch.data(), mid, win.scratch.data() + d2_count);
-    e.noise_sigma = *mid / (0.6745 * std::sqrt(6.0));
-  }
-  return e;
 }
 
 void Detector::judge(std::uint64_t sequence) noexcept {
@@ -523,7 +443,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
   int not_following_joints = 0;
   std::uint32_t overheated = 0;
   for (int j = 0; j < hal::kJointCount; ++j) {
-    evidence[j] = evidence_of(j);
+    evidence[j] = joints_.evidence(j);
     const Evidence& e = evidence[j];
     not_following_joints += e.command_range_units >= config_.moving_command_units &&
                             e.tracking_error_units >= config_.tracking_error_units &&
@@ -591,9 +511,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
                       e.saturated_fraction >= config_.weak_saturated_fraction;
     const double conf = weak ? confidence_of(e.saturated_fraction, config_.weak_saturated_fraction)
                              : confidence_of(e.tracking_error_units, config_.tracking_error_units);
-    double mean_reading = 0;
-    for (int k = 0; k < filled_; ++k) mean_reading += windows_[j].reading[k];
-    mean_reading /= std::max(filled_, 1);
+    const double mean_reading = joints_.mean_reading(j);
     const models::Joint& joint = model_->joints[j];
     const double lo = std::min(joint.units_of(joint.lo), joint.units_of(joint.hi));
     const double hi = std::max(joint.units_of(joint.lo), joint.units_of(joint.hi));

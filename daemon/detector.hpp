@@ -41,6 +41,7 @@
 #include <vector>
 
 #include "daemon/control_loop.hpp"
+#include "daemon/joint_windows.hpp"
 #include "daemon/wakeup.hpp"
 #include "models/fault_set.hpp"
 #include "models/robot_model.hpp"
@@ -102,24 +103,6 @@ struct DetectorConfig {
   int tilt_baseline_ticks = 500;
 };
 
-// One detected fault, as plain numbers (the tick cannot build strings).
-struct Evidence {
-  double tracking_error_units = 0;  // mean |reading - command| over the window, at the best lag
-                                    // of 0..max_lag_ticks
-  double command_range_units = 0;
-  double reading_range_units = 0;
-  double mean_abs_load = 0;
-  double saturated_fraction = 0;    // share of ticks with |load| >= 0.95
-  double noise_sigma = 0;           // estimate, in the channel's unit
-  int frozen_ticks = 0;             // identical readings in a row
-  std::uint8_t error_flags = 0;     // hal::JointErrorBits seen in the window
-  // offset / drift
-  double tilt_residual_rad = 0;     // mean IMU minus predicted torso tilt, this leg's stance
-  double other_leg_residual_rad = 0;  // the same axis, the other leg's stance
-  int stance_ticks = 0;             // single-support ticks of this leg in the tilt window
-  double temperature_rise_c = 0;    // drift: the servo's temperature range over the history
-  double drift_r2 = 0;              // drift: share of the residual's variance the rise explains
-};
 
 // The tilt residual a controller's gait shows on an intact body, per foot (model order):
 // a gait that rolls its stance foot onto an edge leaves a residual every step, and that
@@ -169,7 +152,7 @@ class Detector final : public FrameObserver {
   // Its evidence as JSON text (for fault_events.evidence_json).
   std::string evidence_json(const DetectorEvent& event) const;
   // The current window's evidence for `joint`: only on the thread that calls observe().
-  Evidence joint_evidence(int joint) const noexcept { return evidence_of(joint); }
+  Evidence joint_evidence(int joint) const noexcept { return joints_.evidence(joint); }
   // The tilt window's mean residual (IMU minus predicted torso tilt, rad) of foot f's
   // single support, axis 0 roll, 1 pitch, and its ticks: only on the observe() thread.
   struct TiltResidual {
@@ -186,7 +169,6 @@ class Detector final : public FrameObserver {
   const DetectorConfig& config() const noexcept { return config_; }
 
  private:
-  static constexpr int kMaxWindow = 1024;
   static constexpr int kJointKinds = 3;  // limp, locked, weak
   static constexpr int kMaxChain = 8;    // joints from the torso to a foot
   static constexpr int kTiltBlocks = 64; // tilt history, in judgement periods
@@ -223,15 +205,6 @@ class Detector final : public FrameObserver {
     double units_per_c = 0;  // the ramp's slope as the joint's drift coefficient
     int epochs = 0;          // epochs since the ramp's onset
   };
-  struct JointWindow {
-    mutable std::array<double, kMaxWindow> scratch{};  // for the median
-    std::array<double, kMaxWindow> reading{};
-    std::array<double, kMaxWindow> command{};   // where a healthy servo would be (servo model)
-    std::array<double, kMaxWindow> target{};    // the command itself (clamped to the stops)
-    std::array<double, kMaxWindow> load{};
-    std::array<std::uint8_t, kMaxWindow> errors{};
-  };
-
   void judge(std::uint64_t sequence) noexcept;
   void verdict(Verdict& v, bool candidate, int target, models::FaultKind kind, double param,
                bool has_param, double confidence, const Evidence& evidence, std::uint64_t sequence,
@@ -247,7 +220,6 @@ class Detector final : public FrameObserver {
   DriftFit fit_drift(const LegChain& chain, int foot, int axis) const noexcept;
   // residual (roll, pitch) in rad -> the reported joint's offset in units
   double offset_units_of(int joint, int axis, double residual_rad) const noexcept;
-  Evidence evidence_of(int joint) const noexcept;
 
   std::shared_ptr<const models::RobotModel> model_;
   DetectorConfig config_;
@@ -255,19 +227,9 @@ class Detector final : public FrameObserver {
   std::array<int, hal::kJointCount> position_channel_{};  // channel index of each joint's position
   int imu_channel_ = -1;
   std::array<double, hal::kJointCount> position_sigma_{};
-  std::array<double, hal::kJointCount> range_lo_{}, range_hi_{};  // units, the joint's stops
-  // A healthy servo's position, from the model's servo (P gain, speed limit) driven by the
-  // commands: the reading is compared with this, not with the command, so a joint that
-  // trails a fast command at its speed limit is not "not following".
-  std::array<double, hal::kJointCount> expected_{};
-  std::array<double, hal::kJointCount> last_reading_{};
-  std::array<double, hal::kJointCount> servo_step_{}, servo_vmax_{};  // per tick: gain share, units
-  bool expected_valid_ = false;
   std::uint64_t observed_ = 0;  // frames; nothing is judged in the first two windows (start-up)
 
-  std::vector<JointWindow> windows_;  // per joint, allocated at construction
-  int filled_ = 0;
-  int head_ = 0;
+  JointWindows joints_;
   int since_judgement_ = 0;
   int upright_ticks_ = 0;
   int torque_on_ticks_ = 0;  // commands in a row with torque on
