@@ -15,13 +15,6 @@ namespace {
 constexpr models::FaultKind kJointKind[3] = {models::FaultKind::limp, models::FaultKind::locked,
                                              models::FaultKind::weak};
 
-double confidence_of(double measure, double threshold) noexcept {
-  // 0.5 at the threshold, approaching 1 as the measure grows past it.
-  if (!(threshold > 0)) return 0.9;
-  const double r = measure / threshold;
-  return std::clamp(1.0 - 0.5 / std::max(r, 1.0), 0.5, 0.99);
-}
-
 }  // namespace
 
 Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConfig config)
@@ -259,7 +252,7 @@ void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal:
       // and the other leg's residual rises too); an offset and a drift of one chain
       // exclude each other, the drift superseding the offset.
       const bool drift_candidate = (candidate && drift) || (dv.diagnosed && !healthy);
-      if (drift_candidate && !dv.diagnosed && dv.hits + 1 >= config_.offset_confirm_evaluations && ov.diagnosed) {
+      if (drift_candidate && dv.would_diagnose(config_.offset_confirm_evaluations) && ov.diagnosed) {
         push({DetectorEvent::Type::cleared, ov.target, models::FaultKind::offset, 0, false, 0, sequence, e});
         ov = Verdict{};
       }
@@ -533,7 +526,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
       // One joint is one of limp, locked, weak: a diagnosis about to be made supersedes
       // one of another kind (limp, then locked once the servo is seen pushing), cleared
       // first, rather than both standing until the older one clears by itself.
-      if (candidate && !v.diagnosed && v.hits + 1 >= confirm)
+      if (candidate && v.would_diagnose(confirm))
         for (int other = 0; other < kJointKinds; ++other) {
           Verdict& o = joint_verdicts_[j * kJointKinds + other];
           if (other == k || !o.diagnosed) continue;
@@ -549,10 +542,9 @@ void Detector::judge(std::uint64_t sequence) noexcept {
   std::array<bool, hal::kJointCount> busy{};
   for (int j = 0; j < hal::kJointCount; ++j) {
     const int p = position_channel_[j];
-    busy[j] = (p >= 0 && (dead_verdicts_[p].diagnosed || dead_verdicts_[p].hits > 0)) ||
-              noise_verdicts_[j].diagnosed || noise_verdicts_[j].hits > 0 || ((overheated >> j) & 1u) != 0;
+    busy[j] = (p >= 0 && dead_verdicts_[p].pending()) || noise_verdicts_[j].pending() || ((overheated >> j) & 1u) != 0;
     for (int k = 0; k < 2; ++k)  // limp, locked (weak does not break the prediction)
-      busy[j] = busy[j] || joint_verdicts_[j * kJointKinds + k].diagnosed || joint_verdicts_[j * kJointKinds + k].hits > 0;
+      busy[j] = busy[j] || joint_verdicts_[j * kJointKinds + k].pending();
   }
   overheated_.store(overheated, std::memory_order_relaxed);
   const bool imu_frozen = imu_channel_ >= 0 && frozen_[imu_channel_].present &&
@@ -571,20 +563,15 @@ void Detector::judge(std::uint64_t sequence) noexcept {
 void Detector::verdict(Verdict& v, bool candidate, int target, models::FaultKind kind, double param, bool has_param,
                        double confidence, const Evidence& evidence, std::uint64_t sequence, int confirm) noexcept {
   if (target < 0) return;
-  if (candidate) {
-    v.misses = 0;
-    if (!v.diagnosed && ++v.hits >= confirm) {
-      v.diagnosed = true;
-      v.target = target;
+  switch (v.update(candidate, target, confirm, config_.clear_evaluations)) {
+    case Verdict::Change::diagnosed:
       push({DetectorEvent::Type::diagnosed, target, kind, param, has_param, confidence, sequence, evidence});
-    }
-  } else {
-    v.hits = 0;
-    if (v.diagnosed && ++v.misses >= config_.clear_evaluations) {
-      v.diagnosed = false;
-      v.misses = 0;
+      break;
+    case Verdict::Change::cleared:
       push({DetectorEvent::Type::cleared, v.target, kind, 0, false, 0, sequence, evidence});
-    }
+      break;
+    case Verdict::Change::none:
+      break;
   }
 }
 

@@ -1,8 +1,9 @@
 // The fault detector (docs/daemon.md, "Detection"): watches every frame on the control
 // tick, from the frame alone, and diagnoses faults as the kinds of models::FaultKind.
 //
-// Per joint, over a sliding window (window_ticks) of (reading, where a healthy servo
-// would be: a servo model driven by the commands sent the tick before): the mean tracking
+// Per joint, over a sliding window (window_ticks, daemon/joint_windows.hpp) of (reading,
+// where a healthy servo would be: a servo model driven by the commands sent the tick
+// before): the mean tracking
 // error at the best lag up to max_lag_ticks, how far the command and the reading moved,
 // the mean load and the share of ticks at the torque limit, a noise estimate from the
 // median of the reading's second differences (robust to the jolts of steps and falls),
@@ -22,7 +23,8 @@
 //   drift         ... a residual that climbs with one of the chain's servo temperatures
 //                 (a ramp) rather than appearing at once (an offset's step)
 // A candidate must hold for confirm_evaluations judgements in a row to become a
-// diagnosis, and a diagnosed fault is cleared after clear_evaluations healthy ones.
+// diagnosis, and a diagnosed fault is cleared after clear_evaluations healthy ones
+// (daemon/verdict.hpp).
 // weak is judged only while the robot is upright (IMU), because a fallen robot's limbs
 // pressed on the floor sit at their torque limits too, and not while a leg shows the
 // offset pattern (a joint not where its reading says strains the servos too). A servo
@@ -42,6 +44,7 @@
 
 #include "daemon/control_loop.hpp"
 #include "daemon/joint_windows.hpp"
+#include "daemon/verdict.hpp"
 #include "daemon/wakeup.hpp"
 #include "models/fault_set.hpp"
 #include "models/robot_model.hpp"
@@ -191,12 +194,6 @@ class Detector final : public FrameObserver {
     double last = 0;
     int same = 0;
     bool present = false;
-  };
-  struct Verdict {  // one (target, kind)'s judgement history
-    int hits = 0;
-    int misses = 0;
-    bool diagnosed = false;
-    int target = -1;  // the target diagnosed (a drift's joint is the best fit of its chain's)
   };
   struct DriftFit {  // an axis's residual as a ramp with a servo's temperature (fit_drift)
     int joint = -1;

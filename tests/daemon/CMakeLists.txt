@@ -1,6 +1,7 @@
 regait_add_test(daemon/control_loop LIBS regait_daemon)
 regait_add_test(daemon/detector LIBS regait_daemon TIMEOUT 300)
 regait_add_test(daemon/joint_windows LIBS regait_daemon)
+regait_add_test(daemon/verdict LIBS regait_daemon)
 regait_add_test(daemon/odometry LIBS regait_daemon)
 regait_add_test(daemon/tick_allocation LIBS regait_daemon)
 regait_add_test(daemon/daemon_config LIBS regait_daemon)
