@@ -16,7 +16,7 @@
 
 #include "fuzz/fuzz_check.hpp"
 #include "web/api_config.hpp"
-#include "web/daemon_facade.hpp"
+#include "web/null_facade.hpp"
 #include "web/router.hpp"
 
 namespace {
@@ -27,27 +27,10 @@ namespace http = boost::beast::http;
 // The token the seed corpus's mutating requests carry (fuzz/corpus/router/).
 constexpr const char* kToken = "fuzz-token-0123456789abcdef";
 
-// Answers every call with an empty object: the router, not the daemon, is fuzzed.
-class NullFacade : public regait::web::DaemonFacade {
- public:
-  json status() override { return json::object(); }
-  json frame() override { return json::object(); }
-  json controller() override { return json::object(); }
-  json deploy(const std::string&) override { return json::object(); }
-  json faults(int) override { return json::object(); }
-  json inject(const std::string&, const std::string&, const std::vector<double>&) override { return json::object(); }
-  json clear_fault(std::int64_t) override { return json::object(); }
-  json genomes(const std::string&, int) override { return json::object(); }
-  json genome(const std::string&) override { return json::object(); }
-  json runs(int) override { return json::object(); }
-  json run_stats(std::int64_t) override { return json::object(); }
-  regait::web::MetricsSnapshot metrics() override { return {}; }
-};
-
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  static NullFacade facade;
+  static regait::web::NullFacade facade;  // the router, not the daemon, is fuzzed
   static regait::web::TokenStore token(kToken);
   static regait::web::Router router(facade, token);
   static const regait::web::ApiConfig limits;

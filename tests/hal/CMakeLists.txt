@@ -1,6 +1,6 @@
 regait_add_test(hal/hardware_component LIBS regait_hal)
 regait_add_test(hal/sim_hal LIBS regait_hal)
-regait_add_test(hal/sim_hal_allocation LIBS regait_hal PkgConfig::ODE)
+regait_add_test(hal/sim_hal_allocation LIBS regait_hal regait_test_allocation_count)
 regait_add_test(hal/dynamixel_protocol LIBS regait_dxl_protocol)
 regait_add_test(hal/dynamixel_emulator LIBS regait_dynamixel)
 regait_add_test(hal/dynamixel_hal LIBS regait_dynamixel)

@@ -1,105 +1,23 @@
 // The SimHal's tick (read and write) allocates and frees nothing, also when a fault
 // takes effect or is cleared and when a fallen robot is stood up. Counted on the ticking
-// thread only, by replacing the global operator new and delete of this test binary, and
-// ODE's own allocations through its allocation handlers (dSetAllocHandler), so that a
-// change of ODE's arena would show too.
+// thread only (tests/common/allocation_count.hpp: operator new and delete, and ODE's own
+// allocations, so that a change of ODE's working memory would show too).
 #include <gtest/gtest.h>
 #include <ode/ode.h>
 
 #include <atomic>
-#include <cstdlib>
-#include <new>
 #include <thread>
 
 #include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
-
-namespace {
-
-thread_local bool counting = false;  // this thread's allocations are counted
-std::atomic<long> allocations{0}, frees{0}, ode_allocations{0}, ode_frees{0};
-
-void* allocate(std::size_t n) {
-  if (counting) allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* allocate(std::size_t n, std::align_val_t a) {
-  if (counting) allocations.fetch_add(1, std::memory_order_relaxed);
-  const auto align = static_cast<std::size_t>(a);
-  if (void* p = std::aligned_alloc(align, (n + align - 1) / align * align)) return p;
-  throw std::bad_alloc();
-}
-void release(void* p) noexcept {
-  if (p && counting) frees.fetch_add(1, std::memory_order_relaxed);
-  std::free(p);
-}
-
-void* ode_alloc(dsizeint n) {
-  if (counting) ode_allocations.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(n);
-}
-void* ode_realloc(void* p, dsizeint, dsizeint n) {
-  if (counting) ode_allocations.fetch_add(1, std::memory_order_relaxed);
-  return std::realloc(p, n);
-}
-void ode_free(void* p, dsizeint) {
-  if (p && counting) ode_frees.fetch_add(1, std::memory_order_relaxed);
-  std::free(p);
-}
-// Before main, so before ODE allocates anything (the default handlers are malloc and free
-// too, so a block of either kind may be freed by either).
-const bool ode_counted = [] {
-  dSetAllocHandler(ode_alloc);
-  dSetReallocHandler(ode_realloc);
-  dSetFreeHandler(ode_free);
-  return true;
-}();
-
-struct Counts {
-  long allocated = 0, freed = 0, ode_allocated = 0, ode_freed = 0;
-};
-
-// Counts the allocations and frees of the constructing thread while it lives.
-class AllocationCount {
- public:
-  AllocationCount() {
-    allocations = frees = ode_allocations = ode_frees = 0;
-    counting = true;
-  }
-  ~AllocationCount() { counting = false; }
-  Counts counts() const {
-    return {allocations.load(), frees.load(), ode_allocations.load(), ode_frees.load()};
-  }
-};
-
-}  // namespace
-
-void* operator new(std::size_t n) { return allocate(n); }
-void* operator new[](std::size_t n) { return allocate(n); }
-void* operator new(std::size_t n, std::align_val_t a) { return allocate(n, a); }
-void* operator new[](std::size_t n, std::align_val_t a) { return allocate(n, a); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return allocate(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept { return operator new(n, t); }
-void operator delete(void* p) noexcept { release(p); }
-void operator delete[](void* p) noexcept { release(p); }
-void operator delete(void* p, std::size_t) noexcept { release(p); }
-void operator delete[](void* p, std::size_t) noexcept { release(p); }
-void operator delete(void* p, std::align_val_t) noexcept { release(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { release(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { release(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { release(p); }
+#include "tests/common/allocation_count.hpp"
 
 namespace {
 
 using namespace regait;
 using namespace regait::hal;
+using test_support::AllocationCount;
+using Counts = test_support::AllocationCounts;
 
 std::shared_ptr<const models::RobotModel> elvina() {
   static auto m = models::load_model_file(REGAIT_SOURCE_DIR "/models/elvina.json");
@@ -135,12 +53,6 @@ struct Rig {
   Frame frame;
 };
 
-void expect_none(const Counts& c, const char* what) {
-  EXPECT_EQ(c.allocated, 0) << what;
-  EXPECT_EQ(c.freed, 0) << what;
-  EXPECT_EQ(c.ode_allocated, 0) << what << " (ODE)";
-  EXPECT_EQ(c.ode_freed, 0) << what << " (ODE)";
-}
 
 TEST(SimHalAllocation, TheCountersCount) {
   Counts c;
@@ -159,7 +71,7 @@ TEST(SimHalAllocation, TheCountersCount) {
 
 TEST(SimHalAllocation, NormalTicksAllocateNothing) {
   Rig rig;
-  expect_none(rig.counted_ticks(250), "2 s of standing");
+  test_support::expect_no_allocation(rig.counted_ticks(250), "2 s of standing");
 }
 
 // (a) and (b): a fault injected and cleared; the tick that takes it allocates nothing
@@ -174,25 +86,25 @@ TEST(SimHalAllocation, AFaultTakingEffectOrClearedAllocatesNothingOnTheTick) {
 
   rig.sim.inject(models::FaultSet::parse("shoulder_l:locked;imu.rate:sensor_dead;knee_l.position:sensor_noise@3"));
   rig.command.targets[shoulder] = static_cast<std::uint8_t>(rig.command.targets[shoulder] + 40);
-  expect_none(rig.counted_ticks(5), "the fault taking effect");
+  test_support::expect_no_allocation(rig.counted_ticks(5), "the fault taking effect");
   const auto frozen = rig.frame.imu.rate;
-  expect_none(rig.counted_ticks(100), "ticks with the fault");
+  test_support::expect_no_allocation(rig.counted_ticks(100), "ticks with the fault");
   EXPECT_EQ(rig.frame.imu.rate, frozen) << "the dead gyro took effect";
   EXPECT_LT(rig.frame.joints[shoulder].position_units, rig.command.targets[shoulder] - 20) << "locked";
 
   // two steps on one tick: a noise cleared, the same channel dying
   rig.sim.clear(models::FaultSet::parse("knee_l.position:sensor_noise@3"));
   rig.sim.inject(models::FaultSet::parse("knee_l.position:sensor_dead"));
-  expect_none(rig.counted_ticks(5), "a fault cleared and another taking effect on one tick");
+  test_support::expect_no_allocation(rig.counted_ticks(5), "a fault cleared and another taking effect on one tick");
 
   rig.sim.clear(models::FaultSet::parse("shoulder_l:locked;imu.rate:sensor_dead"));
-  expect_none(rig.counted_ticks(5), "faults cleared");
-  expect_none(rig.counted_ticks(100), "ticks after");
+  test_support::expect_no_allocation(rig.counted_ticks(5), "faults cleared");
+  test_support::expect_no_allocation(rig.counted_ticks(100), "ticks after");
   EXPECT_NE(rig.frame.imu.rate, frozen) << "the gyro back";
   EXPECT_NEAR(rig.frame.joints[shoulder].position_units, rig.command.targets[shoulder], 3) << "unlocked";
 
   rig.sim.clear_all();
-  expect_none(rig.counted_ticks(5), "clear_all");
+  test_support::expect_no_allocation(rig.counted_ticks(5), "clear_all");
   EXPECT_TRUE(rig.sim.truth().injected.empty());
 }
 
@@ -202,7 +114,7 @@ TEST(SimHalAllocation, AFallAndTheStandUpAllocateNothing) {
   ASSERT_EQ(rig.sim.truth().falls, 0);
   rig.sim.inject(models::FaultSet::parse("knee_l:limp;knee_r:limp;imu.accel:sensor_dead;shoulder_r:locked"));
   const std::uint64_t sequence = rig.frame.sequence;
-  expect_none(rig.counted_ticks(125 * 5), "5 s of falls and stand-ups");
+  test_support::expect_no_allocation(rig.counted_ticks(125 * 5), "5 s of falls and stand-ups");
   EXPECT_GE(rig.sim.truth().falls, 3) << "stood up at least twice (a robot falls again only once stood up)";
   EXPECT_EQ(rig.frame.sequence, sequence + 125 * 5);
 }
@@ -228,7 +140,7 @@ TEST(SimHalAllocation, FaultsChangedFromAnotherThreadWhileTicking) {
   const Counts c = rig.counted_ticks(125 * 8);
   done = true;
   injector.join();
-  expect_none(c, "8 s with another thread changing the faults");
+  test_support::expect_no_allocation(c, "8 s with another thread changing the faults");
   EXPECT_GT(changes.load(), 100);
 }
 

@@ -12,7 +12,7 @@
 #pragma GCC diagnostic pop
 #include <nlohmann/json.hpp>
 
-#include "web/daemon_facade.hpp"
+#include "web/null_facade.hpp"
 #include "web/router.hpp"
 
 namespace {
@@ -24,20 +24,10 @@ using regait::web::ApiError;
 constexpr const char* kToken = "router-test-token-0123456789";
 
 // Answers with an empty object, or quotes a genome id back as the daemon's facade does.
-class Facade : public regait::web::DaemonFacade {
+class Facade : public regait::web::NullFacade {
  public:
-  json status() override { return json::object(); }
-  json frame() override { return json::object(); }
-  json controller() override { return json::object(); }
-  json deploy(const std::string&) override { return json::object(); }
-  json faults(int) override { return json::object(); }
-  json inject(const std::string&, const std::string&, const std::vector<double>&) override { return json::object(); }
-  json clear_fault(std::int64_t) override { return json::object(); }
   json genomes(const std::string& faults, int) override { return {{"faults", faults}, {"genomes", json::array()}}; }
   json genome(const std::string& id) override { throw ApiError(404, "not_found", "no genome '" + id + "'"); }
-  json runs(int) override { return json::object(); }
-  json run_stats(std::int64_t) override { return json::object(); }
-  regait::web::MetricsSnapshot metrics() override { return {}; }
 };
 
 struct Fixture {

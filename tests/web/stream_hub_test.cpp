@@ -10,6 +10,7 @@
 #include "tests/web/api_test_util.hpp"
 #include "tests/web/prometheus_format.hpp"
 #include "web/api_server.hpp"
+#include "web/null_facade.hpp"
 
 namespace {
 
@@ -18,20 +19,9 @@ using regait::web::ApiError;
 
 // live(): {"n": 1, 2, 3, …, "pad": 64 kB}: at 100 frames a second a reader that reads
 // nothing fills the kernel's socket buffers (megabytes on loopback) within a second.
-class NumberedFacade : public regait::web::DaemonFacade {
+class NumberedFacade : public regait::web::NullFacade {
  public:
-  json status() override { return json::object(); }
-  json frame() override { return json::object(); }
-  json controller() override { return json::object(); }
-  json deploy(const std::string&) override { return json::object(); }
-  json faults(int) override { return json::object(); }
-  json inject(const std::string&, const std::string&, const std::vector<double>&) override { return json::object(); }
-  json clear_fault(std::int64_t) override { return json::object(); }
-  json genomes(const std::string&, int) override { return json::object(); }
   json genome(const std::string&) override { throw ApiError(404, "not_found", "none"); }
-  json runs(int) override { return json::object(); }
-  json run_stats(std::int64_t) override { return json::object(); }
-  regait::web::MetricsSnapshot metrics() override { return {}; }
   json live() override { return {{"n", ++n_}, {"pad", std::string(64 * 1024, 'x')}}; }
 
  private:
