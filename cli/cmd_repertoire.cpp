@@ -300,6 +300,20 @@ std::vector<std::string> reference_paths(const ArgParser& args) {
   return paths;
 }
 
+// The reference walkers' content hashes, in the order given.
+std::vector<std::string> reference_hashes(const ArgParser& args) {
+  std::vector<std::string> hashes;
+  for (const auto& path : reference_paths(args)) hashes.push_back(evolution::content_hash(evolution::load_genome_file(path)));
+  return hashes;
+}
+
+// The options of the subcommands that read a repertoire from an archive (list, export).
+ArgParser& archive_reading_options(ArgParser& args) {
+  return args.option("archive", "FILE", "genome archive (default: " + storage::default_archive_path() + ")")
+      .option("model", "FILE", "robot model (default: models/elvina.json)")
+      .option("reference", "GENOME[,GENOME]", "the reference walker(s) (default: models/genomes/start.genome)");
+}
+
 // Does `regait evolve` of this binary take --seed-variants (warm start)?
 bool evolve_takes_seed_variants(const std::string& exe) {
   daemon::ChildProcess child({exe, "evolve", "--help"}, 0);
@@ -368,7 +382,7 @@ int repertoire_build(int argc, char** argv) {
   const evolution::Genome reference = evolution::load_genome_file(reference_path);
   const std::string reference_hash = evolution::content_hash(reference);
   const sim::EvaluationConfig evaluation = daemon::repertoire_evaluation();
-  const std::string model_hash = daemon::intact_model_hash(*model);
+  const std::string model_hash = models::intact_content_hash(*model);
 
   std::vector<std::string> conditions;
   if (args.has("only")) {
@@ -626,16 +640,13 @@ int repertoire_list(int argc, char** argv) {
                  "best alternative (the best other genome), how many genomes were evaluated, and\n"
                  "whether a build marked the condition done (for how many minutes). This\n"
                  "simulator's evaluations only.");
-  args.positional("", "", 0, 0)
-      .option("archive", "FILE", "genome archive (default: " + storage::default_archive_path() + ")")
-      .option("model", "FILE", "robot model (default: models/elvina.json)")
-      .option("reference", "GENOME[,GENOME]", "the reference walker(s) (default: models/genomes/start.genome)");
+  archive_reading_options(args.positional("", "", 0, 0));
   if (!args.parse(argc, argv)) return 0;
   const auto model = intact_model(args);
-  std::set<std::string> references;
-  for (const auto& path : reference_paths(args)) references.insert(evolution::content_hash(evolution::load_genome_file(path)));
+  const std::vector<std::string> hashes = reference_hashes(args);
+  const std::set<std::string> references(hashes.begin(), hashes.end());
   const storage::Archive archive = open_read_only(args);
-  const std::string model_hash = daemon::intact_model_hash(*model);
+  const std::string model_hash = models::intact_content_hash(*model);
   auto conditions = archive.nearest_body_conditions(model_hash, "", 10000);
   std::sort(conditions.begin(), conditions.end(),
             [](const auto& a, const auto& b) { return a.condition.faults < b.condition.faults; });
@@ -699,15 +710,11 @@ int repertoire_export(int argc, char** argv) {
                  "genome on it (role \"best\") and each reference's outcome on it (role\n"
                  "\"reference\"), with the genomes' texts and the evaluation configuration. Sorted,\n"
                  "deterministic, written atomically (temporary file + rename).");
-  args.positional("", "", 0, 0)
-      .option("archive", "FILE", "genome archive (default: " + storage::default_archive_path() + ")")
-      .option("model", "FILE", "robot model (default: models/elvina.json)")
-      .option("reference", "GENOME[,GENOME]", "the reference walker(s) (default: models/genomes/start.genome)")
+  archive_reading_options(args.positional("", "", 0, 0))
       .option("out", "FILE", "where to write (default: models/repertoire/<model name>.json)");
   if (!args.parse(argc, argv)) return 0;
   const auto model = intact_model(args);
-  std::vector<std::string> references;
-  for (const auto& path : reference_paths(args)) references.push_back(evolution::content_hash(evolution::load_genome_file(path)));
+  const std::vector<std::string> references = reference_hashes(args);
   const storage::Archive archive = open_read_only(args);
   const daemon::RepertoireFile repertoire = daemon::collect_repertoire(archive, *model, references);
   if (repertoire.entries.empty()) {

@@ -9,9 +9,7 @@ namespace regait::cli {
 
 
 BodyConditionKey body_condition_of(const models::RobotModel& model) {
-  models::RobotModel intact = model;
-  intact.faults = models::FaultSet{};
-  return {models::content_hash(intact), model.name, model.faults.to_string()};
+  return {models::intact_content_hash(model), model.name, model.faults.to_string()};
 }
 
 namespace {

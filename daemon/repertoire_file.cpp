@@ -125,12 +125,6 @@ const char* to_string(RepertoireRole role) noexcept {
 
 sim::EvaluationConfig repertoire_evaluation() { return sim::run_preset("default").evaluation; }
 
-std::string intact_model_hash(const models::RobotModel& model) {
-  models::RobotModel intact = model;
-  intact.faults = models::FaultSet{};
-  return models::content_hash(intact);
-}
-
 std::size_t best_on_damaged_body(std::span<const Candidate> candidates) {
   const RecoveryPolicyConfig policy;
   std::size_t best = 0;
@@ -150,7 +144,7 @@ RepertoireFile collect_repertoire(const storage::Archive& archive, const models:
                               std::span<const std::string> reference_hashes) {
   RepertoireFile r;
   r.model = model.name;
-  r.model_hash = intact_model_hash(model);
+  r.model_hash = models::intact_content_hash(model);
   r.sim_version = sim::sim_version();
   r.evaluation = sim::to_json(repertoire_evaluation());
   const std::set<std::string> references(reference_hashes.begin(), reference_hashes.end());
@@ -295,7 +289,7 @@ RepertoireFile read_repertoire_file(const std::string& path) {
 RepertoireImport import_repertoire_file(storage::Archive& archive, const models::RobotModel& model,
                                         const std::string& path, const sim::EvaluationConfig& config) {
   const RepertoireFile r = read_repertoire_file(path);
-  const std::string model_hash = intact_model_hash(model);
+  const std::string model_hash = models::intact_content_hash(model);
   if (r.model_hash != model_hash) {
     fail(path, "made for model '" + r.model + "' with content hash " + r.model_hash + ", but model '" +
                    model.name + "' has content hash " + model_hash + "; nothing imported");

@@ -58,9 +58,6 @@ struct RepertoireFile {
 // daemon's default `evaluation`), deterministic.
 sim::EvaluationConfig repertoire_evaluation();
 
-// The content hash of `model` without its faults: the archive's key of the model.
-std::string intact_model_hash(const models::RobotModel& model);
-
 struct Candidate {
   std::string genome_hash;
   evolution::Outcome outcome;

@@ -965,4 +965,10 @@ std::string to_json(const RobotModel& model, int indent) {
 
 std::string content_hash(const RobotModel& model) { return sha256_hex(to_json(model, -1)); }
 
+std::string intact_content_hash(const RobotModel& model) {
+  RobotModel intact = model;
+  intact.faults = FaultSet{};
+  return content_hash(intact);
+}
+
 }  // namespace regait::models

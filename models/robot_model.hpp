@@ -232,5 +232,8 @@ std::string to_json(const RobotModel& model, int indent = 2);
 
 // Lowercase hex SHA-256 of the canonical JSON: identifies a body condition.
 std::string content_hash(const RobotModel& model);
+// The content hash of the model without its faults: the archive's key of the robot
+// (a body condition is this hash and a fault string).
+std::string intact_content_hash(const RobotModel& model);
 
 }  // namespace regait::models

@@ -54,7 +54,7 @@ class RepertoireFileArchive : public ::testing::Test {
   ~RepertoireFileArchive() override { fs::remove_all(dir); }
   std::shared_ptr<const models::RobotModel> model =
       models::load_model_file(std::string(REGAIT_SOURCE_DIR) + "/models/elvina.json");
-  std::string model_hash = intact_model_hash(*model);
+  std::string model_hash = models::intact_content_hash(*model);
 
   static storage::GenomeRecord record(const evolution::Genome& g) {
     return {evolution::content_hash(g), evolution::to_text(g), static_cast<int>(g.size()), {}, {}, {}};
