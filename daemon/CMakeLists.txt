@@ -4,6 +4,7 @@ add_library(regait_daemon
   control_tick.cpp
   control_loop.cpp
   joint_windows.cpp
+  tilt_estimate.cpp
   detector.cpp
   odometry.cpp
   twin_walk.cpp

@@ -17,7 +17,8 @@
 //   weak          the reading moves, but the servo sits at its torque limit
 //   offset        the servo's own sensor reads its command, so the evidence is the body's:
 //                 in single support, the IMU's roll/pitch against the torso attitude the
-//                 stance leg's readings predict for a flat foot; a residual on one leg
+//                 stance leg's readings predict for a flat foot (daemon/tilt_estimate.hpp);
+//                 a residual on one leg
 //                 only names that leg's roll or pitch chain (reported on its joint nearest
 //                 the foot: the torso cannot tell the chain's joints apart)
 //   drift         ... a residual that climbs with one of the chain's servo temperatures
@@ -44,6 +45,7 @@
 
 #include "daemon/control_loop.hpp"
 #include "daemon/joint_windows.hpp"
+#include "daemon/tilt_estimate.hpp"
 #include "daemon/verdict.hpp"
 #include "daemon/wakeup.hpp"
 #include "models/fault_set.hpp"
@@ -107,12 +109,6 @@ struct DetectorConfig {
 };
 
 
-// The tilt residual a controller's gait shows on an intact body, per foot (model order):
-// a gait that rolls its stance foot onto an edge leaves a residual every step, and that
-// is the gait's, not a fault's. daemon/tilt_profile.hpp measures it in simulation.
-struct TiltProfile {
-  std::array<double, hal::kMaxFeet> roll{}, pitch{};  // rad, mean over single support
-};
 
 struct DetectorEvent {
   enum class Type : std::uint8_t { diagnosed, cleared } type = Type::diagnosed;
@@ -157,13 +153,8 @@ class Detector final : public FrameObserver {
   // The current window's evidence for `joint`: only on the thread that calls observe().
   Evidence joint_evidence(int joint) const noexcept { return joints_.evidence(joint); }
   // The tilt window's mean residual (IMU minus predicted torso tilt, rad) of foot f's
-  // single support, axis 0 roll, 1 pitch, and its ticks: only on the observe() thread.
-  struct TiltResidual {
-    double roll = 0, pitch = 0;
-    double roll_sd = 0, pitch_sd = 0;  // spread of the per-tick residuals
-    int ticks = 0;
-  };
-  TiltResidual tilt_residual(int foot) const noexcept;
+  // single support, and its ticks: only on the observe() thread.
+  TiltResidual tilt_residual(int foot) const noexcept { return tilt_.residual(foot); }
   std::uint64_t dropped_events() const noexcept { return dropped_.load(); }
   std::uint64_t judgements() const noexcept { return judgements_.load(); }
   // Any thread: the joints (bit j) whose servo reported its thermal shutdown within the
@@ -173,50 +164,22 @@ class Detector final : public FrameObserver {
 
  private:
   static constexpr int kJointKinds = 3;  // limp, locked, weak
-  static constexpr int kMaxChain = 8;    // joints from the torso to a foot
-  static constexpr int kTiltBlocks = 64; // tilt history, in judgement periods
-  static constexpr int kDriftEpochs = 64;  // drift history
-  struct LegChain {  // the joints from the torso down to one foot, torso first
-    int n = 0;
-    std::array<int, kMaxChain> joints{};
-    int roll_joint = -1, pitch_joint = -1;  // the joint an axis's residual is reported on
-  };
-  struct TiltBlock {  // one judgement period's single-support residuals, per foot
-    std::array<double, hal::kMaxFeet> roll{}, pitch{}, roll2{}, pitch2{};
-    std::array<int, hal::kMaxFeet> count{};
-  };
-  struct DriftEpoch {  // per foot and axis: the mean tilt residual (rad); mean temperatures
-    std::array<std::array<double, 2>, hal::kMaxFeet> residual_rad{};
-    std::array<std::array<bool, 2>, hal::kMaxFeet> valid{};
-    std::array<double, hal::kJointCount> temperature{};
-  };
   struct Channel {  // a scalar channel watched for freezing
     double last = 0;
     int same = 0;
     bool present = false;
   };
-  struct DriftFit {  // an axis's residual as a ramp with a servo's temperature (fit_drift)
-    int joint = -1;
-    double r2 = 0;           // 1 - sse of the ramp / sse of the best step
-    double rise_c = 0;       // the temperature's range over the ramp's epochs
-    double units_per_c = 0;  // the ramp's slope as the joint's drift coefficient
-    int epochs = 0;          // epochs since the ramp's onset
-  };
+
   void judge(std::uint64_t sequence) noexcept;
   void verdict(Verdict& v, bool candidate, int target, models::FaultKind kind, double param,
                bool has_param, double confidence, const Evidence& evidence, std::uint64_t sequence,
                int confirm) noexcept;
   void push(const DetectorEvent& event) noexcept;
-  void observe_tilt(const hal::Frame& frame, bool upright) noexcept;
   void finish_baseline() noexcept;
   bool baselining() const noexcept { return observed_ < baseline_until_; }
   void judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy,
                      const std::array<Evidence, hal::kJointCount>& evidence) noexcept;
-  bool on_axis(int joint, int axis) const noexcept;  // turns about roll (0) or pitch (1)
   bool offset_pattern(double mine, double theirs) const noexcept;
-  DriftFit fit_drift(const LegChain& chain, int foot, int axis) const noexcept;
-  // residual (roll, pitch) in rad -> the reported joint's offset in units
-  double offset_units_of(int joint, int axis, double residual_rad) const noexcept;
 
   std::shared_ptr<const models::RobotModel> model_;
   DetectorConfig config_;
@@ -236,25 +199,13 @@ class Detector final : public FrameObserver {
   std::vector<Verdict> noise_verdicts_;   // per joint (position channel)
 
   // offset / drift
-  std::array<LegChain, hal::kMaxFeet> chains_{};
-  int chain_count_ = 0;
-  std::array<std::array<double, 3>, hal::kJointCount> axis_{};  // joint axes, zero pose, world
-  TiltBlock tilt_now_{};
-  std::array<TiltBlock, kTiltBlocks> tilt_blocks_{};
-  int tilt_head_ = 0, tilt_filled_ = 0;
-  std::array<double, hal::kJointCount> temperature_sum_{};
-  int temperature_count_ = 0;
-  std::array<DriftEpoch, kDriftEpochs> drift_epochs_{};
-  int drift_head_ = 0, drift_filled_ = 0, drift_since_ = 0;
-  std::uint64_t drift_epoch_id_ = 0;  // epochs recorded since construction
-  // per foot * 2 + axis: drift_epoch_id_ when the current residual became a candidate (-1: none)
+  TiltEstimate tilt_;
+  // per foot * 2 + axis: tilt_.epochs() when the current residual became a candidate (-1: none)
   std::array<std::int64_t, hal::kMaxFeet * 2> tilt_onset_{};
   std::array<Verdict, hal::kMaxFeet * 2> offset_verdicts_{};  // foot * 2 + axis (0 roll, 1 pitch)
   std::array<Verdict, hal::kMaxFeet * 2> drift_verdicts_{};
   // the running gait's residual measured on the robot (expect_tilt), per foot * 2 + axis
   std::uint64_t baseline_from_ = 0, baseline_until_ = 0;  // frames (observed_)
-  std::array<double, hal::kMaxFeet * 2> baseline_sum_{}, tilt_correction_{};
-  std::array<int, hal::kMaxFeet> baseline_count_{};
   std::atomic<bool> rebaseline_requested_{false};
   std::atomic<bool> tilt_judged_{true};
 
@@ -267,7 +218,6 @@ class Detector final : public FrameObserver {
   std::atomic<std::uint64_t> judgements_{0};
   std::atomic<std::uint32_t> overheated_{0};
   std::atomic<bool> forget_requested_{false};
-  std::array<std::atomic<double>, hal::kMaxFeet * 2> expected_tilt_{};  // foot * 2 + axis (0 roll)
 };
 
 }  // namespace regait::daemon

@@ -18,7 +18,7 @@ TiltProfile simulate_tilt_profile(std::shared_ptr<const models::RobotModel> mode
     if (!twin.tick(&detector).read) break;
     if (t > skip && (t - skip) % window == 0) {  // one tilt window's means, weighted by its stance
       for (int f = 0; f < twin.frame().foot_count && f < hal::kMaxFeet; ++f) {
-        const Detector::TiltResidual r = detector.tilt_residual(f);
+        const TiltResidual r = detector.tilt_residual(f);
         roll[f] += r.roll * r.ticks;
         pitch[f] += r.pitch * r.ticks;
         weight[f] += r.ticks;
