@@ -212,6 +212,10 @@ bool DynamixelHal::sync_write_goals(const std::array<std::uint32_t, kJointCount>
   return send(std::span<const std::uint8_t>(tx_.data(), n), monotonic_ns() + 2 * kMs);
 }
 
+std::uint8_t DynamixelHal::watchdog_units() const noexcept {
+  return static_cast<std::uint8_t>(options_.watchdog_ms <= 0 ? 0 : std::clamp((options_.watchdog_ms + 19) / 20, 1, 127));
+}
+
 void DynamixelHal::decode_state(int j, std::span<const std::uint8_t> block, std::uint8_t error) noexcept {
   JointState& s = joints_[j];
   const auto load = static_cast<std::int16_t>(get16(block, kLoadAt));
@@ -221,7 +225,15 @@ void DynamixelHal::decode_state(int j, std::span<const std::uint8_t> block, std:
   s.temperature_c = block[kTemperatureAt];
   s.voltage_v = get16(block, kVoltageAt) * 0.1;
   s.alert = (error & kAlertBit) != 0;
-  s.watchdog_tripped = block[kWatchdogAt] == 0xFF;
+  // A trip is counted when it is seen, its clearing when it is done or seen done; a
+  // watchdog that reads another value than the one armed (a re-arming whose replies came
+  // too late, its second write lost) is armed again by handle_alerts, as a tripped one is.
+  const std::uint8_t watchdog = block[kWatchdogAt];
+  if (watchdog == 0xFF && !s.watchdog_tripped) watchdog_trips_.fetch_add(1, std::memory_order_relaxed);
+  if (watchdog != 0xFF && s.watchdog_tripped)  // cleared by a write whose reply came too late
+    push_event({Event::watchdog_cleared, static_cast<std::uint8_t>(j), 0, 0});
+  s.watchdog_tripped = watchdog == 0xFF;
+  s.watchdog_unarmed = torque_on_ && watchdog != 0xFF && watchdog != watchdog_units();
   s.answered = true;
   voltage_[j].store(s.voltage_v, std::memory_order_relaxed);
   if ((error & 0x7F) != 0) status_errors_.fetch_add(1, std::memory_order_relaxed);
@@ -439,9 +451,8 @@ bool DynamixelHal::on_activate() {
   for (int j = 0; j < kJointCount; ++j)
     goals[j] = static_cast<std::uint32_t>(std::clamp(std::round(units_to_ticks(j, joints_[j].position_units)),
                                                      static_cast<double>(min_ticks_[j]), static_cast<double>(max_ticks_[j])));
-  const int watchdog = options_.watchdog_ms <= 0 ? 0 : std::clamp((options_.watchdog_ms + 19) / 20, 1, 127);
   if (!sync_write_goals(goals) || !sync_write_byte(kAddrTorqueEnable, 1) ||
-      !sync_write_byte(kAddrBusWatchdog, static_cast<std::uint8_t>(watchdog)))
+      !sync_write_byte(kAddrBusWatchdog, watchdog_units()))
     throw std::runtime_error(options_.port + ": cannot write");
   torque_on_ = true;
   const std::int64_t now = monotonic_ns();
@@ -451,6 +462,7 @@ bool DynamixelHal::on_activate() {
     s.state = ServoState::ok;
     s.state_since_ns = now;
     s.hardware_read_ns = 0;
+    s.watchdog_unarmed = false;
     torque_[j].store(true, std::memory_order_relaxed);
   }
   sequence_ = 0;
@@ -504,8 +516,7 @@ void DynamixelHal::handle_alerts(std::int64_t now, std::int64_t deadline_ns) noe
       // back on the bus: torque on again (the goal is the present position after a boot)
       if (s.missed == 0 && now - s.state_since_ns > 20 * kMs) {
         const std::uint8_t on[1] = {1};
-        const int wd = options_.watchdog_ms <= 0 ? 0 : std::clamp((options_.watchdog_ms + 19) / 20, 1, 127);
-        const std::uint8_t watchdog[1] = {static_cast<std::uint8_t>(wd)};
+        const std::uint8_t watchdog[1] = {watchdog_units()};
         std::uint8_t error = 0;
         bool torque_off = true;  // after a boot
         const bool ok = write_indirect_addresses(j, at + 2 * one_transaction, torque_off) &&
@@ -529,18 +540,19 @@ void DynamixelHal::handle_alerts(std::int64_t now, std::int64_t deadline_ns) noe
       continue;
     }
     if (s.missed > 0) continue;
-    if (s.watchdog_tripped && s.state == ServoState::ok) {
+    if ((s.watchdog_tripped || s.watchdog_unarmed) && s.state == ServoState::ok) {
       // The watchdog stopped it (no packet for watchdog_ms: the loop held up, or the HAL
-      // was down): it refuses goals until cleared. Cleared and armed again.
+      // was down): it refuses goals until cleared. Cleared and armed again (only armed, if
+      // it was not tripped but left unarmed).
       const std::uint8_t zero[1] = {0};
-      const int wd = std::clamp((options_.watchdog_ms + 19) / 20, 1, 127);
-      const std::uint8_t watchdog[1] = {static_cast<std::uint8_t>(wd)};
+      const std::uint8_t watchdog[1] = {watchdog_units()};
       alert_cursor_ = j + 1;
-      if (write_register(j, kAddrBusWatchdog, zero, at + one_transaction) &&
+      const bool tripped = s.watchdog_tripped;
+      if ((!tripped || write_register(j, kAddrBusWatchdog, zero, at + one_transaction)) &&
           write_register(j, kAddrBusWatchdog, watchdog, at + 2 * one_transaction)) {
         s.watchdog_tripped = false;
-        watchdog_trips_.fetch_add(1, std::memory_order_relaxed);
-        push_event({Event::watchdog_cleared, static_cast<std::uint8_t>(j), 0, 0});
+        s.watchdog_unarmed = false;
+        if (tripped) push_event({Event::watchdog_cleared, static_cast<std::uint8_t>(j), 0, 0});
       }
       continue;  // the next one too, while the budget lasts
     }

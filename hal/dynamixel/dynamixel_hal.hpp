@@ -114,6 +114,7 @@ class DynamixelHal final : public Backend, public BusMonitor {
   // `fresh`: drop what was received before (the tick's first request; a retry keeps it).
   std::uint32_t sync_read_state(std::uint32_t wanted, std::int64_t deadline_ns, bool fresh) noexcept;
   bool write_indirect_addresses(int joint, std::int64_t deadline_ns, bool& torque_off) noexcept;
+  std::uint8_t watchdog_units() const noexcept;  // Bus Watchdog value armed (20-ms units), 0 if off
   void decode_state(int joint, std::span<const std::uint8_t> block, std::uint8_t error) noexcept;
   void handle_alerts(std::int64_t now, std::int64_t deadline_ns) noexcept;
   void push_event(Event event) noexcept;
@@ -145,6 +146,7 @@ class DynamixelHal final : public Backend, public BusMonitor {
     std::uint8_t hardware_error = 0;
     bool alert = false;
     bool watchdog_tripped = false;  // Bus Watchdog reads -1
+    bool watchdog_unarmed = false;  // reads another value than the one armed (a lost write)
     bool answered = false;  // ever
     int missed = 0;         // ticks in a row
     ServoState state = ServoState::ok;

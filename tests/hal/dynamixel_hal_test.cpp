@@ -314,11 +314,13 @@ TEST(DynamixelHal, AHungControllerIsStoppedByTheBusWatchdog) {
   // ticking again, the backend finds them stopped and arms them again
   rig.log_on_error = false;
   testing::internal::CaptureStderr();
-  // A tick arms what its bus budget leaves time for; on a loaded machine that takes more ticks.
+  // A tick arms what its bus budget leaves time for; on a loaded machine that takes more
+  // ticks, and a reply that comes after the tick's deadline is written again on the next
+  // (the servo armed, the backend not yet sure of it).
   const auto all_armed = [&] {
     for (const auto& s : rig.emulator->truth().servos)
       if (s.watchdog != 5) return false;
-    return true;
+    return rig.bus->bus_stats().watchdog_trips >= 12u;
   };
   ASSERT_EQ(rig.ticks(30, stand()), Status::ok);
   for (int more = 0; more < 30 && !all_armed(); ++more) ASSERT_EQ(rig.ticks(10, stand()), Status::ok);
