@@ -24,7 +24,7 @@ struct BusStats {
   std::uint64_t status_errors = 0;   // replies whose error byte reported a processing error
   std::uint64_t reboots = 0;         // servos rebooted after a shutdown
   std::uint64_t hardware_errors = 0; // Hardware Error Status changes to non-zero
-  std::uint64_t watchdog_trips = 0;  // servos found stopped by their bus watchdog, and cleared
+  std::uint64_t watchdog_trips = 0;  // servos found stopped by their bus watchdog (each trip once)
   // Per-tick bus time (the sync read with its retries + the sync write), µs.
   double p50_us = 0, p99_us = 0, max_us = 0, sum_us = 0;
   std::vector<double> bucket_bounds_us;       // for a Prometheus histogram (+Inf implied)
