@@ -48,7 +48,6 @@ std::string fixed(double v, int digits = 3) {
   return buffer;
 }
 
-
 }  // namespace
 
 Supervisor::Supervisor(std::shared_ptr<const models::RobotModel> model, storage::Archive& archive, ControlLoop& loop,
@@ -517,7 +516,7 @@ void Supervisor::on_detector_events() {
     }
     to_record.clear();
   };
-  const auto pending = [&](const FaultLog::Key& key) {
+  const auto drop_unrecorded = [&](const FaultLog::Key& key) {  // true if one was waiting
     return std::erase_if(to_record, [&](const Diagnosis& d) { return FaultLog::key_of(d.fault) == key; }) > 0;
   };
   for (const DetectorEvent& event : detector_.take_events()) {
@@ -532,11 +531,11 @@ void Supervisor::on_detector_events() {
       std::string evidence = detector_.evidence_json(event);
       log::info("diagnosis", {{"fault", models::to_string(fault)}, {"confidence", fixed(event.confidence, 2)},
                               {"frame", std::to_string(event.frame_sequence)}, {"evidence", evidence}});
-      pending(key);
+      drop_unrecorded(key);
       to_record.push_back({fault, event.confidence, std::move(evidence)});
       diagnosed_.push_back(fault);
     } else {
-      const bool unrecorded = pending(key);
+      const bool unrecorded = drop_unrecorded(key);
       if (!fault_log_.close(FaultLog::Source::detected, key) && !unrecorded) continue;  // a dismissed diagnosis
       {
         std::lock_guard lock(mutex_);
