@@ -47,8 +47,8 @@ class JointWindows {
   // One tick: the frame read and the command sent the tick before it.
   void record(const hal::Frame& frame, const hal::Command& last_command) noexcept;
   int filled() const noexcept { return filled_; }  // ticks in the window, up to window_ticks
-  // The window's statistics for `joint` (noise and frozen-run fields stay 0 where the
-  // window cannot tell: frozen_ticks and the tilt fields are the Detector's).
+  // The window's statistics for `joint` (frozen_ticks and the tilt fields stay 0: they
+  // are the Detector's).
   Evidence evidence(int joint) const noexcept;
   double mean_reading(int joint) const noexcept;  // units, over the window
 
