@@ -61,6 +61,22 @@ json fault_json(const models::Fault& f, const char* source) {
           {"source", source}};
 }
 
+// The faults on the body now: those injected (the injector's set, if there is one), then
+// those the supervisor's condition holds (diagnosed).
+json active_faults_json(const hal::FaultInjector* injector, const std::string& condition) {
+  json active = json::array();
+  if (injector) {
+    const models::FaultSet injected = injector->injected();
+    for (const models::Fault& f : injected.faults()) active.push_back(fault_json(f, "injected"));
+  }
+  try {
+    const models::FaultSet diagnosed = models::FaultSet::parse(condition);
+    for (const models::Fault& f : diagnosed.faults()) active.push_back(fault_json(f, "detected"));
+  } catch (const models::FaultError&) {
+  }
+  return active;
+}
+
 json deployment_json(const storage::Deployment& d) {
   return {{"id", d.id},
           {"genome", d.genome_hash},
@@ -152,16 +168,6 @@ double ApiFacade::tick_rate_hz(std::uint64_t ticks) {
 json ApiFacade::status() {
   const LoopStatus s = loop_.status();
   const SupervisorCounters c = supervisor_.counters();
-  json active = json::array();
-  if (injector_) {
-    const models::FaultSet injected = injector_->injected();
-    for (const models::Fault& f : injected.faults()) active.push_back(fault_json(f, "injected"));
-  }
-  try {
-    const models::FaultSet diagnosed = models::FaultSet::parse(c.condition);
-    for (const models::Fault& f : diagnosed.faults()) active.push_back(fault_json(f, "detected"));
-  } catch (const models::FaultError&) {
-  }
   json genome = nullptr;
   if (!c.running_genome.empty())
     genome = {{"hash", c.running_genome}, {"fitness", c.running_fitness}, {"distance_m", c.running_distance_m},
@@ -192,7 +198,7 @@ json ApiFacade::status() {
           {"hal", s.hal_state},
           {"genome", genome},
           {"condition", c.condition},
-          {"active_faults", active},
+          {"active_faults", active_faults_json(injector_, c.condition)},
           {"recovery", recovery},
           {"deployments", c.deployments},
           {"repertoire", {{"conditions", c.repertoire_entries}, {"deployments", c.repertoire_deployments},
@@ -526,17 +532,7 @@ json ApiFacade::live() {
               {"recovery", c.recover_run ? json(*c.recover_run) : json(nullptr)},
               // changes whenever the timeline does: the page fetches it again then
               {"events", c.diagnoses + c.clearings + c.deployments + c.recoveries + c.injections + c.reverts}};
-  json faults = json::array();
-  if (injector_) {
-    const models::FaultSet injected = injector_->injected();
-    for (const models::Fault& fault : injected.faults()) faults.push_back(fault_json(fault, "injected"));
-  }
-  try {
-    const models::FaultSet diagnosed = models::FaultSet::parse(c.condition);
-    for (const models::Fault& fault : diagnosed.faults()) faults.push_back(fault_json(fault, "detected"));
-  } catch (const models::FaultError&) {
-  }
-  out["faults"] = std::move(faults);
+  out["faults"] = active_faults_json(injector_, c.condition);
   if (f) {
     json units = json::array(), load = json::array(), temperature = json::array(), errors = json::array();
     for (int j = 0; j < hal::kJointCount; ++j) {
