@@ -10,6 +10,7 @@ add_library(regait_evolution
   population.cpp
   worker_pool.cpp
   steady_state.cpp
+  mirror_image.cpp
 )
 target_include_directories(regait_evolution PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(regait_evolution PUBLIC regait_models nlohmann_json::nlohmann_json

@@ -104,6 +104,14 @@ RobotModel apply(const RobotModel& model, const FaultSet& faults) {
   return damaged;
 }
 
+FaultSet mirror_faults(const RobotModel& model, const FaultSet& faults) {
+  std::vector<Fault> mirrored;
+  for (const Fault& f : faults.faults()) mirrored.push_back({mirrored_name(f.target), f.kind, f.params});
+  FaultSet out(std::move(mirrored));
+  validate_faults(model, out);
+  return out;
+}
+
 BodyCondition body_condition(const RobotModel& model, const FaultSet& extra) {
   validate_faults(model, extra);
   const FaultSet all = model.faults.with(extra);

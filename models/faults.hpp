@@ -51,6 +51,12 @@ void validate_faults(const RobotModel& model, const FaultSet& faults);
 // Pure; content_hash(apply(m, f)) names the body condition.
 RobotModel apply(const RobotModel& model, const FaultSet& faults);
 
+// The mirror image of `faults`: each on the part of the other side (mirrored_name), with
+// the same parameters (servo units and factors are the same on both sides: a joint's
+// direction in the model makes its units mirror its partner's). Throws FaultError if a
+// mirrored target is not on `model`.
+FaultSet mirror_faults(const RobotModel& model, const FaultSet& faults);
+
 // What the faults do to one joint's servo.
 struct JointCondition {
   bool limp = false;

@@ -971,4 +971,12 @@ std::string intact_content_hash(const RobotModel& model) {
   return content_hash(intact);
 }
 
+std::string mirrored_name(std::string_view name) {
+  const std::size_t part_end = std::min(name.find('.'), name.size());
+  std::string out(name);
+  if (part_end > 2 && name[part_end - 2] == '_' && (name[part_end - 1] == 'l' || name[part_end - 1] == 'r'))
+    out[part_end - 1] = name[part_end - 1] == 'l' ? 'r' : 'l';
+  return out;
+}
+
 }  // namespace regait::models

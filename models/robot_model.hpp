@@ -13,6 +13,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "models/fault_set.hpp"
@@ -235,5 +236,10 @@ std::string content_hash(const RobotModel& model);
 // The content hash of the model without its faults: the archive's key of the robot
 // (a body condition is this hash and a fault string).
 std::string intact_content_hash(const RobotModel& model);
+
+// A part's name on the other side: a trailing "_l" or "_r" of the joint or body part,
+// before any ".channel", exchanged ("knee_l" -> "knee_r", "foot_r.contact" ->
+// "foot_l.contact"); a name without a side is its own ("imu.rate", "torso").
+std::string mirrored_name(std::string_view name);
 
 }  // namespace regait::models

@@ -235,14 +235,10 @@ evolution::JointLayout joint_layout(const models::RobotModel& model) {
     }
     return -1;
   };
-  const auto stem_of = [](const std::string& name, char side) -> std::string {
-    const bool has_side = name.size() > 2 && name[name.size() - 2] == '_' && name.back() == side;
-    return has_side ? name.substr(0, name.size() - 2) : std::string();
-  };
   for (int l = 0; l < evolution::kJointCount; ++l) {
-    const std::string stem = stem_of(model.joints[l].name, 'l');
-    if (stem.empty()) continue;
-    const int r = index_of(stem + "_r");
+    const std::string& name = model.joints[l].name;
+    const bool left = name.size() > 2 && name.ends_with("_l");
+    const int r = left ? index_of(models::mirrored_name(name)) : -1;
     if (r < 0) continue;
     layout.partner[l] = static_cast<std::uint8_t>(r);
     layout.partner[r] = static_cast<std::uint8_t>(l);

@@ -82,6 +82,21 @@ TEST(Apply, IsPureAndTheHashNamesTheBodyCondition) {
   EXPECT_EQ(apply(intact, FaultSet()), intact);
 }
 
+TEST(MirrorFaults, EachFaultMovesToTheOtherSide) {
+  EXPECT_EQ(mirrored_name("knee_l"), "knee_r");
+  EXPECT_EQ(mirrored_name("hip_roll_r"), "hip_roll_l");
+  EXPECT_EQ(mirrored_name("foot_r.contact"), "foot_l.contact");
+  EXPECT_EQ(mirrored_name("imu.rate"), "imu.rate");
+  EXPECT_EQ(mirrored_name("torso"), "torso");
+  EXPECT_EQ(mirrored_name("_l"), "_l");
+  const FaultSet f = FaultSet::parse("ankle_roll_r:offset@-20;knee_l:locked@101;knee_l.position:sensor_noise@2");
+  const FaultSet m = mirror_faults(*elvina(), f);
+  EXPECT_EQ(m, FaultSet::parse("ankle_roll_l:offset@-20;knee_r:locked@101;knee_r.position:sensor_noise@2"));
+  EXPECT_EQ(mirror_faults(*elvina(), m), f);
+  EXPECT_EQ(mirror_faults(*elvina(), FaultSet::parse("imu.rate:sensor_dead")), FaultSet::parse("imu.rate:sensor_dead"));
+  EXPECT_TRUE(mirror_faults(*elvina(), FaultSet()).empty());
+}
+
 TEST(BodyCondition, ResolvesEachKind) {
   const RobotModel damaged = apply(*elvina(), FaultSet::parse(
       "knee_l:locked@120;knee_r:limp;ankle_roll_r:weak@0.4;hip_roll_l:offset@-3;hip_roll_l:drift@0.2;"
