@@ -30,6 +30,7 @@
 #include "daemon/recovery_policy.hpp"
 #include "daemon/repertoire_file.hpp"
 #include "evolution/genome.hpp"
+#include "evolution/mirror_image.hpp"
 #include "models/faults.hpp"
 #include "sim/evaluation.hpp"
 #include "sim/sim_version.hpp"
@@ -60,6 +61,7 @@ a genome whose outcome on that body is already known.
 subcommands:
   build    evolve the best walkers for a list of conditions, resumably
   list     per condition: the best genome, the reference walker, done or not
+  add      evaluate genomes (and mirror images) on every condition of the archive
   export   write the repertoire file (default models/repertoire/<model>.json)
   import   read a repertoire file into the archive (hashes checked)
 
@@ -198,20 +200,24 @@ std::shared_ptr<const models::RobotModel> body_of(const models::RobotModel& mode
   return std::make_shared<const models::RobotModel>(models::apply(model, models::FaultSet::parse(condition)));
 }
 
-// `genome` on each condition, on `threads` threads; deterministic whatever `threads` is.
-std::vector<evolution::Outcome> evaluate_on_each(const models::RobotModel& model,
-                                                 const std::vector<std::string>& conditions,
-                                                 const evolution::Genome& genome,
-                                                 const sim::EvaluationConfig& config, int threads) {
-  std::vector<evolution::Outcome> outcomes(conditions.size());
+// One evaluation to make: a genome on a body condition.
+struct Job {
+  std::string condition;
+  const evolution::Genome* genome;
+};
+
+// Each job's outcome, on `threads` threads; deterministic whatever `threads` is.
+std::vector<evolution::Outcome> evaluate_jobs(const models::RobotModel& model, const std::vector<Job>& jobs,
+                                              const sim::EvaluationConfig& config, int threads) {
+  std::vector<evolution::Outcome> outcomes(jobs.size());
   std::atomic<std::size_t> next{0};
   std::exception_ptr error;
   std::mutex error_mutex;
   const auto work = [&] {
     try {
-      for (std::size_t i; (i = next++) < conditions.size();) {
+      for (std::size_t i; (i = next++) < jobs.size();) {
         if (g_stop_signal) return;
-        outcomes[i] = sim::SimEvaluator(body_of(model, conditions[i]), config).evaluate(genome);
+        outcomes[i] = sim::SimEvaluator(body_of(model, jobs[i].condition), config).evaluate(*jobs[i].genome);
       }
     } catch (...) {
       const std::lock_guard lock(error_mutex);
@@ -219,11 +225,21 @@ std::vector<evolution::Outcome> evaluate_on_each(const models::RobotModel& model
     }
   };
   std::vector<std::thread> pool;
-  for (int t = 1; t < std::min<int>(threads, static_cast<int>(conditions.size())); ++t) pool.emplace_back(work);
+  for (int t = 1; t < std::min<int>(threads, static_cast<int>(jobs.size())); ++t) pool.emplace_back(work);
   work();
   for (auto& t : pool) t.join();
   if (error) std::rethrow_exception(error);
   return outcomes;
+}
+
+// `genome` on each condition.
+std::vector<evolution::Outcome> evaluate_on_each(const models::RobotModel& model,
+                                                 const std::vector<std::string>& conditions,
+                                                 const evolution::Genome& genome,
+                                                 const sim::EvaluationConfig& config, int threads) {
+  std::vector<Job> jobs;
+  for (const auto& c : conditions) jobs.push_back({c, &genome});
+  return evaluate_jobs(model, jobs, config, threads);
 }
 
 std::string describe(const evolution::Outcome& o) {
@@ -701,6 +717,119 @@ int repertoire_list(int argc, char** argv) {
   return 0;
 }
 
+// --- add ------------------------------------------------------------------------------
+
+int repertoire_add(int argc, char** argv) {
+  ArgParser args("repertoire add",
+                 "Evaluates walkers on every body condition of the model the archive has evaluations\n"
+                 "on (this simulator) and writes the evaluations, so that the daemon's repertoire and\n"
+                 "'export' choose each condition's best among them: each GENOME given (an evolution's\n"
+                 "best.genome, say) and its mirror image; and, unless --no-mirror, on every condition\n"
+                 "the mirror image of the best genome of its mirrored condition (a walker for\n"
+                 "knee_l:locked@98 is tried on knee_r:locked@98). The mirror image of a genome walks\n"
+                 "its gait with left and right exchanged (docs/repertoire.md, \"Mirror images\").\n"
+                 "Evaluations the archive has already are not made again. One line per condition\n"
+                 "whose best changed.");
+  args.positional("GENOME", "genome files to add", 0, 1000)
+      .option("archive", "FILE", "genome archive (default: " + storage::default_archive_path() + ")")
+      .option("model", "FILE", "robot model (default: models/elvina.json)")
+      .option("threads", "N", "evaluation threads (default: all cores)")
+      .flag("no-mirror", "do not try each condition's mirrored best on it");
+  if (!args.parse(argc, argv)) return 0;
+  const auto model = intact_model(args);
+  const int hardware = std::max(1u, std::thread::hardware_concurrency());
+  const int threads = static_cast<int>(args.get_int("threads", hardware, 1, 256));
+  const evolution::JointLayout layout = sim::joint_layout(*model);
+  const sim::EvaluationConfig evaluation = daemon::repertoire_evaluation();
+  const std::string model_hash = models::intact_content_hash(*model);
+  // the genomes and their mirror images (the files first: a bad one changes nothing)
+  std::vector<evolution::Genome> given;
+  for (const auto& path : args.positionals()) {
+    given.push_back(evolution::load_genome_file(path));
+    if (const auto image = evolution::mirror_image(given.back(), layout)) given.push_back(*image);
+  }
+  if (!fs::exists(args.get_or("archive", storage::default_archive_path())))
+    throw std::runtime_error("archive '" + args.get_or("archive", storage::default_archive_path()) +
+                             "' does not exist; run 'regait repertoire build' or 'import' first");
+  storage::Archive archive(args.get_or("archive", storage::default_archive_path()));
+
+  struct Condition {
+    std::string faults;
+    Evaluated before;
+    std::set<std::string> evaluated;  // genome hashes
+  };
+  std::vector<Condition> conditions;
+  std::map<std::string, std::size_t> index;
+  for (const auto& near : archive.nearest_body_conditions(model_hash, "", 10000)) {
+    auto e = evaluated_on(archive, near.condition.id);
+    if (!e) continue;
+    Condition c{near.condition.faults, std::move(*e), {}};
+    for (const auto& candidate : c.before.candidates) c.evaluated.insert(candidate.genome_hash);
+    index[c.faults] = conditions.size();
+    conditions.push_back(std::move(c));
+  }
+  if (conditions.empty())
+    throw std::runtime_error("archive '" + archive.path() + "': no condition of model '" + model->name +
+                             "' has an evaluation; run 'regait repertoire build' or 'import' first");
+  std::sort(conditions.begin(), conditions.end(), [](const auto& a, const auto& b) { return a.faults < b.faults; });
+  index.clear();
+  for (std::size_t i = 0; i < conditions.size(); ++i) index[conditions[i].faults] = i;
+
+  // each condition's mirrored best, mirrored back
+  std::vector<evolution::Genome> images;
+  std::vector<std::pair<std::size_t, std::size_t>> image_of;  // (condition, images index)
+  if (!args.has("no-mirror")) {
+    images.reserve(conditions.size());
+    for (std::size_t i = 0; i < conditions.size(); ++i) {
+      const std::string mirrored =
+          models::mirror_faults(*model, models::FaultSet::parse(conditions[i].faults)).to_string();
+      const auto m = index.find(mirrored);
+      if (m == index.end() || m->second == i) continue;
+      const Evaluated& other = conditions[m->second].before;
+      if (const auto image = evolution::mirror_image(evolution::parse_genome(other.texts[other.best]), layout)) {
+        images.push_back(*image);
+        image_of.emplace_back(i, images.size() - 1);
+      }
+    }
+  }
+  std::vector<Job> jobs;
+  std::vector<std::size_t> job_condition;
+  const auto add_job = [&](std::size_t c, const evolution::Genome& genome) {
+    if (!conditions[c].evaluated.insert(evolution::content_hash(genome)).second) return;
+    jobs.push_back({conditions[c].faults, &genome});
+    job_condition.push_back(c);
+  };
+  for (std::size_t c = 0; c < conditions.size(); ++c)
+    for (const auto& g : given) add_job(c, g);
+  for (const auto& [c, i] : image_of) add_job(c, images[i]);
+
+  g_stop_signal = 0;
+  const auto outcomes = evaluate_jobs(*model, jobs, evaluation, threads);
+  std::vector<storage::GenomeRecord> genomes;
+  std::vector<storage::ConditionEvaluation> rows;
+  for (std::size_t j = 0; j < jobs.size(); ++j) {
+    genomes.push_back(record_of(*jobs[j].genome));
+    rows.push_back({model_hash, model->name, jobs[j].condition, genomes.back().hash, sim::sim_version(),
+                    daemon::to_numbers(outcomes[j])});
+  }
+  if (!rows.empty()) archive.write_condition_evaluations(genomes, rows);
+
+  int improved = 0;
+  for (const auto& c : conditions) {
+    const auto id = archive.find_body_condition(model_hash, c.faults);
+    const auto after = evaluated_on(archive, id->id);
+    const Candidate& was = c.before.candidates[c.before.best];
+    const Candidate& now = after->candidates[after->best];
+    if (now.genome_hash == was.genome_hash) continue;
+    ++improved;
+    std::cout << c.faults << ": " << describe(now.outcome) << " by " << now.genome_hash.substr(0, kShortHash)
+              << " (was " << describe(was.outcome) << ")\n";
+  }
+  std::cout << "repertoire add: " << rows.size() << " evaluations on " << conditions.size() << " conditions; "
+            << improved << " with a better best, in " << archive.path() << "\n";
+  return 0;
+}
+
 // --- export / import ------------------------------------------------------------------
 
 int repertoire_export(int argc, char** argv) {
@@ -766,6 +895,7 @@ struct Subcommand {
 constexpr Subcommand kSubcommands[] = {
     {"build", repertoire_build},
     {"list", repertoire_list},
+    {"add", repertoire_add},
     {"export", repertoire_export},
     {"import", repertoire_import},
 };
@@ -780,7 +910,7 @@ int cmd_repertoire(int argc, char** argv) {
   for (const Subcommand& sub : kSubcommands) {
     if (std::strcmp(argv[0], sub.name) == 0) return sub.run(argc - 1, argv + 1);
   }
-  throw UsageError(std::string("unknown subcommand '") + argv[0] + "' (build, list, export, import)");
+  throw UsageError(std::string("unknown subcommand '") + argv[0] + "' (build, list, add, export, import)");
 }
 
 }  // namespace regait::cli

@@ -27,7 +27,8 @@ namespace regait::evolution {
 // The mirror image of `genome` for a controller with `layout`'s pairing (its primary
 // joints' work registers are outputs, the others' are not). Empty when no register is
 // free where a clock register is read, or when the image would exceed kMaxGenomeLength.
-// A genome that never reads the clock is its own mirror image (returned unchanged).
+// A genome that never reads the clock is its own mirror image (returned unchanged); the
+// image of an image is the genome it was made from (its negations taken out again).
 std::optional<Genome> mirror_image(const Genome& genome, const JointLayout& layout);
 
 }  // namespace regait::evolution

@@ -1,4 +1,4 @@
-// `regait repertoire build|list|export|import` end to end through the binary: real
+// `regait repertoire build|list|add|export|import` end to end through the binary: real
 // archives in a scratch directory, real evolution children, a build killed half-way.
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -34,7 +34,7 @@ std::string tiny_build(const fs::path& dir, const std::string& conditions, const
 }
 
 TEST(RepertoireCli, EverySubcommandHasHelpAndBadUsageExitsTwo) {
-  for (const char* sub : {"build", "list", "export", "import"}) {
+  for (const char* sub : {"build", "list", "add", "export", "import"}) {
     const Result r = regait(std::string("repertoire ") + sub + " --help");
     EXPECT_EQ(r.status, 0) << sub << r.err;
     EXPECT_NE(r.out.find(std::string("usage: regait repertoire ") + sub), std::string::npos) << r.out;
@@ -296,6 +296,67 @@ TEST(RepertoireCli, ABuildKilledMidConditionResumesAndFinishesTheRest) {
   r = regait("repertoire list --archive " + (dir / "a.db").string());
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(count(r.out, "yes (0.30 min)"), 2) << r.out;
+}
+
+// The shipped repertoire cut to the walker's outcomes on one mirrored pair of conditions:
+// it walks with hip_roll_r locked at 140 and falls with hip_roll_l locked there. `add`
+// tries each condition's mirrored best on it: the walker's image becomes hip_roll_l's best.
+TEST(RepertoireCli, AddGivesAConditionTheMirrorImageOfItsMirroredBest) {
+  const fs::path dir = scratch("rep-add");
+  json file = json::parse(read(fs::path(REGAIT_SOURCE_DIR) / "models/repertoire/elvina.json"));
+  json kept = json::array();
+  for (const json& e : file["entries"])
+    if ((e["condition"] == "hip_roll_l:locked@140" || e["condition"] == "hip_roll_r:locked@140") &&
+        e["role"] == "reference")
+      kept.push_back(e);
+  ASSERT_EQ(kept.size(), 2u);
+  file["entries"] = kept;
+  write_file(dir / "pair.json", file.dump(2));
+  const std::string db = " --archive " + (dir / "a.db").string();
+  Result r = regait("repertoire import " + (dir / "pair.json").string() + db);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto best_on = [&](const std::string& condition) {
+    const Result list = regait("repertoire list" + db);
+    EXPECT_EQ(list.status, 0) << list.err;
+    std::istringstream lines(list.out);
+    for (std::string line; std::getline(lines, line);) {
+      std::istringstream words(line);
+      std::string c, hash, distance, fell;
+      words >> c >> hash >> distance >> fell;
+      if (c == condition) return std::make_pair(std::stod(distance), fell);
+    }
+    ADD_FAILURE() << condition << " not in " << list.out;
+    return std::make_pair(0.0, std::string());
+  };
+  ASSERT_EQ(best_on("hip_roll_l:locked@140").second, "yes");  // the walker falls
+
+  r = regait("repertoire add --threads 2" + db);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("hip_roll_l:locked@140: 0.948 m, no fall"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("2 evaluations on 2 conditions"), std::string::npos) << r.out;
+  EXPECT_NEAR(best_on("hip_roll_l:locked@140").first, 0.948, 0.001);
+  EXPECT_EQ(best_on("hip_roll_l:locked@140").second, "no");
+  EXPECT_GT(best_on("hip_roll_r:locked@140").first, 0.9);  // unchanged: the walker's own
+
+  // again: nothing new to evaluate; a genome given is evaluated with its image
+  r = regait("repertoire add " + std::string(REGAIT_SOURCE_DIR) + "/models/genomes/start.genome" + db);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("0 evaluations on 2 conditions; 0 with a better best"), std::string::npos) << r.out;
+  r = regait("repertoire add " + std::string(REGAIT_SOURCE_DIR) + "/tests/daemon/data/edge_walker.genome" + db);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("4 evaluations on 2 conditions"), std::string::npos) << r.out;
+
+  // bad input: a genome file that is not one, an archive that does not exist; nothing written
+  write_file(dir / "bad.genome", "1, 2, 9, 12,\n");
+  const std::string before = read(dir / "a.db");
+  r = regait("repertoire add " + (dir / "bad.genome").string() + db);
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find("bad.genome"), std::string::npos) << r.err;
+  EXPECT_EQ(read(dir / "a.db"), before);
+  r = regait("repertoire add --archive " + (dir / "none.db").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find("does not exist"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "none.db"));
 }
 
 }  // namespace

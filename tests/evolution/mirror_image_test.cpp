@@ -70,6 +70,7 @@ TEST(MirrorImage, RandomProgramsComputeTheirMirrorImage) {
     clocked += image->size() > g.size();
     expect_mirrored(g, *image, layout, 24 * 8 * 2);  // two clock cycles (chaotic programs grow the rounding)
     if (HasFatalFailure()) return;
+    EXPECT_EQ(mirror_image(*image, layout), g);  // the image's image: the genome itself
   }
   EXPECT_GE(checked, 150);  // a free register is nearly always there
   EXPECT_GE(clocked, 100);
