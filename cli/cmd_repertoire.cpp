@@ -748,10 +748,10 @@ int repertoire_add(int argc, char** argv) {
     given.push_back(evolution::load_genome_file(path));
     if (const auto image = evolution::mirror_image(given.back(), layout)) given.push_back(*image);
   }
-  if (!fs::exists(args.get_or("archive", storage::default_archive_path())))
-    throw std::runtime_error("archive '" + args.get_or("archive", storage::default_archive_path()) +
-                             "' does not exist; run 'regait repertoire build' or 'import' first");
-  storage::Archive archive(args.get_or("archive", storage::default_archive_path()));
+  const std::string path = args.get_or("archive", storage::default_archive_path());
+  if (!fs::exists(path))
+    throw std::runtime_error("archive '" + path + "' does not exist; run 'regait repertoire build' or 'import' first");
+  storage::Archive archive(path);
 
   struct Condition {
     std::string faults;
@@ -759,27 +759,25 @@ int repertoire_add(int argc, char** argv) {
     std::set<std::string> evaluated;  // genome hashes
   };
   std::vector<Condition> conditions;
-  std::map<std::string, std::size_t> index;
   for (const auto& near : archive.nearest_body_conditions(model_hash, "", 10000)) {
     auto e = evaluated_on(archive, near.condition.id);
     if (!e) continue;
     Condition c{near.condition.faults, std::move(*e), {}};
     for (const auto& candidate : c.before.candidates) c.evaluated.insert(candidate.genome_hash);
-    index[c.faults] = conditions.size();
     conditions.push_back(std::move(c));
   }
   if (conditions.empty())
     throw std::runtime_error("archive '" + archive.path() + "': no condition of model '" + model->name +
                              "' has an evaluation; run 'regait repertoire build' or 'import' first");
   std::sort(conditions.begin(), conditions.end(), [](const auto& a, const auto& b) { return a.faults < b.faults; });
-  index.clear();
+  std::map<std::string, std::size_t> index;  // condition -> its place in `conditions`
   for (std::size_t i = 0; i < conditions.size(); ++i) index[conditions[i].faults] = i;
 
   // each condition's mirrored best, mirrored back
   std::vector<evolution::Genome> images;
   std::vector<std::pair<std::size_t, std::size_t>> image_of;  // (condition, images index)
   if (!args.has("no-mirror")) {
-    images.reserve(conditions.size());
+    images.reserve(conditions.size());  // at most one per condition: the jobs below point into it
     for (std::size_t i = 0; i < conditions.size(); ++i) {
       const std::string mirrored =
           models::mirror_faults(*model, models::FaultSet::parse(conditions[i].faults)).to_string();
@@ -793,11 +791,9 @@ int repertoire_add(int argc, char** argv) {
     }
   }
   std::vector<Job> jobs;
-  std::vector<std::size_t> job_condition;
   const auto add_job = [&](std::size_t c, const evolution::Genome& genome) {
     if (!conditions[c].evaluated.insert(evolution::content_hash(genome)).second) return;
     jobs.push_back({conditions[c].faults, &genome});
-    job_condition.push_back(c);
   };
   for (std::size_t c = 0; c < conditions.size(); ++c)
     for (const auto& g : given) add_job(c, g);
