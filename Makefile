@@ -55,7 +55,9 @@ run: build
 	$(REGAIT) replay --gait models/gaits/elvina-static.gait
 	@echo "--- the daemon on the simulated robot (SimHal), with the better of the archive's best and"
 	@echo "    models/genomes/start.genome (an evolved walker); knee_l:locked injected after 20 s, then"
-	@echo "    diagnosis and recovery by evolution on the damaged model (docs/daemon.md);"
+	@echo "    diagnosis, the shipped repertoire's walker for a locked knee from the next tick on, and"
+	@echo "    recovery by evolution on the damaged model (docs/daemon.md); walked_m in the summary lines"
+	@echo "    is the simulated robot's distance;"
 	@echo "    stops after $(DAEMON_RUN_FOR) s, Ctrl-C stops it too:"
 	@# the API token the daemon reads from next to the archive (docs/api.md), made here so it can be shown
 	@test -s $(DEMO_DIR)/api.token || (umask 077; od -An -N32 -tx1 /dev/urandom | tr -d ' \n' > $(DEMO_DIR)/api.token; echo >> $(DEMO_DIR)/api.token)
