@@ -8,10 +8,12 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <utility>
 
 #include "base/log.hpp"
 #include "daemon/tilt_profile.hpp"
+#include "evolution/mirror_image.hpp"
 #include "models/faults.hpp"
 #include "sim/run_config.hpp"
 #include "sim/sim_state.hpp"
@@ -102,16 +104,37 @@ void Supervisor::archive_evaluation(const evolution::Genome& genome, const model
   }
 }
 
+// The archive's best genomes for the 3 conditions nearest `faults`, then the mirror images
+// of the best for the 3 nearest its mirror image (a walker learnt for the other side:
+// docs/repertoire.md, "Mirror images"); each genome once.
 std::vector<evolution::Genome> Supervisor::archived_candidates(const models::FaultSet& faults, int limit) {
   std::vector<evolution::Genome> out;
-  try {
-    for (const storage::NearCondition& near : archive_.nearest_body_conditions(model_hash_, faults.to_string(), 3)) {
+  std::set<std::string> hashes;
+  const auto add = [&](const evolution::Genome& g) {
+    if (hashes.insert(evolution::content_hash(g)).second) out.push_back(g);
+  };
+  const auto best_near = [&](const models::FaultSet& condition, const auto& take) {
+    for (const storage::NearCondition& near : archive_.nearest_body_conditions(model_hash_, condition.to_string(), 3)) {
       for (const storage::RankedGenome& r : archive_.best({near.condition.id, storage::RankBy::fitness, limit, std::string(sim::sim_version())})) {
         try {
-          out.push_back(evolution::parse_genome(r.genome.text));
+          take(evolution::parse_genome(r.genome.text));
         } catch (const std::exception&) {
         }
       }
+    }
+  };
+  try {
+    best_near(faults, add);
+    std::optional<models::FaultSet> mirrored;
+    try {
+      mirrored = models::mirror_faults(*model_, faults);
+    } catch (const models::FaultError&) {  // a part without its twin on this robot: no image
+    }
+    if (mirrored && *mirrored != faults) {
+      const evolution::JointLayout layout = sim::joint_layout(*model_);
+      best_near(*mirrored, [&](const evolution::Genome& g) {
+        if (const auto image = evolution::mirror_image(g, layout)) add(*image);
+      });
     }
   } catch (const std::exception& e) {
     log::warn("archive.error", {{"what", e.what()}});

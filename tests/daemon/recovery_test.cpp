@@ -17,6 +17,10 @@
 
 #include "daemon/supervisor.hpp"
 #include "hal/sim_hal.hpp"
+#include "sim/sim_version.hpp"
+#include "sim/run_config.hpp"
+#include "daemon/repertoire.hpp"
+#include "evolution/mirror_image.hpp"
 #include "models/faults.hpp"
 #include "tests/common/deadline.hpp"
 #include "tests/daemon/daemon_process.hpp"
@@ -187,6 +191,60 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   std::cerr << "recovery deployments: " << recovery_deployments << ", verified improvements " << after.verified
             << ", child starts " << after.child_starts << "\n";
   EXPECT_GT(after.verified, 0) << "the child reported no improvement to check";
+  EXPECT_EQ(archive.check(), "ok");
+}
+
+// A walker the archive knows only for the other side: the walker evolved for knee_l locked
+// at 98-101 (tests/daemon/data/knee_l_locked_walker.genome, 0.896 m at 98), archived on
+// knee_l:locked@98 alone. With knee_r locked at 100 the shipped walker falls; the supervisor
+// takes the archived walker's mirror image (0.84 m on that body) among its candidates.
+TEST(Recovery, TheOtherSidesArchivedWalkerIsTriedInItsMirrorImage) {
+  const fs::path dir = scratch("mirror");
+  daemon::DetectorConfig detect;
+  detect.weak_saturated_fraction = 2.0;  // a lock is the point here, not the strain it causes
+  detect.detect_offset = false;
+  Machinery m(dir, detect);
+  auto& [model, archive, sim, hw, detector, loop] = m;
+  const sim::EvaluationConfig evaluation = sim::run_preset("default").evaluation;
+  const evolution::Genome walker =
+      evolution::load_genome_file(REGAIT_SOURCE_DIR "/tests/daemon/data/knee_l_locked_walker.genome");
+  const auto image = evolution::mirror_image(walker, sim::joint_layout(*model));
+  ASSERT_TRUE(image);
+  {
+    const models::FaultSet left = models::FaultSet::parse("knee_l:locked@98");
+    const auto body = std::make_shared<const models::RobotModel>(models::apply(*model, left));
+    const evolution::Outcome o = sim::SimEvaluator(body, evaluation).evaluate(walker);
+    ASSERT_FALSE(o.fell);
+    storage::GenomeRecord g;
+    g.hash = evolution::content_hash(walker);
+    g.text = evolution::to_text(walker);
+    g.length = static_cast<int>(walker.size());
+    storage::ConditionEvaluation e{models::intact_content_hash(*model), model->name, left.to_string(), g.hash,
+                                   std::string(sim::sim_version()), daemon::to_numbers(o)};
+    archive.write_condition_evaluations(std::span(&g, 1), std::span(&e, 1));
+  }
+  daemon::RecoveryConfig rc = m.recovery(dir);
+  rc.budget_minutes = 0.1;
+  rc.population = 16;
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, rc);
+  supervisor.deploy_intact(daemon_test::walker().genome);
+  loop.start();
+  supervisor.start();
+  ASSERT_TRUE(wait_until([&] { return loop.status().ticks > 125 * 4; }, 30s));
+  supervisor.inject(models::FaultSet::parse("knee_r:locked@100"));
+  const auto ticks = [&] { return loop.status().ticks; };
+  ASSERT_TRUE(test_support::wait_until_within([&] { return supervisor.counters().diagnoses > 0; }, ticks,
+                                              ticks() + 125 * 60, 120s))
+      << "no diagnosis within 60 robot seconds";
+  const std::string image_hash = evolution::content_hash(*image);
+  const auto deployed_image = [&] {
+    for (const auto& d : archive.deployments())
+      if (d.genome_hash == image_hash) return true;
+    return false;
+  };
+  EXPECT_TRUE(wait_until(deployed_image, 60s)) << "the mirror image was not deployed";
+  supervisor.stop();
+  loop.stop();
   EXPECT_EQ(archive.check(), "ok");
 }
 
