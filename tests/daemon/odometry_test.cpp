@@ -196,6 +196,16 @@ TEST(Odometry, TheWalkerCurvingBackWithALockedKneeWithin10Centimetres) {
   EXPECT_NEAR(w.estimate(), w.truth(), 0.10) << w.report();
 }
 
+// The walker evolved for a locked knee (issue 12's repertoire), on its body for 60 s.
+TEST(Odometry, TheLockedKneesWalkerFor60SecondsWithin20Percent) {
+  OdometryWalk w(daemon_test::default_controller(REGAIT_SOURCE_DIR "/tests/daemon/data/knee_l_locked_walker.genome"));
+  w.twin.sim().inject(models::FaultSet::parse("knee_l:locked@101"));
+  w.run(60);
+  std::cerr << "knee walker, knee_l:locked@101, 60 s: " << w.report() << "\n";
+  ASSERT_GT(w.truth(), 0.5) << "it walked";
+  EXPECT_LT(w.error(), 0.20) << w.report();
+}
+
 TEST(Odometry, TheStaticGaitFor60SecondsWithin20Percent) {
   OdometryWalk w(static_gait());
   w.run(60);
