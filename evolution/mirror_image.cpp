@@ -1,6 +1,7 @@
 #include "evolution/mirror_image.hpp"
 
 #include <array>
+#include <utility>
 #include <vector>
 
 namespace regait::evolution {
