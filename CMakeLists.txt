@@ -15,7 +15,11 @@ option(REGAIT_BENCH "Build the Google Benchmark programs in bench/" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Werror)
 if(REGAIT_SANITIZE STREQUAL "address")
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # GCC 12's -Wmaybe-uninitialized misfires inside libstdc++'s <regex> under ASan
+  # (std::function in regex_automaton.h, tests/cli/readme_tour_test.cpp): the tool's
+  # instrumentation, not the code; the plain build keeps the warning as an error.
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+                      -Wno-maybe-uninitialized)
   add_link_options(-fsanitize=address,undefined)
 elseif(REGAIT_SANITIZE STREQUAL "thread")
   # GCC 12 warns that TSan does not model std::atomic_thread_fence, which Boost.Asio's
