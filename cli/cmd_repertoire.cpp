@@ -801,11 +801,16 @@ int repertoire_add(int argc, char** argv) {
 
   g_stop_signal = 0;
   const auto outcomes = evaluate_jobs(*model, jobs, evaluation, threads);
-  std::vector<storage::GenomeRecord> genomes;
+  std::vector<storage::GenomeRecord> genomes;  // each genome once, however many conditions it was tried on
+  std::map<const evolution::Genome*, std::string> hash_of;
   std::vector<storage::ConditionEvaluation> rows;
   for (std::size_t j = 0; j < jobs.size(); ++j) {
-    genomes.push_back(record_of(*jobs[j].genome));
-    rows.push_back({model_hash, model->name, jobs[j].condition, genomes.back().hash, sim::sim_version(),
+    auto [it, first] = hash_of.try_emplace(jobs[j].genome);
+    if (first) {
+      genomes.push_back(record_of(*jobs[j].genome));
+      it->second = genomes.back().hash;
+    }
+    rows.push_back({model_hash, model->name, jobs[j].condition, it->second, sim::sim_version(),
                     daemon::to_numbers(outcomes[j])});
   }
   if (!rows.empty()) archive.write_condition_evaluations(genomes, rows);

@@ -15,13 +15,13 @@
 
 #include <nlohmann/json.hpp>
 
-#include "daemon/supervisor.hpp"
-#include "hal/sim_hal.hpp"
-#include "sim/sim_version.hpp"
-#include "sim/run_config.hpp"
 #include "daemon/repertoire.hpp"
+#include "daemon/supervisor.hpp"
 #include "evolution/mirror_image.hpp"
+#include "hal/sim_hal.hpp"
 #include "models/faults.hpp"
+#include "sim/run_config.hpp"
+#include "sim/sim_version.hpp"
 #include "tests/common/deadline.hpp"
 #include "tests/daemon/daemon_process.hpp"
 #include "tests/daemon/walk_harness.hpp"
