@@ -512,7 +512,29 @@ namespace {
 // what a picture can show, and the frames stay small.
 double rounded(double v, double step) { return std::isfinite(v) ? std::round(v / step) * step : 0.0; }
 
+// The walked-distance history's spacing: the page's live plot samples as often (plots.js).
+constexpr double kHistoryEveryS = 0.25;
+
 }  // namespace
+
+// Each sample's wall time (as the push channel's "t") from the robot time between it and
+// the newest frame at the loop's time scale; none when the loop runs as fast as it can.
+json ApiFacade::odometry_history(int seconds) {
+  if (!odometry_) throw web::ApiError(404, "not_found", "this daemon estimates no walked distance");
+  const double now = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  const OdometryStatus o = odometry_->status();
+  const double scale = loop_.config().time_scale;
+  json samples = json::array();
+  for (const OdometrySample& s : odometry_->history(seconds, kHistoryEveryS))
+    samples.push_back({scale > 0 ? json(now - (o.time_s - s.time_s) / scale) : json(nullptr), s.time_s,
+                       rounded(s.forward_m, 1e-4)});
+  return {{"t", now},
+          {"robot_s", o.time_s},
+          {"time_scale", scale},
+          {"every_s", std::max(kHistoryEveryS, odometry_->config().sample_period_s)},
+          {"columns", {"t", "robot_s", "forward_m"}},
+          {"samples", std::move(samples)}};
+}
 
 json ApiFacade::live() {
   // What /api/status and /api/frame read (the loop's snapshots, the supervisor's

@@ -39,6 +39,7 @@ class ApiFacade final : public web::DaemonFacade {
   web::MetricsSnapshot metrics() override;
   nlohmann::json model() override;
   nlohmann::json deployments(int limit) override;
+  nlohmann::json odometry_history(int seconds) override;
   nlohmann::json live() override;
 
   // A backend on a servo bus (the Dynamixel one): its stats in status() ("bus") and

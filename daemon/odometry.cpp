@@ -388,6 +388,26 @@ std::optional<OdometryProgress> Odometry::progress_over(double seconds) const no
   return std::nullopt;
 }
 
+std::vector<OdometrySample> Odometry::history(double seconds, double every_s) const {
+  std::vector<OdometrySample> out;
+  const std::uint64_t count = sample_count_.load(std::memory_order_acquire);
+  const std::uint64_t floor = history_floor_.load(std::memory_order_acquire);
+  if (!(seconds >= 0) || count == 0 || count <= floor) return out;
+  const std::uint64_t oldest = std::max(floor, count > kHistory - 1 ? count - (kHistory - 1) : 0);
+  double newest_s = 0, newest_m = 0;
+  if (!read_sample(count - 1, newest_s, newest_m)) return out;
+  const double from_s = newest_s - seconds - 1e-9, every = std::max(every_s, config_.sample_period_s) * (1 - 1e-9);
+  double last_s = -1e300;
+  for (std::uint64_t i = oldest; i < count; ++i) {
+    OdometrySample s;
+    if (!read_sample(i, s.time_s, s.forward_m) || s.time_s < from_s) continue;
+    if (s.time_s - last_s < every && i + 1 < count) continue;  // the newest is always there
+    last_s = s.time_s;
+    out.push_back(s);
+  }
+  return out;
+}
+
 OdometryMark Odometry::mark() const noexcept {
   OdometryMark m;
   m.generation = generation_.load(std::memory_order_acquire);

@@ -37,6 +37,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "daemon/control_tick.hpp"
 #include "models/robot_model.hpp"
@@ -83,6 +84,12 @@ struct OdometryProgress {
   double forward_m = 0;
 };
 
+// One sample of the history: the forward total at a moment of robot time.
+struct OdometrySample {
+  double time_s = 0;     // s, robot time
+  double forward_m = 0;  // m, OdometryStatus::forward_m then
+};
+
 // Where the robot was and which way it faced at some frame (Odometry::mark()), to measure
 // the progress since along that heading: a controller swapped in starts walking along the
 // heading the robot has then, as its simulated evaluation walks along the start pose's.
@@ -117,6 +124,10 @@ class Odometry final : public FrameObserver {
     const auto p = progress_over(seconds);
     return p ? std::optional<double>(p->forward_m) : std::nullopt;
   }
+  // Any thread (allocates: not the tick's): the history's samples of the last `seconds`
+  // of robot time since the last reset, oldest first, at most one per `every_s` (no finer
+  // than sample_period_s); a sample overwritten while read is left out.
+  std::vector<OdometrySample> history(double seconds, double every_s) const;
   // Any thread: the robot now, and its forward progress since `mark` along the heading it
   // had at the mark (none if reset() came between). Unlike forward_m(), which is along the
   // first heading, this follows a robot that has turned.

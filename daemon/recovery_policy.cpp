@@ -1,5 +1,7 @@
 #include "daemon/recovery_policy.hpp"
 
+#include <algorithm>
+
 namespace regait::daemon {
 
 namespace {
@@ -25,7 +27,16 @@ bool should_deploy(const evolution::Outcome& candidate, const evolution::Outcome
 
 evolution::Outcome as_observed(const evolution::Outcome& predicted, const RobotRecord& record,
                                const RecoveryPolicyConfig& config) {
-  if (record.robot_s < config.trial_s) return predicted;
+  if (record.robot_s < config.trial_s) {
+    if (record.robot_s < config.walking_seen_s || record.falls > 0 || !record.measured_m) return predicted;
+    const double measured = *record.measured_m * config.evaluation_s / record.robot_s;
+    if (measured < config.walking_m) return predicted;  // standing, or too early to tell
+    evolution::Outcome o = predicted;
+    o.fell = false;
+    o.diverged = false;
+    o.distance_m = std::max(predicted.distance_m, measured);
+    return o;
+  }
   evolution::Outcome o = predicted;
   o.fell = record.falls > 0;
   o.diverged = false;

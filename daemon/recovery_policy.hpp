@@ -21,6 +21,10 @@ struct RecoveryPolicyConfig {
   // progress it measured against the prediction
   double trial_s = 12.0;
   double trial_shortfall = 0.5;  // measured below this share of the prediction: a shortfall
+  // a shorter record that already shows the running genome walking upright (no fall, its
+  // measured progress at walking_m per evaluation_s or more) counts as walking after this
+  // much robot time: a walker is not swapped for a stander in its first seconds on a body
+  double walking_seen_s = 4.0;
   int max_trials = 3;            // swaps reverted per body condition before the policy stops swapping
 };
 
@@ -48,7 +52,9 @@ struct RobotRecord {
 // robot time, whether it fell and (with odometry) how far it went replace the prediction,
 // which was made on the body as diagnosed, not on the true one. A walker predicted to
 // fall on a diagnosis that overestimates the damage, but walking on the robot, is not
-// replaced by a stander.
+// replaced by a stander. Earlier, from walking_seen_s on, a record that shows it walking
+// upright already counts: no fall, and the farther of the predicted and measured
+// distance (a false diagnosis right after a swap does not put a stander in its place).
 evolution::Outcome as_observed(const evolution::Outcome& predicted, const RobotRecord& record,
                                const RecoveryPolicyConfig& config);
 

@@ -293,8 +293,9 @@ void Supervisor::remember_running() {
 
 // On a new body condition, before anything is simulated, compiled or written: the
 // repertoire's genome for the nearest condition, if it serves that condition better than
-// the running genome is known to there (RecoveryPolicy, instant), or, where the running
-// genome's outcome there is not known, if it walks. It goes on trial on the robot like
+// the running genome is known to there (RecoveryPolicy, instant; on a refinement, as the
+// robot has shown it on this body: as_observed), or, where the running genome's outcome
+// there is not known, if it walks. It goes on trial on the robot like
 // any recovery swap; the refinement that follows weighs both on the body as diagnosed.
 void Supervisor::deploy_from_repertoire(const models::FaultSet& condition) {
   if (!config_.repertoire || condition.empty()) return;
@@ -312,6 +313,9 @@ void Supervisor::deploy_from_repertoire(const models::FaultSet& condition) {
     const std::string running_hash = evolution::content_hash(*running_);
     if (running_hash == entry.controller->hash) return;
     running_there = repertoire_.known(running_hash, entry.condition);
+    // on a refinement of the diagnosis the robot's record of it on this body counts (on a
+    // first diagnosis the record has only begun: the prediction decides)
+    if (running_there) running_there = as_observed(*running_there, running_record(), policy);
   }
   const bool better = running_there ? should_deploy(entry.outcome, *running_there, true, policy)
                                     : !entry.outcome.fell && entry.outcome.distance_m >= policy.walking_m;

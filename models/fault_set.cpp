@@ -6,6 +6,7 @@
 #include <array>
 #include <charconv>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <system_error>
@@ -187,7 +188,11 @@ FaultSet::FaultSet(std::vector<Fault> faults) : faults_(std::move(faults)) {
     for (double& p : f.params)
       if (p == 0.0) p = 0.0;  // -0 and 0 are one condition
   }
-  std::stable_sort(faults_.begin(), faults_.end(), canonical_less);
+  // stable insertion sort: a few faults, and no temporary buffer (std::stable_sort's,
+  // taken with operator new(nothrow) and given back by GCC 12's libstdc++ in a way ASan
+  // reads as free(): an alloc-dealloc mismatch in the servo emulator's thread)
+  for (auto it = faults_.begin(); it != faults_.end(); ++it)
+    std::rotate(std::upper_bound(faults_.begin(), it, *it, canonical_less), it, std::next(it));
   check_contradictions(faults_);
 }
 

@@ -30,7 +30,12 @@ ApiServer::ApiServer(DaemonFacade& daemon, ApiConfig config, bool create_token)
       io_(config_.threads),
       stream_(std::make_shared<StreamHub>(io_, daemon, [this] { return limits(); })) {
   router_.set_connection_stats([connections = connections_] { return connections->stats(); });
-  router_.set_stream_stats([stream = stream_] { return stream->stats(); });
+  // weak: the router outlives io_ (members go in reverse order), and the hub's timer must
+  // not (a hub the router kept alive was destroyed after its io_context: ASan, session 5)
+  router_.set_stream_stats([stream = std::weak_ptr<StreamHub>(stream_)] {
+    const auto hub = stream.lock();
+    return hub ? hub->stats() : StreamStats{};
+  });
 }
 
 ApiServer::~ApiServer() { stop(); }

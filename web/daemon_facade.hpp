@@ -100,6 +100,13 @@ class DaemonFacade {
     (void)limit;
     throw ApiError(404, "not_found", "this daemon serves no deployments");
   }
+  // The odometry's history of the last `seconds` of robot time (GET /api/odometry): the
+  // walked distance over time, which the page's plot starts from before the push channel
+  // adds to it.
+  virtual nlohmann::json odometry_history(int seconds) {
+    (void)seconds;
+    throw ApiError(404, "not_found", "this daemon estimates no walked distance");
+  }
   // One frame of the push channel (GET /api/stream): the latest readings, the odometry's
   // pose, faults and counters. Read from the loop's lock-free snapshots, never the
   // archive: the stream's publisher calls it at api.stream_rate_hz.

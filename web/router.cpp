@@ -119,16 +119,19 @@ std::int64_t parse_id(const std::string& text, const char* what) {
   return id;
 }
 
-int query_limit(const Target& t, int fallback, int maximum) {
-  const auto it = t.query.find("limit");
+int query_int(const Target& t, const std::string& name, int fallback, int minimum, int maximum) {
+  const auto it = t.query.find(name);
   if (it == t.query.end()) return fallback;
-  int limit = 0;
-  const auto [end, ec] = std::from_chars(it->second.data(), it->second.data() + it->second.size(), limit);
-  if (ec != std::errc{} || end != it->second.data() + it->second.size() || limit < 1 || limit > maximum)
+  int value = 0;
+  const auto [end, ec] = std::from_chars(it->second.data(), it->second.data() + it->second.size(), value);
+  if (ec != std::errc{} || end != it->second.data() + it->second.size() || value < minimum || value > maximum)
     throw ApiError(400, "bad_request",
-                   "query parameter limit: expected an integer 1.." + std::to_string(maximum) + ", got '" + it->second + "'");
-  return limit;
+                   "query parameter " + name + ": expected an integer " + std::to_string(minimum) + ".." +
+                       std::to_string(maximum) + ", got '" + it->second + "'");
+  return value;
 }
+
+int query_limit(const Target& t, int fallback, int maximum) { return query_int(t, "limit", fallback, 1, maximum); }
 
 json parse_body(const Request& request) {
   if (request.body().empty()) throw ApiError(400, "malformed_json", "the request needs a JSON body");
@@ -171,6 +174,7 @@ const std::vector<Route>& routes() {
       {{"api", "stream"}, {http::verb::get}},
       {{"api", "model"}, {http::verb::get}},
       {{"api", "deployments"}, {http::verb::get}},
+      {{"api", "odometry"}, {http::verb::get}},
       {{"api", "status"}, {http::verb::get}},
       {{"api", "frame"}, {http::verb::get}},
       {{"api", "controller"}, {http::verb::get, http::verb::put}},
@@ -307,6 +311,8 @@ Response Router::dispatch(const Request& request) {
     body = daemon_.model();
   } else if (s[1] == "deployments") {
     body = daemon_.deployments(query_limit(target, 50, 1000));
+  } else if (s[1] == "odometry") {
+    body = daemon_.odometry_history(query_int(target, "seconds", 300, 1, 400));
   } else if (s[1] == "status") {
     body = daemon_.status();
   } else if (s[1] == "frame") {

@@ -79,6 +79,32 @@ TEST(RecoveryPolicy, TheRobotsRecordOutranksThePredictionForTheRunningGenome) {
   EXPECT_TRUE(should_deploy(stander, regait::daemon::as_observed(predicted, record, kConfig), true, kConfig));
 }
 
+// knee_r:locked in the bench: the repertoire's walker had run 5 s when a false weak hip
+// made a new diagnosis, on which it was predicted to fall; the child's stander replaced
+// it. A walker the robot has seen walking upright for walking_seen_s is not replaced by a
+// stander or a faller, whatever the prediction; a farther walker still may.
+TEST(RecoveryPolicy, AFewSecondsWalkingUprightOnTheRobotAlreadyCount) {
+  const Outcome predicted = outcome(0.4, true);
+  const Outcome stander = outcome(0.02);
+  regait::daemon::RobotRecord record{.robot_s = 3, .falls = 0, .measured_m = 0.15};
+  EXPECT_TRUE(should_deploy(stander, regait::daemon::as_observed(predicted, record, kConfig), true, kConfig))
+      << "3 s: too early";
+  record.robot_s = 5;  // 0.15 m in 5 s: 0.6 m in 20 s
+  const Outcome seen = regait::daemon::as_observed(predicted, record, kConfig);
+  EXPECT_FALSE(seen.fell);
+  EXPECT_NEAR(seen.distance_m, 0.6, 1e-12) << "the farther of predicted and measured";
+  EXPECT_FALSE(should_deploy(stander, seen, true, kConfig));
+  EXPECT_FALSE(should_deploy(outcome(0.9, true), seen, true, kConfig)) << "a faller";
+  EXPECT_TRUE(should_deploy(outcome(0.9), seen, false, kConfig)) << "a farther walker";
+  record.measured_m = 0.02;  // stepping in place: the prediction stands
+  EXPECT_TRUE(regait::daemon::as_observed(predicted, record, kConfig).fell);
+  record.measured_m = 0.15;
+  record.falls = 1;  // a fall in a short record: the prediction stands, too
+  EXPECT_TRUE(regait::daemon::as_observed(predicted, record, kConfig).fell);
+  record = {.robot_s = 5, .falls = 0, .measured_m = 0.05};  // walking, less than predicted
+  EXPECT_NEAR(regait::daemon::as_observed(outcome(0.8), record, kConfig).distance_m, 0.8, 1e-12);
+}
+
 TrialMeasurement trial(double robot_s, double measured_m, double predicted_m, double previous_rate) {
   TrialMeasurement m;
   m.robot_s = robot_s;

@@ -101,6 +101,8 @@ function sampleCanvas() {
     await new Promise((r) => setTimeout(r, 3000));
     result.fps = ((await frames()) - f0) / ((Date.now() - t0) / 1000);
     result.title = await page.title();
+    // the walked distance before the page opened, from /api/odometry
+    result.history_points = Number(await page.evaluate(() => document.getElementById("distance-plot").dataset.historyPoints || 0));
   } else if (check === "canvas") {
     const first = await page.evaluate(sampleCanvas);
     const t0 = Date.now();

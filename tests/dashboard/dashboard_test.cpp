@@ -137,6 +137,8 @@ TEST_F(Dashboard, LoadsWithoutConsoleErrors) {
   // everything from the daemon: no CDN
   EXPECT_EQ(r["foreign_requests"], json::array()) << r.dump(1);
   EXPECT_EQ(r["title"], "regait");
+  // the daemon walked before the page opened: its walked-distance plot starts from then
+  EXPECT_GE(r["history_points"].get<int>(), 1) << r.dump(1);
   // the push channel publishes 30 frames a second; measured on the shared 2-core machine
   // with a build beside it (docs/api.md, "Push channel")
   EXPECT_GE(r["fps"].get<double>(), 20.0) << r.dump(1);

@@ -172,6 +172,36 @@ TEST_F(Api, ModelAndDeploymentsAreServed) {
   EXPECT_EQ(get(port_, "/api/deployments?limit=0").status, 400);
 }
 
+// The walked distance over time from the odometry's history: what the page's plot starts
+// from. The daemon has walked since the suite began, at time scale 1.
+TEST_F(Api, TheWalkedDistanceHistoryIsServed) {
+  const json h = get(port_, "/api/odometry?seconds=60").as_json();
+  ASSERT_EQ(h["columns"], json({"t", "robot_s", "forward_m"})) << h.dump(1);
+  const json& samples = h["samples"];
+  ASSERT_GE(samples.size(), 2u) << h.dump(1);
+  EXPECT_LE(samples.size(), 60 / h["every_s"].get<double>() + 2);
+  const double now = h["t"], robot_now = h["robot_s"];
+  double previous_t = 0, previous_robot_s = -1;
+  for (const json& s : samples) {
+    const double t = s[0], robot_s = s[1];
+    EXPECT_TRUE(s[2].is_number());
+    EXPECT_GT(robot_s, previous_robot_s) << "oldest first";
+    EXPECT_GE(robot_s, robot_now - 60.001);
+    EXPECT_LE(robot_s, robot_now);
+    EXPECT_NEAR(now - t, robot_now - robot_s, 1e-6) << "wall time at time scale 1";
+    EXPECT_GE(t, previous_t);
+    previous_t = t;
+    previous_robot_s = robot_s;
+  }
+  EXPECT_NEAR(samples.back()[1].get<double>(), robot_now, 0.2) << "up to the newest sample";
+  EXPECT_LE(get(port_, "/api/odometry?seconds=2").as_json()["samples"].size(), 10u);
+  for (const char* bad : {"/api/odometry?seconds=0", "/api/odometry?seconds=401", "/api/odometry?seconds=x"}) {
+    const Reply r = get(port_, bad);
+    EXPECT_EQ(r.status, 400) << bad;
+    EXPECT_NE(r.body.find("seconds"), std::string::npos) << r.body;
+  }
+}
+
 // A raw client of the push channel: connects, sends its request, then reads what comes
 // for `seconds` (a deadline on every read).
 struct StreamRead {

@@ -106,6 +106,11 @@ async function opened() {
   } catch {
     // as above
   }
+  try {
+    plots.setHistory((await api("/api/odometry?seconds=300")).samples);
+  } catch {
+    // as above; a daemon without odometry has no history
+  }
   refreshRuns();
 }
 

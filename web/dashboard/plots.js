@@ -1,7 +1,8 @@
 // The plots (uPlot): a run's fitness and program length per tournament (the paper's
 // Fig. 4a, 4b and 5, from GET /api/runs/{id}/stats), and, live from the push channel,
 // per-joint servo temperature and load over the last minutes and the walked distance
-// with the moments of faults, diagnoses and deployments marked on it.
+// (its minutes before the page opened from GET /api/odometry) with the moments of faults,
+// diagnoses and deployments marked on it.
 
 import uPlot from "uplot";
 
@@ -131,6 +132,19 @@ export class LivePlots {
                                 scales: { y: { range: [0, 1] } }, series }, this.load.data(), loadEl);
     fit(this.temperaturePlot, temperatureEl, 220);
     fit(this.loadPlot, loadEl, 220);
+  }
+
+  // The walked distance before the page opened (or reconnected): /api/odometry's samples
+  // ([t, robot_s, forward_m]); the frames that came meanwhile follow them.
+  setHistory(samples) {
+    const history = samples.filter((s) => s[0] !== null);
+    const first = this.distance.x.length ? this.distance.x[0] : Infinity;
+    const older = history.filter((s) => s[0] < first);
+    this.distance.x.unshift(...older.map((s) => s[0]));
+    this.distance.ys[0].unshift(...older.map((s) => s[2]));
+    // what the Dashboard test counts: the samples the history gave
+    this.els.distanceEl.dataset.historyPoints = String(older.length);
+    this.dirty = true;
   }
 
   // One frame of the push channel.
