@@ -143,6 +143,8 @@ void Odometry::restart() noexcept {
   yaw0_ = yaw_ = 0;
   anchor_foot_ = -1;
   upright_ticks_ = 0;
+  velocity_.setZero();
+  support_active_ = false;
   position_.setZero();
   segment_start_.setZero();
   path_closed_m_ = 0;
@@ -176,6 +178,7 @@ void Odometry::observe(const hal::Frame& frame, const hal::Command&) noexcept {
     time_base_s_ += last_frame_s_ - time_s;
     time_s = last_frame_s_;
   }
+  const double dt = std::min(time_s - last_frame_s_, 0.1);  // s since the last frame
   last_frame_s_ = time_s;
 
   if (!frame.imu.present) {
@@ -227,6 +230,13 @@ void Odometry::observe(const hal::Frame& frame, const hal::Command&) noexcept {
   const bool upright = std::cos(roll) * std::cos(pitch) >= cos_fall_tilt_;
   const Eigen::Matrix3d rotation = world_rotation(roll, pitch, yaw);
   pose(angles, pose_);
+  // the accelerometer's specific force (robot axes) in the world, plus gravity: the
+  // torso's acceleration (inertial double support only)
+  Eigen::Vector2d accel = Eigen::Vector2d::Zero();
+  if (config_.double_support == DoubleSupport::inertial) {
+    const Eigen::Vector3d f(frame.imu.accel[1], -frame.imu.accel[0], frame.imu.accel[2]);  // torso frame's axes
+    accel = (rotation * f + Eigen::Vector3d(0, 0, model_->world.gravity)).head<2>();
+  }
   std::array<Eigen::Vector3d, hal::kMaxFeet> offset{};  // each sole from the torso, world axes
   for (int f = 0; f < foot_count_; ++f) {
     const int b = legs_[f].body;
@@ -243,6 +253,8 @@ void Odometry::observe(const hal::Frame& frame, const hal::Command&) noexcept {
     if (!started_ || ++upright_ticks_ >= config_.resume_ticks) {
       tracking_ = true;
       anchor_foot_ = stance;
+      velocity_.setZero();  // standing: at rest
+      support_active_ = false;
       segment_start_ = position_;
       if (!started_) {
         started_ = true;
@@ -257,7 +269,18 @@ void Odometry::observe(const hal::Frame& frame, const hal::Command&) noexcept {
     }
     if (have_offsets_) {
       Eigen::Vector3d step = -(offset[stance] - previous_offset_[stance]);
-      if (settled > 1 && config_.double_support != DoubleSupport::longest_stance) {
+      if (config_.double_support == DoubleSupport::inertial) {
+        if (settled == 2) {
+          step = inertial_step(offset, accel, dt);
+        } else {
+          support_active_ = false;
+          if (settled > 2) {
+            std::array<double, hal::kMaxFeet> w{};
+            step = weighted_step(offset, rotation, w);
+          }
+          update_velocity(step.head<2>(), accel, dt, config_.velocity_gain);
+        }
+      } else if (settled > 1 && config_.double_support != DoubleSupport::longest_stance) {
         std::array<double, hal::kMaxFeet> w{};
         const Eigen::Vector3d weighted = weighted_step(offset, rotation, w);
         if (config_.double_support == DoubleSupport::centre_of_mass) {
@@ -287,6 +310,51 @@ void Odometry::observe(const hal::Frame& frame, const hal::Command&) noexcept {
 
 // Both feet down: each foot's change weighted by its share of the weight, by the lever
 // rule along the line between the soles (horizontal), the centre of mass from pose_.
+void Odometry::update_velocity(const Eigen::Vector2d& step, const Eigen::Vector2d& accel, double dt,
+                               double gain) noexcept {
+  if (!(dt > 0)) return;
+  const Eigen::Vector2d predicted = velocity_ + accel * dt;
+  velocity_ = predicted + gain * (step / dt - predicted);
+}
+
+// Two feet down: if neither slid, both give the torso's step; a foot that slides gives a
+// step short by its slide. Which blend of the two is right the kinematics cannot tell; the
+// accelerometer can: from the velocity the torso had when the double support began, its
+// acceleration since says how far the torso moved. Of the blends w * (foot 1's summed
+// steps) + (1 - w) * (foot 2's), 0 <= w <= 1, the one nearest that displacement is the
+// torso's travel so far in this double support; each tick adds its change (the sums
+// telescope: the readings' noise does not add up within a double support).
+Eigen::Vector3d Odometry::inertial_step(const std::array<Eigen::Vector3d, hal::kMaxFeet>& offset,
+                                        const Eigen::Vector2d& accel, double dt) noexcept {
+  std::array<int, 2> feet{-1, -1};
+  int n = 0;
+  for (int f = 0; f < foot_count_ && n < 2; ++f)
+    if (legs_[f].body >= 0 && pressed_[f]) feet[n++] = f;
+  if (!support_active_ || feet != support_feet_) {
+    support_active_ = true;
+    support_feet_ = feet;
+    support_sum_.fill(Eigen::Vector3d::Zero());
+    support_inertial_.setZero();
+    support_applied_.setZero();
+  }
+  std::array<Eigen::Vector3d, 2> step{};
+  for (int i = 0; i < 2; ++i) {
+    step[i] = -(offset[feet[i]] - previous_offset_[feet[i]]);
+    support_sum_[i] += step[i];
+  }
+  support_inertial_ += (velocity_ + 0.5 * accel * dt) * dt;
+  const Eigen::Vector2d apart = support_sum_[0].head<2>() - support_sum_[1].head<2>();
+  const double apart2 = apart.squaredNorm();
+  const double w = apart2 > 1e-8
+                       ? std::clamp((support_inertial_ - support_sum_[1].head<2>()).dot(apart) / apart2, -1.0, 2.0)
+                       : 0.5;
+  const Eigen::Vector3d travel = w * support_sum_[0] + (1 - w) * support_sum_[1];
+  const Eigen::Vector3d change = travel - support_applied_;
+  support_applied_ = travel;
+  update_velocity((w * step[0] + (1 - w) * step[1]).head<2>(), accel, dt, config_.support_velocity_gain);
+  return change;
+}
+
 Eigen::Vector3d Odometry::weighted_step(const std::array<Eigen::Vector3d, hal::kMaxFeet>& offset,
                                         const Eigen::Matrix3d& rotation,
                                         std::array<double, hal::kMaxFeet>& foot_weight) noexcept {

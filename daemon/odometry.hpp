@@ -10,9 +10,10 @@
 //   torso(t) = sole - R_imu(t) * fk_sole(q(t)).
 // Per tick the change is summed while the same foot stands, so the sensors' noise does not
 // accumulate within a stance, only once per change of the stance foot. With both feet
-// down, the two feet's changes are weighted by the share of the weight each carries (the
-// lever rule: where the centre of mass lies between the soles), since a foot slides the
-// more easily the less it is pressed on the ground: a shuffling gait slides both.
+// down (a shuffling damaged gait slides one or both), the torso's travel since the double
+// support began is the blend of the two feet's summed steps nearest to what the IMU's
+// accelerometer says it travelled (from the velocity it had then: a complementary filter
+// of the accelerometer and the kinematics); DoubleSupport lists the rules tried before.
 //
 // Forward progress is the torso's travel along the heading of the first frame tracked
 // (the SimHal's forward, -y: hal::SimTruth::forward_m counts the same), the path length
@@ -50,16 +51,23 @@ enum class DoubleSupport {
   centre_of_mass,   // both, weighted by the share of the weight the lever rule puts on each
                     // (the centre of mass between the soles, from the same kinematics)
   most_loaded,      // the one the lever rule puts more weight on (with hysteresis)
+  inertial,         // the blend of the two that moves the torso as the IMU's accelerometer
+                    // says it moved since the double support began (below)
 };
 
 struct OdometryConfig {
-  DoubleSupport double_support = DoubleSupport::centre_of_mass;
+  DoubleSupport double_support = DoubleSupport::inertial;
   double fall_tilt_rad = 1.0471975511965976;  // IMU tilt from vertical beyond this: fallen (60°)
   int resume_ticks = 25;            // upright with a foot down this long after a fall: tracked again
   int contact_hold_ticks = 3;       // a foot switch off this long: the foot has lifted
   double max_step_m = 0.025;        // torso travel in one tick beyond this: a jump, not counted
   double max_joint_jump_units = 12; // a reading that changes more in one tick: a jump
   double sample_period_s = 0.1;     // history: one (time, forward) sample this often
+  // inertial: per tick, the torso's velocity estimate moves this share of the way from
+  // the accelerometer's prediction to what the kinematics measured (a complementary
+  // filter: the kinematics hold it over seconds, the accelerometer within a step)
+  double velocity_gain = 0.03;
+  double support_velocity_gain = 0.003;  // the same with both feet down (the blend's own)
 };
 
 // The estimate as read from any thread (each number is current; together they may be a
@@ -168,6 +176,10 @@ class Odometry final : public FrameObserver {
   Eigen::Vector3d weighted_step(const std::array<Eigen::Vector3d, hal::kMaxFeet>& offset,
                                 const Eigen::Matrix3d& rotation,
                                 std::array<double, hal::kMaxFeet>& foot_weight) noexcept;
+  // inertial: this tick's torso step in double support on `feet`, and the velocity
+  Eigen::Vector3d inertial_step(const std::array<Eigen::Vector3d, hal::kMaxFeet>& offset, const Eigen::Vector2d& accel,
+                                double dt) noexcept;
+  void update_velocity(const Eigen::Vector2d& step, const Eigen::Vector2d& accel, double dt, double gain) noexcept;
   void restart() noexcept;                       // the tick's state as new (reset())
   void suspend() noexcept;                       // stop tracking until upright and standing
   void close_segment() noexcept;                 // path length up to here
@@ -208,6 +220,15 @@ class Odometry final : public FrameObserver {
   double share_ = 0.5;          // the first of two feet's share of the weight, smoothed
   bool share_valid_ = false;    // share_ is this double support's
   int upright_ticks_ = 0;       // while suspended: upright with a foot down
+  // inertial: the torso's horizontal velocity (world), and the double support under way:
+  // each foot's summed step since it began, the accelerometer's displacement, and what of
+  // the blend has been added to position_
+  Eigen::Vector2d velocity_ = Eigen::Vector2d::Zero();
+  bool support_active_ = false;
+  std::array<int, 2> support_feet_{};
+  std::array<Eigen::Vector3d, 2> support_sum_{};
+  Eigen::Vector2d support_inertial_ = Eigen::Vector2d::Zero();
+  Eigen::Vector3d support_applied_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d position_ = Eigen::Vector3d::Zero();       // m, torso in the world, from the start
   Eigen::Vector3d segment_start_ = Eigen::Vector3d::Zero();  // m, where the path's open segment began
   double path_closed_m_ = 0;

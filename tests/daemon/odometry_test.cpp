@@ -12,6 +12,7 @@
 #include <iostream>
 
 #include "daemon/twin_walk.hpp"
+#include "evolution/mirror_image.hpp"
 #include "sim/evaluation.hpp"
 #include "sim/sim_state.hpp"
 #include "tests/daemon/walk_harness.hpp"
@@ -30,8 +31,8 @@ std::unique_ptr<evolution::Controller> static_gait() {
 
 // The twin (ControlTick on a SimHal) with the odometry watching every frame.
 struct OdometryWalk {
-  explicit OdometryWalk(std::unique_ptr<evolution::Controller> controller)
-      : twin(elvina(), std::move(controller)), odometry(elvina()) {}
+  explicit OdometryWalk(std::unique_ptr<evolution::Controller> controller, daemon::OdometryConfig config = {})
+      : twin(elvina(), std::move(controller)), odometry(elvina(), config) {}
   explicit OdometryWalk(const daemon::DeployedController& controller) : twin(elvina(), controller), odometry(elvina()) {}
 
   // Runs `seconds` of robot time; the largest change of the estimate in one tick.
@@ -204,6 +205,65 @@ TEST(Odometry, TheLockedKneesWalkerFor60SecondsWithin20Percent) {
   std::cerr << "knee walker, knee_l:locked@101, 60 s: " << w.report() << "\n";
   ASSERT_GT(w.truth(), 0.5) << "it walked";
   EXPECT_LT(w.error(), 0.20) << w.report();
+}
+
+// One controller, then another from tick `switch_tick` on (started from the start pose,
+// as a deployment is): a swap in the test's own thread.
+class SwitchingController final : public evolution::Controller {
+ public:
+  SwitchingController(std::unique_ptr<evolution::Controller> first, std::unique_ptr<evolution::Controller> second,
+                      int switch_tick)
+      : first_(std::move(first)), second_(std::move(second)), switch_tick_(switch_tick) {}
+  void reset(const evolution::JointUnits& start) noexcept override {
+    start_ = start;
+    active()->reset(start);
+  }
+  void step(const evolution::JointUnits& measured, evolution::ServoTargets& targets) noexcept override {
+    if (++ticks_ == switch_tick_) second_->reset(start_);
+    active()->step(measured, targets);
+  }
+
+ private:
+  evolution::Controller* active() noexcept { return ticks_ >= switch_tick_ ? second_.get() : first_.get(); }
+  std::unique_ptr<evolution::Controller> first_, second_;
+  int switch_tick_, ticks_ = 0;
+  evolution::JointUnits start_{};
+};
+
+std::unique_ptr<evolution::Controller> vrm(const daemon::DeployedController& c) {
+  return std::make_unique<evolution::VrmController>(c.program, c.settings, c.mirror);
+}
+
+// make run's fault: the walker walks 20 s, knee_l locks where it stands and fells it; from
+// the tick after the diagnosis (21.4 s) the repertoire's answer, the knee walker's mirror
+// image, runs: once stood up it shuffles straight on, both feet down most of the time.
+TEST(Odometry, MakeRunsLockedKneeAfterTheFallWithin20Percent) {
+  const auto knee = evolution::load_genome_file(REGAIT_SOURCE_DIR "/tests/daemon/data/knee_l_locked_walker.genome");
+  const auto image = evolution::mirror_image(knee, sim::joint_layout(*elvina()));
+  ASSERT_TRUE(image.has_value());
+  const daemon::DeployedController answer(*image, sim::run_preset("default").evaluation, sim::joint_layout(*elvina()));
+  OdometryWalk w(std::make_unique<SwitchingController>(vrm(daemon_test::walker()), vrm(answer), 2676));
+  w.run(20);
+  w.twin.sim().inject(models::FaultSet::parse("knee_l:locked"));
+  w.run(10);
+  const double truth_at_30 = w.truth(), estimate_at_30 = w.estimate();
+  w.run(60);
+  const double truth_after = w.truth() - truth_at_30, estimate_after = w.estimate() - estimate_at_30;
+  std::cerr << "make run's knee, 90 s: " << w.report() << "\n  30..90 s: truth " << truth_after << " m, estimate "
+            << estimate_after << " m\n";
+  ASSERT_EQ(w.twin.sim().truth().falls, 1) << "the lock's fall, then the shuffle";
+  ASSERT_GT(truth_after, 2.0) << "it walked on";
+  EXPECT_LT(w.error(), 0.20) << w.report();
+  EXPECT_NEAR(estimate_after, truth_after, 0.2 * truth_after);
+  // the rules without the accelerometer count half of the shuffle (docs/daemon.md, "Odometry")
+  daemon::OdometryConfig lever;
+  lever.double_support = daemon::DoubleSupport::centre_of_mass;
+  OdometryWalk l(std::make_unique<SwitchingController>(vrm(daemon_test::walker()), vrm(answer), 2676), lever);
+  l.run(20);
+  l.twin.sim().inject(models::FaultSet::parse("knee_l:locked"));
+  l.run(70);
+  std::cerr << "  the lever rule: " << l.report() << "\n";
+  EXPECT_GT(l.error(), w.error());
 }
 
 TEST(Odometry, TheStaticGaitFor60SecondsWithin20Percent) {
