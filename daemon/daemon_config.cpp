@@ -86,6 +86,7 @@ void detector_keys(Config& d, Visit&& visit) {
   visit("tilt_settle_ticks", d.tilt_settle_ticks, 0, 100000);
   visit("tilt_baseline_ticks", d.tilt_baseline_ticks, 0, 100000);
   visit("tilt_upright_settle_ticks", d.tilt_upright_settle_ticks, 0, 100000);
+  visit("gait_settle_ticks", d.gait_settle_ticks, 0, 100000);
 }
 
 DetectorConfig detector_from_json(const json& t, DetectorConfig d) {

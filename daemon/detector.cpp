@@ -54,6 +54,7 @@ Detector::Detector(std::shared_ptr<const models::RobotModel> model, DetectorConf
   noise_verdicts_.resize(hal::kJointCount);
 
   tilt_onset_.fill(-1);
+  gait_ticks_ = config_.gait_settle_ticks;  // the first controller's start is the start-up's
 }
 
 void Detector::judge_offsets(std::uint64_t sequence, const std::array<bool, hal::kJointCount>& busy,
@@ -179,6 +180,8 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
     baseline_until_ = baseline_from_ + static_cast<std::uint64_t>(config_.tilt_baseline_ticks);
     tilt_.begin_baseline();
   }
+  if (gait_changed_.exchange(false, std::memory_order_acq_rel)) gait_ticks_ = 0;
+  gait_ticks_ = std::min(gait_ticks_ + 1, 1 << 30);
   torque_on_ticks_ = last_command.torque_enabled ? std::min(torque_on_ticks_ + 1, 1 << 30) : 0;
   joints_.record(frame, last_command);
 
@@ -214,7 +217,7 @@ void Detector::observe(const hal::Frame& frame, const hal::Command& last_command
 
 void Detector::judge(std::uint64_t sequence) noexcept {
   judgements_.fetch_add(1, std::memory_order_relaxed);
-  const bool settled = upright_ticks_ >= config_.upright_settle_ticks;
+  const bool settled = upright_ticks_ >= config_.upright_settle_ticks && gait_ticks_ >= config_.gait_settle_ticks;
   std::array<Evidence, hal::kJointCount> evidence;
   int not_following_joints = 0;
   std::uint32_t overheated = 0;

@@ -75,6 +75,11 @@ struct DetectorConfig {
   int frozen_ticks = 63;              // identical readings in a row: dead sensor (0.5 s)
   double upright_tilt_rad = 0.6;      // |roll|, |pitch| beyond: not upright
   int upright_settle_ticks = 125;     // upright this long before weak is judged
+  // ... and the running controller this long since it was swapped in (gait_changed()):
+  // its first steps from wherever the robot was are not its gait, and strain healthy servos
+  // (a false hip_pitch_l:weak 2.8 s after make run's repertoire swap; 4 s, as the tilt
+  // profile leaves out)
+  int gait_settle_ticks = 500;
   // ... and before the tilt is watched: after a fall, the stand-up, the loop's second of
   // fallback and the controller's first steps from the stand pose are not its gait (the
   // tilt profile leaves its first 4 s out too)
@@ -134,6 +139,9 @@ class Detector final : public FrameObserver {
   // from the next frame on, residuals are judged against it (default: none), and against
   // what the gait shows on the robot after tilt_settle_ticks, over tilt_baseline_ticks.
   void expect_tilt(const TiltProfile& profile) noexcept;
+  // Any thread: another controller runs from the next frame on (the supervisor's swaps):
+  // weak is not judged for gait_settle_ticks.
+  void gait_changed() noexcept { gait_changed_.store(true, std::memory_order_release); }
   // Any thread: whether offsets and drifts are judged at all (the flat-foot prediction
   // needs a gait that steps regularly; a recovery stander that falls or shuffles breaks
   // it). Diagnoses standing stay while not judged. Default: judged.
@@ -192,6 +200,7 @@ class Detector final : public FrameObserver {
   JointWindows joints_;
   int since_judgement_ = 0;
   int upright_ticks_ = 0;
+  int gait_ticks_ = 0;       // frames since the controller changed (from gait_settle_ticks at start)
   int torque_on_ticks_ = 0;  // commands in a row with torque on
   std::vector<Channel> frozen_;        // per channel index
   std::vector<Verdict> joint_verdicts_;   // joint * kJointKinds + kind
@@ -218,6 +227,7 @@ class Detector final : public FrameObserver {
   std::atomic<std::uint64_t> judgements_{0};
   std::atomic<std::uint32_t> overheated_{0};
   std::atomic<bool> forget_requested_{false};
+  std::atomic<bool> gait_changed_{false};
 };
 
 }  // namespace regait::daemon

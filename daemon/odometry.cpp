@@ -308,8 +308,8 @@ void Odometry::observe(const hal::Frame& frame, const hal::Command&) noexcept {
   publish(time_s);
 }
 
-// Both feet down: each foot's change weighted by its share of the weight, by the lever
-// rule along the line between the soles (horizontal), the centre of mass from pose_.
+// The torso's velocity: the accelerometer's prediction, moved `gain` of the way towards
+// the kinematics' step over the tick.
 void Odometry::update_velocity(const Eigen::Vector2d& step, const Eigen::Vector2d& accel, double dt,
                                double gain) noexcept {
   if (!(dt > 0)) return;
@@ -321,9 +321,10 @@ void Odometry::update_velocity(const Eigen::Vector2d& step, const Eigen::Vector2
 // step short by its slide. Which blend of the two is right the kinematics cannot tell; the
 // accelerometer can: from the velocity the torso had when the double support began, its
 // acceleration since says how far the torso moved. Of the blends w * (foot 1's summed
-// steps) + (1 - w) * (foot 2's), 0 <= w <= 1, the one nearest that displacement is the
-// torso's travel so far in this double support; each tick adds its change (the sums
-// telescope: the readings' noise does not add up within a double support).
+// steps) + (1 - w) * (foot 2's), -1 <= w <= 2 (both feet may slide the same way), the one
+// nearest that displacement is the torso's travel so far in this double support; each
+// tick adds its change (the sums telescope: the readings' noise does not add up within a
+// double support).
 Eigen::Vector3d Odometry::inertial_step(const std::array<Eigen::Vector3d, hal::kMaxFeet>& offset,
                                         const Eigen::Vector2d& accel, double dt) noexcept {
   std::array<int, 2> feet{-1, -1};
@@ -355,6 +356,8 @@ Eigen::Vector3d Odometry::inertial_step(const std::array<Eigen::Vector3d, hal::k
   return change;
 }
 
+// Both feet down: each foot's change weighted by its share of the weight, by the lever
+// rule along the line between the soles (horizontal), the centre of mass from pose_.
 Eigen::Vector3d Odometry::weighted_step(const std::array<Eigen::Vector3d, hal::kMaxFeet>& offset,
                                         const Eigen::Matrix3d& rotation,
                                         std::array<double, hal::kMaxFeet>& foot_weight) noexcept {

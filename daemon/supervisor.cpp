@@ -238,6 +238,7 @@ void Supervisor::deploy(std::shared_ptr<const DeployedController> controller, co
   // The swap first: the robot gets the answer at once. Offsets and drifts are not judged
   // until the new gait's own tilt residual has been simulated, right after.
   detector_.judge_tilt(false);
+  detector_.gait_changed();
   const std::uint64_t swaps = loop_.swaps();
   loop_.deploy(controller);
   // The frame it first runs on, for the log: the loop takes it up at its next tick (waited

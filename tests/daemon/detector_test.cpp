@@ -80,6 +80,26 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"ankle_roll_l.position:sensor_noise@4", "ankle_roll_l.position",
                            models::FaultKind::sensor_noise}));
 
+// A controller swapped in strains the servos for its first steps from wherever the robot
+// was (make run: a false hip_pitch_l:weak 2.8 s after the repertoire's swap): weak is not
+// judged for gait_settle_ticks after gait_changed(). The same weak knee as above is
+// diagnosed within the 4 s without a swap, and after them with one.
+TEST(Detector, WeakIsNotJudgedInTheFirstSecondsOfASwappedInController) {
+  const auto weak_within = [](bool swapped, int ticks) {
+    Walk w;
+    EXPECT_TRUE(w.run(125 * 10).empty());
+    w.sim->inject(models::FaultSet::parse("knee_l:weak@0.2"));
+    if (swapped) w.detector.gait_changed();
+    for (const auto& e : w.run(ticks))
+      if (e.type == daemon::DetectorEvent::Type::diagnosed && e.kind == models::FaultKind::weak) return true;
+    return false;
+  };
+  const int settle = daemon::DetectorConfig{}.gait_settle_ticks;
+  EXPECT_TRUE(weak_within(false, settle - 25)) << "without a swap: within the settling time";
+  EXPECT_FALSE(weak_within(true, settle - 25)) << "a swap: not while it settles";
+  EXPECT_TRUE(weak_within(true, settle + 125 * 4)) << "and after";
+}
+
 // Doctored frames for the joint-kind tests below: 16 s of the static gait, knee_l stuck
 // at 100 units (a live sensor's noise) from 6 s, its load `first` until 10 s, then `then`.
 // Returns knee_l's limp/locked/weak events ("+limp", "-limp", ...), oldest first.

@@ -127,6 +127,8 @@ TEST_F(Dashboard, LoadsWithoutConsoleErrors) {
   Daemon daemon(dir_, walking_config(dir_, 1));
   const int port = daemon.wait_for_port();
   ASSERT_GT(port, 0) << daemon.log();
+  // 5 s walked before the page opens: the history it starts its distance plot from
+  ASSERT_TRUE(wait_for([&] { return get(port, "/api/status").as_json()["ticks"].get<int>() > 125 * 5; }, 60s));
   Chromium chromium(dir_);
   const std::string endpoint = chromium.endpoint();
   ASSERT_FALSE(endpoint.empty()) << chromium.log();
@@ -137,8 +139,9 @@ TEST_F(Dashboard, LoadsWithoutConsoleErrors) {
   // everything from the daemon: no CDN
   EXPECT_EQ(r["foreign_requests"], json::array()) << r.dump(1);
   EXPECT_EQ(r["title"], "regait");
-  // the daemon walked before the page opened: its walked-distance plot starts from then
-  EXPECT_GE(r["history_points"].get<int>(), 1) << r.dump(1);
+  // the daemon walked 5 s before the page opened: its walked-distance plot starts from then
+  // (a sample every 0.25 s)
+  EXPECT_GE(r["history_points"].get<int>(), 10) << r.dump(1);
   // the push channel publishes 30 frames a second; measured on the shared 2-core machine
   // with a build beside it (docs/api.md, "Push channel")
   EXPECT_GE(r["fps"].get<double>(), 20.0) << r.dump(1);
