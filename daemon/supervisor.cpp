@@ -489,6 +489,7 @@ void Supervisor::run() {
       on_detector_events();
       update_record();
       check_trial();
+      recalibrate_weak_by_progress();
       log_overheating();
       poll_child();
     } catch (const std::exception& e) {
@@ -660,6 +661,62 @@ std::optional<models::Fault> Supervisor::calibrate_weak(const models::Fault& wea
   return best;
 }
 
+// The load calibration above reads the servo against the running genome's gait from the
+// start pose; on the robot, mid-walk, the same servo can be weaker than that says (the
+// bench's ankle_pitch_r:weak@0.3, calibrated @0.6, where the walker is predicted to walk
+// 0.96 m: it walked backwards, and nothing was swapped, the repertoire's walker for @0.3
+// never looked up). Once the running genome has run trial_s on the body with no swap on
+// trial, and walks on the robot less than trial_shortfall of what it is predicted to walk
+// there (a walker's prediction), each weak factor of the condition is chosen again: the one
+// 0.1 .. 0.9 on which the running genome's simulated distance is nearest the robot's
+// measured progress (per evaluation_s). A changed factor is a new condition (the
+// repertoire's answer, the child); at most two per recovery, one judgement per condition.
+void Supervisor::recalibrate_weak_by_progress() {
+  if (progress_checked_ || trial_ || !running_ || condition_.empty() || recalibrations_ >= 2) return;
+  RecoveryPolicyConfig policy;
+  const RobotRecord record = running_record();
+  if (record.robot_s < policy.trial_s || !record.measured_m) return;
+  progress_checked_ = true;
+  const double measured = *record.measured_m * policy.evaluation_s / record.robot_s;
+  const bool walks_predicted = !running_outcome_.fell && running_outcome_.distance_m >= policy.walking_m;
+  if (!walks_predicted || measured >= policy.trial_shortfall * running_outcome_.distance_m) return;
+  std::vector<models::Fault> faults = condition_.faults();
+  bool changed = false;
+  for (models::Fault& weak : faults) {
+    if (weak.kind != models::FaultKind::weak || weak.params.empty()) continue;
+    std::optional<double> best_factor;
+    double best_gap = std::abs(running_outcome_.distance_m - measured);
+    for (int tenth = 1; tenth <= 9; ++tenth) {
+      models::Fault candidate = weak;
+      candidate.params = {tenth / 10.0};
+      try {
+        const models::FaultSet body = condition_.without(models::FaultSet({weak})).with(models::FaultSet({candidate}));
+        const double gap = std::abs(evaluate(*running_, body).distance_m - measured);
+        if (gap < best_gap - 1e-9) {
+          best_gap = gap;
+          best_factor = tenth / 10.0;
+        }
+      } catch (const std::exception&) {
+        // a contradictory body: this factor is not a candidate
+      }
+    }
+    if (!best_factor || *best_factor == weak.params[0]) continue;
+    models::Fault recalibrated = weak;
+    recalibrated.params = {*best_factor};
+    log::info("diagnosis.recalibrated",
+              {{"fault", models::to_string(weak)}, {"recalibrated", models::to_string(recalibrated)},
+               {"measured_m", fixed(measured)}, {"predicted_m", fixed(running_outcome_.distance_m)},
+               {"robot_s", fixed(record.robot_s, 1)}});
+    for (models::Fault& d : diagnosed_)
+      if (d.target == weak.target && d.kind == weak.kind) d = recalibrated;
+    weak = recalibrated;
+    changed = true;
+  }
+  if (!changed) return;
+  ++recalibrations_;
+  on_condition_changed(models::FaultSet(faults));
+}
+
 void Supervisor::end_recovery(storage::RunStatus status) {
   std::optional<std::int64_t> run;
   {
@@ -682,7 +739,11 @@ void Supervisor::end_recovery(storage::RunStatus status) {
 void Supervisor::on_condition_changed(const models::FaultSet& condition, const std::function<void()>& after_reaction) {
   // The running genome's record on the robot is of the true body, whatever the diagnosis
   // says: it starts again with the first diagnosis of a fault, not with each refinement.
-  if (condition_.empty()) begin_record();
+  if (condition_.empty()) {
+    begin_record();
+    recalibrations_ = 0;
+  }
+  progress_checked_ = false;
   condition_ = condition;
   trial_.reset();
   rejected_.clear();

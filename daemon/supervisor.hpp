@@ -150,6 +150,10 @@ class Supervisor {
   // A `weak` diagnosis with its torque factor calibrated by simulation; none when the
   // servo at full strength explains the load best (the gait's own strain).
   std::optional<models::Fault> calibrate_weak(const models::Fault& weak, const Evidence& observed);
+  // ... and again once the robot has shown what the running genome does on the body: a
+  // genome predicted to walk there that walks less than half of it on the robot says the
+  // servo is weaker than its load said (below).
+  void recalibrate_weak_by_progress();
   void consider(const evolution::Genome& genome, const std::string& reason, bool instant);
   void deploy(const evolution::Genome& genome, const evolution::Outcome& outcome, const std::string& reason);
   void deploy(std::shared_ptr<const DeployedController> controller, const evolution::Outcome& outcome,
@@ -196,6 +200,8 @@ class Supervisor {
   OdometryMark record_mark_;
   bool record_waits_for_running_ = false;  // started while fallen: begins when the robot runs again
   bool fall_excused_ = false;              // this record's first-seconds fall was put down to the one before
+  bool progress_checked_ = false;          // recalibrate_weak_by_progress() has judged this condition
+  int recalibrations_ = 0;                 // ... and changed it, since the first diagnosis
   // A recovery swap on trial on the robot: what it replaced, to go back to.
   struct Trial {
     evolution::Genome replaced;

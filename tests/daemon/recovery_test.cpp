@@ -15,6 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "daemon/odometry.hpp"
 #include "daemon/repertoire.hpp"
 #include "daemon/supervisor.hpp"
 #include "evolution/mirror_image.hpp"
@@ -291,6 +292,53 @@ TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Walker, WeakCalibration, ::testing::Values("hip_pitch_r:weak@0.5", "knee_l:weak@0.3"));
+
+// The load calibration can read a servo stronger than it is: the bench's
+// ankle_pitch_r:weak@0.3 under the walker was calibrated @0.6, where the walker is
+// predicted to walk 0.96 m; on the robot it walked backwards. Once the robot has shown
+// that for trial_s, the factor is chosen again by the progress measured (the odometry).
+TEST(Recovery, AWeakFactorTheRobotsProgressContradictsIsRecalibrated) {
+  const fs::path dir = scratch("recalibrate");
+  const auto model = daemon_test::elvina();
+  storage::Archive archive((dir / "archive.db").string());
+  hal::SimHal* sim = nullptr;
+  hal::HardwareComponent hw(Machinery::make_sim(sim));
+  daemon::Detector detector(model);
+  daemon::Odometry odometry(model);  // the daemon's observers, as `regait daemon` chains them
+  daemon::ObserverChain observers{&detector, &odometry};
+  daemon::ControlLoop walked(hw, &observers, Machinery::fast(), sim::start_pose(*model));
+  daemon::RecoveryConfig rc;
+  rc.regait_binary = REGAIT_BINARY;
+  rc.work_dir = (dir / "recovery").string();
+  rc.budget_minutes = 0.1;
+  rc.population = 16;
+  rc.repertoire = false;
+  daemon::Supervisor supervisor(model, archive, walked, detector, sim, sim::run_preset("default").evaluation, rc);
+  supervisor.set_odometry(&odometry);
+  supervisor.deploy_intact(daemon_test::walker().genome);
+  walked.start();
+  supervisor.start();
+  const auto ticks = [&] { return walked.status().ticks; };
+  ASSERT_TRUE(wait_until([&] { return ticks() > 125 * 10; }, 30s));
+  supervisor.inject(models::FaultSet::parse("ankle_pitch_r:weak@0.3"));
+  const auto factor = [&]() -> std::optional<double> {
+    const auto c = models::FaultSet::parse(supervisor.counters().condition);
+    for (const auto& f : c.faults())
+      if (f.target == "ankle_pitch_r" && f.kind == models::FaultKind::weak) return f.params.at(0);
+    return std::nullopt;
+  };
+  ASSERT_TRUE(test_support::wait_until_within([&] { return factor().has_value(); }, ticks, ticks() + 125 * 30, 60s))
+      << "no weak diagnosis within 30 robot seconds";
+  const double first = *factor();
+  std::cerr << "diagnosed ankle_pitch_r:weak@" << first << "\n";
+  const bool recalibrated = test_support::wait_until_within(
+      [&] { return factor() && *factor() <= 0.4; }, ticks, ticks() + 125 * 40, 90s);
+  std::cerr << "then: " << supervisor.counters().condition << "\n";
+  supervisor.stop();
+  walked.stop();
+  EXPECT_TRUE(recalibrated) << "the diagnosed factor stayed " << first;
+  EXPECT_EQ(archive.check(), "ok");
+}
 
 // What this is about: SIGTERM in the middle of a recovery stops the evolution child, ends
 // the recover run `stopped` and the daemon in the fallback pose. So it waits for the
