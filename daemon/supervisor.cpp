@@ -248,6 +248,10 @@ void Supervisor::deploy(std::shared_ptr<const DeployedController> controller, co
   const auto until = Clock::now() + std::min(std::chrono::duration<double>(0.2), 2 * tick);
   while (loop_.swaps() == swaps && Clock::now() < until) std::this_thread::sleep_for(std::chrono::microseconds(200));
   const std::uint64_t first_frame = loop_.swaps() != swaps ? loop_.swap_frame() : 0;  // 0: not yet
+  if (running_ && !condition_.empty()) {
+    const RobotRecord walked = running_record();
+    if (walked.robot_s >= RecoveryPolicyConfig{}.trial_s) robot_records_[evolution::content_hash(*running_)] = walked;
+  }
   begin_record();
   running_ = controller->genome;
   running_outcome_ = outcome;
@@ -318,8 +322,9 @@ void Supervisor::deploy_from_repertoire(const models::FaultSet& condition) {
     // first diagnosis the record has only begun: the prediction decides)
     if (running_there) running_there = as_observed(*running_there, running_record(), policy);
   }
-  const bool better = running_there ? should_deploy(entry.outcome, *running_there, true, policy)
-                                    : !entry.outcome.fell && entry.outcome.distance_m >= policy.walking_m;
+  const evolution::Outcome candidate = as_walked(entry.controller->hash, entry.outcome);
+  const bool better = running_there ? should_deploy(candidate, *running_there, true, policy)
+                                    : !candidate.fell && candidate.distance_m >= policy.walking_m;
   log::info("recovery.repertoire", {{"condition", condition.to_string()}, {"nearest", entry.condition},
                                     {"param_distance", fixed(match->similarity.param_distance, 3)},
                                     {"genome", short_hash(entry.controller->hash)},
@@ -338,6 +343,11 @@ void Supervisor::deploy_from_repertoire(const models::FaultSet& condition) {
   trial_ = std::move(trial);
   std::lock_guard lock(mutex_);
   ++counters_.repertoire_deployments;
+}
+
+evolution::Outcome Supervisor::as_walked(const std::string& genome_hash, const evolution::Outcome& predicted) const {
+  const auto it = robot_records_.find(genome_hash);
+  return it == robot_records_.end() ? predicted : as_observed(predicted, it->second, RecoveryPolicyConfig{});
 }
 
 void Supervisor::deploy_intact(const std::optional<evolution::Genome>& fallback_genome) {
@@ -665,19 +675,23 @@ std::optional<models::Fault> Supervisor::calibrate_weak(const models::Fault& wea
 // start pose; on the robot, mid-walk, the same servo can be weaker than that says (the
 // bench's ankle_pitch_r:weak@0.3, calibrated @0.6, where the walker is predicted to walk
 // 0.96 m: it walked backwards, and nothing was swapped, the repertoire's walker for @0.3
-// never looked up). Once the running genome has run trial_s on the body with no swap on
-// trial, and walks on the robot less than trial_shortfall of what it is predicted to walk
-// there (a walker's prediction), each weak factor of the condition is chosen again: the one
-// 0.1 .. 0.9 on which the running genome's simulated distance is nearest the robot's
-// measured progress (per evaluation_s). A changed factor is a new condition (the
-// repertoire's answer, the child); at most two per recovery, one judgement per condition.
+// never looked up). Every trial_s of the running genome's record on the body with no swap
+// on trial: if it walked on the robot less than trial_shortfall of what it is predicted to
+// walk there (a walker's prediction), each weak factor of the condition is chosen again:
+// the one 0.1 .. 0.9 on which the running genome's simulated distance is nearest the
+// robot's measured progress (per evaluation_s). A changed factor is a new condition (the
+// repertoire's answer, the child); at most two changes per recovery.
 void Supervisor::recalibrate_weak_by_progress() {
-  if (progress_checked_ || trial_ || !running_ || condition_.empty() || recalibrations_ >= 2) return;
+  if (trial_ || !running_ || condition_.empty() || recalibrations_ >= 2) return;
   RecoveryPolicyConfig policy;
   const RobotRecord record = running_record();
-  if (record.robot_s < policy.trial_s || !record.measured_m) return;
-  progress_checked_ = true;
-  const double measured = *record.measured_m * policy.evaluation_s / record.robot_s;
+  if (!record.measured_m) return;
+  if (record.robot_s < progress_from_s_) progress_from_s_ = progress_from_m_ = 0;  // a new record
+  const double span_s = record.robot_s - progress_from_s_;
+  if (span_s < policy.trial_s) return;
+  const double measured = (*record.measured_m - progress_from_m_) * policy.evaluation_s / span_s;
+  progress_from_s_ = record.robot_s;
+  progress_from_m_ = *record.measured_m;
   const bool walks_predicted = !running_outcome_.fell && running_outcome_.distance_m >= policy.walking_m;
   if (!walks_predicted || measured >= policy.trial_shortfall * running_outcome_.distance_m) return;
   std::vector<models::Fault> faults = condition_.faults();
@@ -706,7 +720,7 @@ void Supervisor::recalibrate_weak_by_progress() {
     log::info("diagnosis.recalibrated",
               {{"fault", models::to_string(weak)}, {"recalibrated", models::to_string(recalibrated)},
                {"measured_m", fixed(measured)}, {"predicted_m", fixed(running_outcome_.distance_m)},
-               {"robot_s", fixed(record.robot_s, 1)}});
+               {"over_s", fixed(span_s, 1)}});
     for (models::Fault& d : diagnosed_)
       if (d.target == weak.target && d.kind == weak.kind) d = recalibrated;
     weak = recalibrated;
@@ -739,11 +753,12 @@ void Supervisor::end_recovery(storage::RunStatus status) {
 void Supervisor::on_condition_changed(const models::FaultSet& condition, const std::function<void()>& after_reaction) {
   // The running genome's record on the robot is of the true body, whatever the diagnosis
   // says: it starts again with the first diagnosis of a fault, not with each refinement.
+  if (condition_.empty() || condition.empty()) robot_records_.clear();  // a new recovery, or none
   if (condition_.empty()) {
     begin_record();
     recalibrations_ = 0;
   }
-  progress_checked_ = false;
+  progress_from_s_ = progress_from_m_ = 0;
   condition_ = condition;
   trial_.reset();
   rejected_.clear();
@@ -825,7 +840,7 @@ void Supervisor::consider(const evolution::Genome& genome, const std::string& re
   const std::string hash = evolution::content_hash(genome);
   if (std::find(rejected_.begin(), rejected_.end(), hash) != rejected_.end()) return;  // the robot said no
   if (static_cast<int>(rejected_.size()) >= policy.max_trials) return;  // bounded trials on the robot
-  if (!running_ || should_deploy(o, running, instant, policy)) {
+  if (!running_ || should_deploy(as_walked(hash, o), running, instant, policy)) {
     std::optional<Trial> trial;
     if (running_) trial = Trial{*running_, running_outcome_, running_record(), hash, o.distance_m};
     deploy(genome, o, reason);

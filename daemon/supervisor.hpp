@@ -200,8 +200,10 @@ class Supervisor {
   OdometryMark record_mark_;
   bool record_waits_for_running_ = false;  // started while fallen: begins when the robot runs again
   bool fall_excused_ = false;              // this record's first-seconds fall was put down to the one before
-  bool progress_checked_ = false;          // recalibrate_weak_by_progress() has judged this condition
-  int recalibrations_ = 0;                 // ... and changed it, since the first diagnosis
+  // recalibrate_weak_by_progress(): where in the record its last judgement was (robot s,
+  // measured m), and the changes it made since the first diagnosis
+  double progress_from_s_ = 0, progress_from_m_ = 0;
+  int recalibrations_ = 0;
   // A recovery swap on trial on the robot: what it replaced, to go back to.
   struct Trial {
     evolution::Genome replaced;
@@ -212,6 +214,11 @@ class Supervisor {
   };
   std::optional<Trial> trial_;
   std::vector<std::string> rejected_;  // genomes reverted on this body condition
+  // What the robot showed of each genome it ran for trial_s or more since the first
+  // diagnosis (the true body does not change when the diagnosis is refined): a candidate
+  // the robot has walked is weighed as it walked (as_observed), not only as predicted.
+  std::map<std::string, RobotRecord> robot_records_;
+  evolution::Outcome as_walked(const std::string& genome_hash, const evolution::Outcome& predicted) const;
   const Odometry* odometry_ = nullptr;
   Repertoire repertoire_;
   std::unique_ptr<EvolutionChild> child_;  // the recovery's evolution (none: no recovery runs)
