@@ -10,7 +10,10 @@
 //      from a pipe;
 //   3. every improvement it reports is re-checked on the damaged model and hot-swapped
 //      if it serves that body better than the running controller (RecoveryPolicy: no
-//      fall before distance, never a stander for a walker; a `deployments` row).
+//      fall before distance, never a stander for a walker; a `deployments` row);
+//   4. the robot itself: each swap on trial (kept or reverted by what the odometry
+//      measured), what it showed of each genome kept for the rest of the recovery, and a
+//      weak factor its progress contradicts chosen again (a new condition).
 // The child, its line protocol and its restarts are daemon/evolution_child.hpp.
 // A child that crashes or hangs is logged and restarted with back-off; a condition that
 // clears returns to the best genome for the intact body. Diagnoses, clearings and
