@@ -327,12 +327,16 @@ TEST(Recovery, AWeakFactorTheRobotsProgressContradictsIsRecalibrated) {
       if (f.target == "ankle_pitch_r" && f.kind == models::FaultKind::weak) return f.params.at(0);
     return std::nullopt;
   };
-  ASSERT_TRUE(test_support::wait_until_within([&] { return factor().has_value(); }, ticks, ticks() + 125 * 30, 60s))
-      << "no weak diagnosis within 30 robot seconds";
+  // the diagnosis within robot seconds of the loop's ticks; its calibration and the
+  // recalibration are the supervisor's simulations, bounded by the clock (a loaded machine
+  // runs them slower while the loop ticks on)
+  ASSERT_TRUE(test_support::wait_until_within([&] { return supervisor.counters().diagnoses > 0; }, ticks,
+                                              ticks() + 125 * 60, 120s))
+      << "no diagnosis within 60 robot seconds";
+  ASSERT_TRUE(wait_until([&] { return factor().has_value(); }, 60s)) << supervisor.counters().condition;
   const double first = *factor();
   std::cerr << "diagnosed ankle_pitch_r:weak@" << first << "\n";
-  const bool recalibrated = test_support::wait_until_within(
-      [&] { return factor() && *factor() <= 0.4; }, ticks, ticks() + 125 * 40, 90s);
+  const bool recalibrated = wait_until([&] { return factor() && *factor() <= 0.4; }, 90s);
   std::cerr << "then: " << supervisor.counters().condition << "\n";
   supervisor.stop();
   walked.stop();

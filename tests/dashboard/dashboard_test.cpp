@@ -169,11 +169,12 @@ TEST_F(Dashboard, CanvasShowsTheRobotWalking) {
   EXPECT_GT(b["differing"].get<double>(), pixels * 0.01) << r.dump(1);
   // two seconds later the picture has changed (the robot moved); it is drawn at most once
   // per frame of the stream (30 a second): in SwiftShader on the shared 2-core machine 11
-  // to 29 times a second, depending on the load (Chromium above); at least 8 here, so a
-  // view that stopped drawing, or drew once, fails
+  // to 29 times a second, depending on the load (Chromium above), 4.4 with the suite and a
+  // sanitizer build beside it; at least 2 here, so a view that stopped drawing, or drew
+  // once, fails (the frame rate is measured, not asserted: docs/api.md)
   EXPECT_NE(a["sum"], b["sum"]) << r.dump(1);
   const double per_second = (b["rendered"].get<double>() - a["rendered"].get<double>()) / r["seconds"].get<double>();
-  EXPECT_GE(per_second, 8.0) << r.dump(1);
+  EXPECT_GE(per_second, 2.0) << r.dump(1);
   std::cout << "[dashboard] pictures drawn per second: " << per_second << "\n";
   EXPECT_NE(r["odometry_before"], r["odometry_after"]) << r.dump(1);
   EXPECT_EQ(r["console_errors"], json::array()) << r.dump(1);
