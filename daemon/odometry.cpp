@@ -440,6 +440,12 @@ bool Odometry::read_sample(std::uint64_t index, double& time_s, double& forward_
   return before == after && before == 2 * (index + 1);
 }
 
+// The oldest sample still in the ring (one slot kept free of the writer's next sample)
+// and not from before the last reset.
+std::uint64_t Odometry::oldest_sample(std::uint64_t count, std::uint64_t floor) noexcept {
+  return std::max(floor, count > kHistory - 1 ? count - (kHistory - 1) : 0);
+}
+
 std::optional<OdometryProgress> Odometry::progress_over(double seconds) const noexcept {
   if (!(seconds >= 0)) return std::nullopt;
   const std::uint64_t count = sample_count_.load(std::memory_order_acquire);
@@ -448,8 +454,7 @@ std::optional<OdometryProgress> Odometry::progress_over(double seconds) const no
   const std::uint64_t newest = count - 1;
   double t1 = 0, f1 = 0;
   if (!read_sample(newest, t1, f1)) return std::nullopt;
-  // the oldest sample still in the ring (one slot kept free of the writer's next sample)
-  const std::uint64_t oldest = std::max(floor, count > kHistory - 1 ? count - (kHistory - 1) : 0);
+  const std::uint64_t oldest = oldest_sample(count, floor);
   const double target = t1 - seconds;
   for (std::uint64_t i = newest + 1; i-- > oldest;) {
     double t = 0, f = 0;
@@ -464,7 +469,7 @@ std::vector<OdometrySample> Odometry::history(double seconds, double every_s) co
   const std::uint64_t count = sample_count_.load(std::memory_order_acquire);
   const std::uint64_t floor = history_floor_.load(std::memory_order_acquire);
   if (!(seconds >= 0) || count == 0 || count <= floor) return out;
-  const std::uint64_t oldest = std::max(floor, count > kHistory - 1 ? count - (kHistory - 1) : 0);
+  const std::uint64_t oldest = oldest_sample(count, floor);
   double newest_s = 0, newest_m = 0;
   if (!read_sample(count - 1, newest_s, newest_m)) return out;
   const double from_s = newest_s - seconds - 1e-9, every = std::max(every_s, config_.sample_period_s) * (1 - 1e-9);

@@ -186,6 +186,7 @@ class Odometry final : public FrameObserver {
   void publish(double time_s) noexcept;
   void record_sample(double time_s, double forward_m) noexcept;
   bool read_sample(std::uint64_t index, double& time_s, double& forward_m) const noexcept;
+  static std::uint64_t oldest_sample(std::uint64_t count, std::uint64_t floor) noexcept;
 
   std::shared_ptr<const models::RobotModel> model_;
   OdometryConfig config_;
