@@ -7,6 +7,8 @@ add_library(regait_cli
   cmd_show.cpp
   cmd_replay.cpp
   cmd_evolve.cpp
+  cmd_evolve_gait.cpp
+  stop_signal.cpp
   run_recorder.cpp
   cmd_archive.cpp
   cmd_repertoire.cpp

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "base/log.hpp"
 #include "cli/cli_args.hpp"
 #include "cli/commands.hpp"
 #include "cli/run_recorder.hpp"
@@ -48,7 +49,7 @@ prefix of it of at least 8 hex characters.
 
 // `digits` decimals; a value too small to show that way in scientific notation, so
 // that a tiny fitness does not read as zero.
-std::string fixed(double value, int digits) {
+std::string fixed_or_scientific(double value, int digits) {
   std::ostringstream out;
   if (value != 0.0 && std::fabs(value) < 0.5 * std::pow(10.0, -digits)) {
     out << std::scientific << std::setprecision(2) << value;
@@ -113,10 +114,19 @@ std::string archive_path(const ArgParser& args) {
   return args.get_or("archive", storage::default_archive_path());
 }
 
+// Read-only; an archive of an older schema is migrated first (opened for writing once),
+// so that the queries of a newer regait answer on the archive of an older one.
 storage::Archive open_for_reading(const ArgParser& args) {
   storage::Archive::Options options;
   options.mode = storage::Archive::Mode::read_only;
-  return storage::Archive(archive_path(args), options);
+  try {
+    return storage::Archive(archive_path(args), options);
+  } catch (const storage::StorageError& e) {
+    if (e.kind() != storage::StorageError::Kind::old_schema) throw;
+    log::info("archive.migrate", {{"archive", archive_path(args)}, {"why", "older schema version"}});
+    { const storage::Archive migrated(archive_path(args)); }
+    return storage::Archive(archive_path(args), options);
+  }
 }
 
 // The body condition of --model and --faults, as `regait evolve` recorded it.
@@ -168,6 +178,7 @@ int archive_best(int argc, char** argv) {
               "      order) or a JSON file (docs/faults.md); default: intact")
       .option("limit", "N", "how many (default 10)")
       .option("by", "fitness|distance", "rank by fitness (default) or forward distance")
+      .option("kind", "lgp|gait", "programs (default) or gait tables (regait evolve-gait)")
       .option("sim-version", "V|all",
               std::string("evaluations of this simulator version (default: this build's, ") +
                   sim::sim_version() + "); all merges every version")
@@ -176,6 +187,8 @@ int archive_best(int argc, char** argv) {
   const int limit = static_cast<int>(args.get_int("limit", 10, 1, 10000));
   const std::string by = args.get_or("by", "fitness");
   if (by != "fitness" && by != "distance") throw UsageError("--by: expected fitness or distance, got '" + by + "'");
+  const auto kind = storage::genome_kind_from_string(args.get_or("kind", "lgp"));
+  if (!kind) throw UsageError("--kind: expected lgp or gait, got '" + *args.get("kind") + "'");
   const std::string version = args.get_or("sim-version", sim::sim_version());
   const BodyConditionKey body = body_condition_of_options(args);
   const std::string& model_hash = body.model_hash;
@@ -188,6 +201,7 @@ int archive_best(int argc, char** argv) {
     storage::BestQuery query;
     query.body_condition_id = condition->id;
     query.by = by == "distance" ? storage::RankBy::distance : storage::RankBy::fitness;
+    query.kind = *kind;
     query.limit = limit;
     if (version != "all") query.sim_version = version;
     best = archive.best(query);
@@ -220,9 +234,9 @@ int archive_best(int argc, char** argv) {
                {"length", true}, {"run", true}});
   for (std::size_t i = 0; i < best.size(); ++i) {
     const auto& [g, e] = best[i];
-    table.row({std::to_string(i + 1), short_hash(g.hash), fixed(e.numbers.fitness, 4),
-               fixed(e.numbers.distance_m, 3), fixed(e.numbers.lateral_m, 3),
-               fixed(e.numbers.heading_deg, 1), e.numbers.fell ? "yes" : "no",
+    table.row({std::to_string(i + 1), short_hash(g.hash), fixed_or_scientific(e.numbers.fitness, 4),
+               fixed_or_scientific(e.numbers.distance_m, 3), fixed_or_scientific(e.numbers.lateral_m, 3),
+               fixed_or_scientific(e.numbers.heading_deg, 1), e.numbers.fell ? "yes" : "no",
                std::to_string(e.numbers.steps), std::to_string(g.length), or_dash(g.origin_run)});
   }
   table.print(std::cout);
@@ -241,10 +255,10 @@ void print_evaluations(const std::vector<storage::StoredEvaluation>& evaluations
   for (const storage::StoredEvaluation& e : evaluations) {
     const storage::EvaluationNumbers& n = e.numbers;
     table.row({e.body_condition.model_name, faults_label(e.body_condition.faults), e.sim_version,
-               fixed(n.fitness, 4), fixed(n.distance_m, 3), fixed(n.lateral_m, 3),
-               fixed(n.heading_deg, 1), std::to_string(n.survived_ticks),
+               fixed_or_scientific(n.fitness, 4), fixed_or_scientific(n.distance_m, 3), fixed_or_scientific(n.lateral_m, 3),
+               fixed_or_scientific(n.heading_deg, 1), std::to_string(n.survived_ticks),
                n.fell ? "yes" : (n.diverged ? "diverged" : "no"), std::to_string(n.steps),
-               fixed(n.slip_m, 3), fixed(n.energy_j, 1)});
+               fixed_or_scientific(n.slip_m, 3), fixed_or_scientific(n.energy_j, 1)});
   }
   table.print(std::cout);
 }
@@ -284,7 +298,8 @@ int archive_show(int argc, char** argv) {
   const storage::Archive archive = open_for_reading(args);
   const storage::GenomeDetail detail = archive.genome_detail(genome_id(archive, args.positionals()[0]));
   const storage::StoredGenome& g = detail.genome;
-  const std::string listing = evolution::to_listing(evolution::parse_genome(g.text));
+  const bool program = g.kind == storage::GenomeKind::lgp;
+  const std::string listing = program ? evolution::to_listing(evolution::parse_genome(g.text)) : g.text;
 
   if (args.has("json")) {
     nlohmann::json genome = to_json(g);
@@ -299,7 +314,8 @@ int archive_show(int argc, char** argv) {
     return 0;
   }
   std::cout << "genome   " << g.hash << "\n"
-            << "length   " << g.length << " instructions\n"
+            << "kind     " << (program ? "lgp (register-machine program)" : "gait (gait table)") << "\n"
+            << "length   " << g.length << (program ? " instructions\n" : " postures\n")
             << "run      " << or_dash(g.origin_run) << "\n"
             << "created  " << g.created_at << "\n"
             << "parents  " << parents_text(g) << "\n\n"
@@ -415,9 +431,9 @@ int archive_stats(int argc, char** argv) {
   Table table({{"tournament", true}, {"best_fitness", true}, {"tournament_best", true},
                {"mean_length", true}, {"best_distance_m", true}, {"evaluations", true}});
   for (const storage::RunStatsRow& r : rows) {
-    table.row({std::to_string(r.tournament), fixed(r.best_fitness, 4),
-               fixed(r.tournament_best_fitness, 4), fixed(r.mean_length, 1),
-               fixed(r.best_distance_m, 3), std::to_string(r.evaluations)});
+    table.row({std::to_string(r.tournament), fixed_or_scientific(r.best_fitness, 4),
+               fixed_or_scientific(r.tournament_best_fitness, 4), fixed_or_scientific(r.mean_length, 1),
+               fixed_or_scientific(r.best_distance_m, 3), std::to_string(r.evaluations)});
   }
   table.print(std::cout);
   return 0;

@@ -29,12 +29,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::string fixed(double v, int digits) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", digits, v);
-  return b;
-}
-
 // "1,2,3,...": exactly 12 numbers.
 template <typename T>
 std::array<T, hal::kJointCount> twelve(const std::string& option, const std::string& text) {

@@ -66,20 +66,6 @@ std::string self_path() {
   return ec ? std::string("regait") : p.string();
 }
 
-std::string default_start_genome() {
-  for (const std::string& dir : {std::string(REGAIT_SOURCE_DIR) + "/models/genomes", std::string(REGAIT_DATA_DIR) + "/genomes"}) {
-    const std::string path = dir + "/start.genome";
-    if (std::filesystem::exists(path)) return path;
-  }
-  return "";
-}
-
-std::string fixed(double v, int digits) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", digits, v);
-  return b;
-}
-
 // The REST API (docs/api.md), listening; null when disabled. Without api.token_file the
 // token is api.token next to the archive, generated on first use.
 std::unique_ptr<web::ApiServer> start_api(web::ApiConfig config, const std::string& archive_path,

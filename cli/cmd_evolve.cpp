@@ -1,11 +1,10 @@
-#include <atomic>
 #include <chrono>
-#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -13,6 +12,7 @@
 #include "cli/cli_args.hpp"
 #include "cli/commands.hpp"
 #include "cli/run_recorder.hpp"
+#include "cli/stop_signal.hpp"
 #include "evolution/steady_state.hpp"
 #include "sim/evaluation.hpp"
 #include "sim/run_config.hpp"
@@ -21,25 +21,15 @@ namespace regait::cli {
 
 namespace {
 
-std::atomic<bool> g_stop_requested{false};
-
-extern "C" void request_stop(int) {
-  g_stop_requested.store(true);
-  // A second Ctrl-C ends the process the usual way.
-  std::signal(SIGINT, SIG_DFL);
-}
-
 using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-std::string fixed(double value, int digits) {
-  std::ostringstream out;
-  out << std::fixed << std::setprecision(digits) << value;
-  return out.str();
-}
+
+
+}  // namespace
 
 void write_json_file(const std::filesystem::path& path, const nlohmann::json& value) {
   const std::filesystem::path tmp = path.string() + ".tmp";
@@ -50,9 +40,6 @@ void write_json_file(const std::filesystem::path& path, const nlohmann::json& va
   }
   std::filesystem::rename(tmp, path);
 }
-
-
-}  // namespace
 
 int cmd_evolve(int argc, char** argv) {
   ArgParser args("evolve",
@@ -142,9 +129,7 @@ int cmd_evolve(int argc, char** argv) {
   log::info("evolve.start", {{"seed", std::to_string(seed)}, {"threads", std::to_string(threads)},
                              {"population", std::to_string(config.evolution.population_size)},
                              {"model", model_path}, {"out", out_dir.string()}});
-  g_stop_requested = false;
-  std::signal(SIGINT, request_stop);
-  std::signal(SIGTERM, request_stop);
+  std::optional<CatchStopSignals> catch_signals(std::in_place);
 
   const auto start = Clock::now();
   auto last_progress = start;
@@ -160,7 +145,7 @@ int cmd_evolve(int argc, char** argv) {
               << " s" << std::endl;
   };
   while (true) {
-    if (g_stop_requested) break;
+    if (stop_signal()) break;
     if (max_tournaments && run.tournaments() >= max_tournaments) {
       stop_reason = "tournaments";
       break;
@@ -181,8 +166,7 @@ int cmd_evolve(int argc, char** argv) {
       last_progress = Clock::now();
     }
   }
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
+  catch_signals.reset();
   if (!args.has("quiet")) progress();
 
   if (archive) archive->finish(run, stop_reason == "interrupted");

@@ -26,6 +26,7 @@
 #include "base/log.hpp"
 #include "cli/cli_args.hpp"
 #include "cli/commands.hpp"
+#include "cli/stop_signal.hpp"
 #include "daemon/child_process.hpp"
 #include "daemon/recovery_policy.hpp"
 #include "daemon/repertoire_file.hpp"
@@ -48,9 +49,6 @@ using daemon::Candidate;
 constexpr std::size_t kShortHash = 12;
 constexpr int kNearestSeeds = 3;  // conditions whose best genomes seed a condition's evolution
 
-std::atomic<int> g_stop_signal{0};
-extern "C" void on_stop_signal(int sig) { g_stop_signal.store(sig); }
-
 constexpr const char* kUsage = R"(usage: regait repertoire SUBCOMMAND [options]
 
 The fault repertoire (docs/repertoire.md): walkers evolved in advance for body
@@ -68,12 +66,6 @@ subcommands:
 Run 'regait repertoire SUBCOMMAND --help' for its options.
 )";
 
-std::string fixed(double value, int digits) {
-  std::ostringstream out;
-  out << std::fixed << std::setprecision(digits) << value;
-  return out.str();
-}
-
 std::string self_exe() {
   std::error_code ec;
   const auto p = fs::read_symlink("/proc/self/exe", ec);
@@ -82,12 +74,8 @@ std::string self_exe() {
 }
 
 std::string default_reference() {
-  for (const std::string& dir : {std::string(REGAIT_SOURCE_DIR) + "/models/genomes",
-                                 std::string(REGAIT_DATA_DIR) + "/genomes"}) {
-    const std::string path = dir + "/start.genome";
-    if (fs::exists(path)) return path;
-  }
-  return std::string(REGAIT_SOURCE_DIR) + "/models/genomes/start.genome";
+  const std::string shipped = default_start_genome();
+  return shipped.empty() ? std::string(REGAIT_SOURCE_DIR) + "/models/genomes/start.genome" : shipped;
 }
 
 std::string trim(const std::string& s) {
@@ -216,7 +204,7 @@ std::vector<evolution::Outcome> evaluate_jobs(const models::RobotModel& model, c
   const auto work = [&] {
     try {
       for (std::size_t i; (i = next++) < jobs.size();) {
-        if (g_stop_signal) return;
+        if (stop_signal()) return;
         outcomes[i] = sim::SimEvaluator(body_of(model, jobs[i].condition), config).evaluate(*jobs[i].genome);
       }
     } catch (...) {
@@ -417,22 +405,9 @@ int repertoire_build(int argc, char** argv) {
     conditions = default_conditions(model, reference, evaluation);
   }
 
-  g_stop_signal = 0;
-  struct sigaction action {};
-  action.sa_handler = on_stop_signal;
-  sigemptyset(&action.sa_mask);
-  struct sigaction old_int {}, old_term {};
-  sigaction(SIGINT, &action, &old_int);
-  sigaction(SIGTERM, &action, &old_term);
-  struct RestoreSignals {
-    struct sigaction i, t;
-    ~RestoreSignals() {
-      sigaction(SIGINT, &i, nullptr);
-      sigaction(SIGTERM, &t, nullptr);
-    }
-  } restore{old_int, old_term};
+  const CatchStopSignals catch_signals(/*second_ends_process=*/false);
   const auto stopped = [&](std::size_t done, std::size_t total) {
-    std::cerr << "repertoire: stopped by " << (g_stop_signal == SIGINT ? "SIGINT" : "SIGTERM") << " with " << done
+    std::cerr << "repertoire: stopped by " << (stop_signal() == SIGINT ? "SIGINT" : "SIGTERM") << " with " << done
               << " of " << total << " conditions done; the same command continues\n";
     return 1;
   };
@@ -441,7 +416,7 @@ int repertoire_build(int argc, char** argv) {
   const auto started = Clock::now();
   const std::vector<evolution::Outcome> reference_outcomes =
       evaluate_on_each(*model, conditions, reference, evaluation, threads);
-  if (g_stop_signal) return stopped(0, conditions.size());
+  if (stop_signal()) return stopped(0, conditions.size());
   std::vector<std::size_t> order(conditions.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   const daemon::RecoveryPolicyConfig policy;
@@ -571,7 +546,7 @@ int repertoire_build(int argc, char** argv) {
       std::vector<std::string> out, err, last_err;
       std::optional<int> ended;
       while (!(ended = child.exited())) {
-        if (g_stop_signal) {
+        if (stop_signal()) {
           child.stop(10000);
           return stopped(skipped + static_cast<std::size_t>(built), total);
         }
@@ -590,7 +565,7 @@ int repertoire_build(int argc, char** argv) {
       for (auto& line : err) last_err.push_back(std::move(line));
       status = *ended;
       if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-        if (g_stop_signal) return stopped(skipped + static_cast<std::size_t>(built), total);
+        if (stop_signal()) return stopped(skipped + static_cast<std::size_t>(built), total);
         std::cerr << "repertoire: condition " << condition << ": regait evolve "
                   << daemon::describe_wait_status(status) << "\n";
         for (std::size_t l = last_err.size() > 5 ? last_err.size() - 5 : 0; l < last_err.size(); ++l)
@@ -799,7 +774,7 @@ int repertoire_add(int argc, char** argv) {
     for (const auto& g : given) add_job(c, g);
   for (const auto& [c, i] : image_of) add_job(c, images[i]);
 
-  g_stop_signal = 0;
+  clear_stop_signal();
   const auto outcomes = evaluate_jobs(*model, jobs, evaluation, threads);
   std::vector<storage::GenomeRecord> genomes;  // each genome once, however many conditions it was tried on
   std::map<const evolution::Genome*, std::string> hash_of;

@@ -2,7 +2,9 @@
 // status: 0 done, 1 failed at run time, 2 bad command line or bad input file.
 #pragma once
 
+#include <filesystem>
 #include <memory>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 
 #include "models/fault_set.hpp"
@@ -13,6 +15,7 @@ namespace regait::cli {
 int cmd_show(int argc, char** argv);
 int cmd_replay(int argc, char** argv);
 int cmd_evolve(int argc, char** argv);
+int cmd_evolve_gait(int argc, char** argv);
 int cmd_archive(int argc, char** argv);
 int cmd_repertoire(int argc, char** argv);
 int cmd_model(int argc, char** argv);
@@ -22,6 +25,16 @@ int cmd_bus_emulator(int argc, char** argv);
 // the installed models/elvina.json.
 std::string default_model_path();
 std::shared_ptr<const models::RobotModel> load_model_or_default(const std::string& path);
+// Files shipped with regait, from the source tree in a build, else the installed data
+// directory; "" when neither exists.
+std::string default_start_genome();  // models/genomes/start.genome
+std::string default_gait_path();     // models/gaits/elvina-static.gait
+
+// Writes `value` (indented) to `path` through a temporary renamed into place.
+void write_json_file(const std::filesystem::path& path, const nlohmann::json& value);
+
+// `value` with `digits` digits after the point, for progress lines and summaries.
+std::string fixed(double value, int digits);
 
 // --faults SPEC: an existing file (JSON, or holding a canonical string), else the
 // canonical string itself (docs/faults.md). Throws models::FaultError.

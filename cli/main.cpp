@@ -19,6 +19,7 @@ programming on an ODE simulation of it.
 
 commands:
   evolve   evolve a controller (steady-state tournament on the simulated robot)
+  evolve-gait  evolve a gait table (the paper's evolution strategy) from the hand-made gait
   daemon   run the robot: controller, fault detection, recovery by evolution, hot-swap
   replay   simulate a genome or a gait table and print its outcomes
   show     print a genome file as the paper's C-style listing
@@ -37,6 +38,7 @@ struct Command {
 
 constexpr Command kCommands[] = {
     {"evolve", regait::cli::cmd_evolve},
+    {"evolve-gait", regait::cli::cmd_evolve_gait},
     {"daemon", regait::cli::cmd_daemon},
     {"replay", regait::cli::cmd_replay},
     {"show", regait::cli::cmd_show},

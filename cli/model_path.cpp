@@ -1,3 +1,4 @@
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 
@@ -11,6 +12,26 @@ std::string default_model_path() {
   const std::filesystem::path source = std::filesystem::path(REGAIT_SOURCE_DIR) / "models/elvina.json";
   if (std::filesystem::exists(source)) return source.string();
   return std::string(REGAIT_DATA_DIR) + "/models/elvina.json";
+}
+
+namespace {
+
+std::string shipped_file(const std::string& in_source, const std::string& installed) {
+  for (const std::string& path : {std::string(REGAIT_SOURCE_DIR) + "/" + in_source, std::string(REGAIT_DATA_DIR) + "/" + installed}) {
+    if (std::filesystem::exists(path)) return path;
+  }
+  return "";
+}
+
+}  // namespace
+
+std::string default_start_genome() { return shipped_file("models/genomes/start.genome", "genomes/start.genome"); }
+std::string default_gait_path() { return shipped_file("models/gaits/elvina-static.gait", "gaits/elvina-static.gait"); }
+
+std::string fixed(double value, int digits) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", digits, value);
+  return text;
 }
 
 std::shared_ptr<const models::RobotModel> load_model_or_default(const std::string& path) {

@@ -84,8 +84,26 @@ void RunRecorder::record_best(const evolution::Champion& champion) {
   queue_evaluation(champion.genome, champion.parents, champion.outcome);
 }
 
-void RunRecorder::record_stats(const evolution::StatsRow& row) {
+void RunRecorder::record_genome(storage::GenomeRecord record, const evolution::Outcome& outcome) {
   const ScopeTimer timer(spent_);
+  record.origin_run = run_id_;
+  writer_->add_evaluation(std::move(record), body_condition_, sim::sim_version(), daemon::to_numbers(outcome));
+}
+
+void RunRecorder::record_stats(const storage::RunStatsRow& row) {
+  const ScopeTimer timer(spent_);
+  writer_->add_stats(run_id_, row);
+}
+
+void RunRecorder::end(bool stopped, const std::optional<std::string>& best_hash) {
+  const ScopeTimer timer(spent_);
+  writer_->close();
+  rows_written_ = writer_->rows_written();
+  ended_ = true;
+  archive_.end_run(run_id_, stopped ? storage::RunStatus::stopped : storage::RunStatus::finished, best_hash);
+}
+
+void RunRecorder::record_stats(const evolution::StatsRow& row) {
   storage::RunStatsRow stored;
   stored.tournament = static_cast<std::int64_t>(row.tournament) - 1;  // the archive's are 0-based
   stored.best_fitness = row.best_fitness;
@@ -93,20 +111,18 @@ void RunRecorder::record_stats(const evolution::StatsRow& row) {
   stored.mean_length = row.mean_length;
   stored.best_distance_m = row.best_distance_m;
   stored.evaluations = static_cast<std::int64_t>(row.evaluations);
-  writer_->add_stats(run_id_, stored);
+  record_stats(stored);
 }
 
 void RunRecorder::finish(const evolution::SteadyStateTournament& run, bool stopped) {
-  const ScopeTimer timer(spent_);
-  for (const evolution::Member& member : run.population().top(kFinalTop))
-    queue_evaluation(member.genome, member.parents, *member.outcome);
-  writer_->close();
-  rows_written_ = writer_->rows_written();
+  {
+    const ScopeTimer timer(spent_);
+    for (const evolution::Member& member : run.population().top(kFinalTop))
+      queue_evaluation(member.genome, member.parents, *member.outcome);
+  }
   std::optional<std::string> best;
   if (run.best()) best = evolution::content_hash(run.best()->genome);
-  ended_ = true;
-  archive_.end_run(run_id_, stopped ? storage::RunStatus::stopped : storage::RunStatus::finished,
-                   best);
+  end(stopped, best);
 }
 
 }  // namespace regait::cli

@@ -63,6 +63,13 @@ class RunRecorder {
   // 'finished' or 'stopped' with its best genome.
   void finish(const evolution::SteadyStateTournament& run, bool stopped);
 
+  // The same for what is not a register-machine program (gait tables: regait
+  // evolve-gait): `record` (origin_run set here) with its outcome on the run's body
+  // condition; a statistics row (tournament 0-based); the end, naming the best.
+  void record_genome(storage::GenomeRecord record, const evolution::Outcome& outcome);
+  void record_stats(const storage::RunStatsRow& row);
+  void end(bool stopped, const std::optional<std::string>& best_hash);
+
  private:
   storage::GenomeRecord record_of(const evolution::Genome& genome,
                                   const std::optional<evolution::Parents>& parents) const;

@@ -266,6 +266,10 @@ json ApiFacade::deploy(const std::string& genome_id) {
   try {
     const storage::StoredGenome stored = archive_.genome(genome_id);
     hash = stored.hash;
+    if (stored.kind != storage::GenomeKind::lgp) {
+      throw ApiError(400, "bad_request", "genome " + stored.hash.substr(0, 12) + " is a " + to_string(stored.kind) +
+                                             " table, not a controller program: the daemon deploys programs");
+    }
     genome = evolution::parse_genome(stored.text);
   } catch (const storage::StorageError& e) {
     rethrow_storage(e);

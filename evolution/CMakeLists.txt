@@ -1,5 +1,7 @@
 add_library(regait_evolution
   genome.cpp
+  text_file.cpp
+  gait_strategy.cpp
   outcome.cpp
   program.cpp
   controller.cpp

@@ -6,10 +6,13 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <iomanip>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
 
+#include "evolution/text_file.hpp"
+#include "models/sha256.hpp"
 #include "evolution/text_lines.hpp"
 
 namespace regait::evolution {
@@ -265,6 +268,28 @@ GaitTable load_gait_file(const std::string& path) {
   } catch (const GaitError& error) {
     throw GaitError(path + ": " + error.what());
   }
+}
+
+std::string to_text(const GaitTable& table, std::string_view header) {
+  std::ostringstream out;
+  while (!header.empty()) {
+    const std::size_t newline = header.find('\n');
+    out << "# " << header.substr(0, newline) << "\n";
+    header = newline == std::string_view::npos ? std::string_view{} : header.substr(newline + 1);
+  }
+  out << std::setprecision(17);
+  for (const GaitTable::Posture& posture : table.postures) {
+    out << posture.ticks << ":";
+    for (double units : posture.units) out << ' ' << units;
+    out << "\n";
+  }
+  return out.str();
+}
+
+std::string content_hash(const GaitTable& table) { return models::sha256_hex(to_text(table)); }
+
+void save_gait_file(const GaitTable& table, const std::string& path, std::string_view header) {
+  if (const std::string error = replace_file_durably(path, to_text(table, header)); !error.empty()) throw GaitError(error);
 }
 
 GaitController::GaitController(GaitTable table) : table_(std::move(table)) {

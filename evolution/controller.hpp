@@ -142,8 +142,12 @@ struct GaitTable {
   struct Posture {
     JointUnits units{};
     int ticks = 16;  // control ticks spent moving to this posture
+
+    friend bool operator==(const Posture&, const Posture&) = default;
   };
   std::vector<Posture> postures;
+
+  friend bool operator==(const GaitTable&, const GaitTable&) = default;
 };
 
 // Thrown for a gait text that cannot be parsed; what() names the line (and the file).
@@ -157,6 +161,14 @@ class GaitError : public std::runtime_error {
 // `ticks` is the number of control ticks of the transition into this posture.
 GaitTable parse_gait(std::string_view text);
 GaitTable load_gait_file(const std::string& path);
+// The text form: `header` (each line prefixed "# "), then one "ticks: u0 .. u11" line per
+// posture; parse_gait(to_text(t)) == t (units printed with 17 significant digits).
+std::string to_text(const GaitTable& table, std::string_view header = {});
+// Content hash: lowercase hex SHA-256 of to_text(table) (no header): its archive id.
+std::string content_hash(const GaitTable& table);
+// Writes to_text() to `path` through a temporary file renamed into place; throws
+// GaitError naming the file.
+void save_gait_file(const GaitTable& table, const std::string& path, std::string_view header = {});
 
 class GaitController final : public Controller {
  public:

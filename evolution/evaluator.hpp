@@ -4,6 +4,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "evolution/controller.hpp"
 #include "evolution/genome.hpp"
 
 namespace regait::evolution {
@@ -35,6 +36,14 @@ class Evaluator {
   // Must be deterministic (same genome, same outcome, bit for bit) and safe to call
   // from several threads at once.
   virtual Outcome evaluate(const Genome& genome) const = 0;
+};
+
+// What gait evolution (gait_strategy.hpp) asks of the world: the simulation
+// (sim::SimGaitEvaluator) or, later, trials on the robot. The same contract.
+class GaitEvaluator {
+ public:
+  virtual ~GaitEvaluator() = default;
+  virtual Outcome evaluate(const GaitTable& table) const = 0;
 };
 
 }  // namespace regait::evolution

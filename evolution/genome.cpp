@@ -1,15 +1,12 @@
 #include "evolution/genome.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <atomic>
 #include <cerrno>
 #include <charconv>
 #include <cstring>
 #include <fstream>
 #include <sstream>
 
+#include "evolution/text_file.hpp"
 #include "evolution/text_lines.hpp"
 #include "models/sha256.hpp"
 
@@ -103,35 +100,6 @@ std::string listing_line(const Instruction& instruction) {
 
 std::string errno_text(int error) { return std::strerror(error); }
 
-// Writes all of `text` to a new file and flushes it to the disk; throws GenomeError.
-void write_durably(const std::string& path, const std::string& text) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw GenomeError("cannot create '" + path + "': " + errno_text(errno));
-  std::size_t written = 0;
-  while (written < text.size()) {
-    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) {
-      const int error = errno;
-      ::close(fd);
-      throw GenomeError("cannot write '" + path + "': " + errno_text(error));
-    }
-    written += static_cast<std::size_t>(n);
-  }
-  const bool synced = ::fsync(fd) == 0;
-  const int sync_error = errno;
-  if (::close(fd) != 0 || !synced) {
-    throw GenomeError("cannot write '" + path + "': " + errno_text(synced ? errno : sync_error));
-  }
-}
-
-// A name no other writer (thread or process) uses at the same time, in the same folder
-// as `path` so that rename() is atomic.
-std::string temporary_name(const std::string& path) {
-  static std::atomic<unsigned> counter{0};
-  return path + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
-}
-
 }  // namespace
 
 void validate_instruction(const Instruction& instruction, std::size_t index) {
@@ -195,18 +163,7 @@ Genome load_genome_file(const std::string& path) {
 }
 
 void save_genome_file(const Genome& genome, const std::string& path) {
-  const std::string temporary = temporary_name(path);
-  try {
-    write_durably(temporary, to_text(genome));
-  } catch (const GenomeError&) {
-    ::unlink(temporary.c_str());
-    throw;
-  }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    const int error = errno;
-    ::unlink(temporary.c_str());
-    throw GenomeError("cannot rename '" + temporary + "' to '" + path + "': " + errno_text(error));
-  }
+  if (const std::string error = replace_file_durably(path, to_text(genome)); !error.empty()) throw GenomeError(error);
 }
 
 }  // namespace regait::evolution

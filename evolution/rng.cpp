@@ -1,5 +1,6 @@
 #include "evolution/rng.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <numbers>
@@ -57,6 +58,16 @@ double Rng::normal(double mean, double sd) noexcept {
   const double u2 = uniform01();
   const double radius = std::sqrt(-2.0 * std::log(u1));
   return mean + sd * radius * std::cos(2.0 * std::numbers::pi * u2);
+}
+
+std::vector<std::size_t> distinct_indices(Rng& rng, std::size_t count, std::size_t size) {
+  std::vector<std::size_t> indices;
+  indices.reserve(count);
+  while (indices.size() < count) {
+    const std::size_t index = rng.index(size);
+    if (std::find(indices.begin(), indices.end(), index) == indices.end()) indices.push_back(index);
+  }
+  return indices;
 }
 
 }  // namespace regait::evolution

@@ -10,7 +10,9 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <vector>
 
 namespace regait::evolution {
 
@@ -36,5 +38,10 @@ class Rng {
  private:
   std::array<std::uint64_t, 4> state_{};
 };
+
+// `count` distinct indices in [0, size), in draw order, by rejection of repeated
+// rng.index(size) draws (requires count <= size; cheap while count is small): the
+// members of a batch of tournaments.
+std::vector<std::size_t> distinct_indices(Rng& rng, std::size_t count, std::size_t size);
 
 }  // namespace regait::evolution

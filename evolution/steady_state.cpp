@@ -68,7 +68,7 @@ SteadyStateTournament::SteadyStateTournament(EvolutionConfig config, const Evalu
                            static_cast<std::size_t>(config_.population_size) / kTournamentSize)) {}
 
 std::vector<StatsRow> SteadyStateTournament::step() {
-  const std::vector<std::size_t> slots = draw_distinct_slots(batch_size_ * kTournamentSize);
+  const std::vector<std::size_t> slots = distinct_indices(rng_, batch_size_ * kTournamentSize, population_.size());
   const std::vector<bool> fresh = evaluate_batch(slots);
   std::vector<StatsRow> rows;
   std::vector<Champion> new_bests;
@@ -85,17 +85,6 @@ std::vector<StatsRow> SteadyStateTournament::step() {
     for (const Champion& champion : new_bests) observer_(champion);
   }
   return rows;
-}
-
-std::vector<std::size_t> SteadyStateTournament::draw_distinct_slots(std::size_t count) {
-  // rejection: count <= 4 * 64 slots, and count <= population size by batch_size_
-  std::vector<std::size_t> slots;
-  slots.reserve(count);
-  while (slots.size() < count) {
-    const std::size_t slot = rng_.index(population_.size());
-    if (std::find(slots.begin(), slots.end(), slot) == slots.end()) slots.push_back(slot);
-  }
-  return slots;
 }
 
 SteadyStateTournament::EvaluationPlan SteadyStateTournament::plan_evaluations(

@@ -91,7 +91,6 @@ class SteadyStateTournament {
     std::vector<std::pair<std::size_t, std::size_t>> copies;  // (position, pending index)
   };
 
-  std::vector<std::size_t> draw_distinct_slots(std::size_t count);
   EvaluationPlan plan_evaluations(const std::vector<std::size_t>& slots);
   // Gives every slot an outcome; fresh[i] tells whether slots[i] was really evaluated.
   std::vector<bool> evaluate_batch(const std::vector<std::size_t>& slots);

@@ -272,4 +272,12 @@ evolution::Outcome SimEvaluator::evaluate(const evolution::Genome& genome) const
   return run_evaluation(model_, controller, config_).outcome;
 }
 
+SimGaitEvaluator::SimGaitEvaluator(std::shared_ptr<const models::RobotModel> model, EvaluationConfig config)
+    : model_(std::move(model)), config_(std::move(config)) {}
+
+evolution::Outcome SimGaitEvaluator::evaluate(const evolution::GaitTable& table) const {
+  evolution::GaitController controller(table);
+  return run_evaluation(model_, controller, config_).outcome;
+}
+
 }  // namespace regait::sim

@@ -89,4 +89,17 @@ class SimEvaluator final : public evolution::Evaluator {
   EvaluationConfig config_;
 };
 
+// The GaitEvaluator gait evolution calls: runs the table with a GaitController.
+class SimGaitEvaluator final : public evolution::GaitEvaluator {
+ public:
+  SimGaitEvaluator(std::shared_ptr<const models::RobotModel> model, EvaluationConfig config);
+  evolution::Outcome evaluate(const evolution::GaitTable& table) const override;
+
+  const EvaluationConfig& config() const noexcept { return config_; }
+
+ private:
+  std::shared_ptr<const models::RobotModel> model_;
+  EvaluationConfig config_;
+};
+
 }  // namespace regait::sim

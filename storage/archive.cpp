@@ -41,6 +41,14 @@ const char* to_string(StorageError::Kind kind) noexcept {
   return "internal";
 }
 
+const char* to_string(GenomeKind kind) noexcept { return kind == GenomeKind::gait ? "gait" : "lgp"; }
+
+std::optional<GenomeKind> genome_kind_from_string(std::string_view text) noexcept {
+  if (text == "lgp") return GenomeKind::lgp;
+  if (text == "gait") return GenomeKind::gait;
+  return std::nullopt;
+}
+
 const char* to_string(RunKind kind) noexcept {
   switch (kind) {
     case RunKind::evolve: return "evolve";
@@ -127,14 +135,33 @@ bool is_instruction_line(std::string_view line) {
   return i == line.size();
 }
 
+// "ticks: u0 ... u11": an integer, a colon, 12 numbers (a gait table's posture).
+bool is_posture_line(std::string_view line) {
+  const std::size_t colon = line.find(':');
+  if (colon == std::string_view::npos || colon == 0) return false;
+  for (std::size_t i = 0; i < colon; ++i) {
+    if (!(line[i] >= '0' && line[i] <= '9') && line[i] != ' ') return false;
+  }
+  int numbers = 0;
+  std::size_t i = colon + 1;
+  while (i < line.size()) {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
+    const std::size_t start = i;
+    while (i < line.size() && std::string_view("0123456789.eE+-").find(line[i]) != std::string_view::npos) ++i;
+    if (i == start) return i == line.size() && numbers == 12;
+    ++numbers;
+  }
+  return numbers == 12;
+}
+
 bool is_blank(std::string_view line) {
   return std::all_of(line.begin(), line.end(),
                      [](char c) { return c == ' ' || c == '\t' || c == '\r'; });
 }
 
 // The genome columns, in the order read_genome expects.
-#define REGAIT_GENOME_COLUMNS "g.id, g.hash, g.text, g.length, g.parent1, g.parent2, g.origin_run, g.created_at"
-constexpr int kGenomeColumnCount = 8;
+#define REGAIT_GENOME_COLUMNS "g.id, g.hash, g.text, g.length, g.parent1, g.parent2, g.origin_run, g.created_at, g.kind"
+constexpr int kGenomeColumnCount = 9;
 
 StoredGenome read_genome(const Statement& row, int first) {
   StoredGenome genome;
@@ -146,6 +173,7 @@ StoredGenome read_genome(const Statement& row, int first) {
   genome.parent2 = row.optional_text(first + 5);
   genome.origin_run = row.optional_integer(first + 6);
   genome.created_at = row.text(first + 7);
+  genome.kind = genome_kind_from_string(row.text(first + 8)).value_or(GenomeKind::lgp);  // CHECKed
   return genome;
 }
 
@@ -325,10 +353,15 @@ void check_genome_record(const std::string& path, const GenomeRecord& genome) {
     const std::size_t end = std::min(genome.text.find('\n', start), genome.text.size());
     const std::string_view line = std::string_view(genome.text).substr(start, end - start);
     if (!is_blank(line)) {
-      if (!is_instruction_line(line)) {
+      if (genome.kind == GenomeKind::lgp && !is_instruction_line(line)) {
         throw StorageError(Kind::invalid_input,
                            who + "text line " + std::to_string(lines + 1) + " '" +
                                std::string(line) + "' is not \"src1, src2, op, dst,\"");
+      }
+      if (genome.kind == GenomeKind::gait && !is_posture_line(line)) {
+        throw StorageError(Kind::invalid_input,
+                           who + "text line " + std::to_string(lines + 1) + " '" +
+                               std::string(line) + "' is not \"ticks: u0 .. u11\"");
       }
       ++lines;
     }
@@ -337,7 +370,7 @@ void check_genome_record(const std::string& path, const GenomeRecord& genome) {
   if (lines != genome.length) {
     throw StorageError(Kind::invalid_input, who + "length " + std::to_string(genome.length) +
                                                 " but the text has " + std::to_string(lines) +
-                                                " instructions");
+                                                (genome.kind == GenomeKind::gait ? " postures" : " instructions"));
   }
 }
 
@@ -493,11 +526,11 @@ std::pair<std::int64_t, bool> insert_genome(Connection& connection, const Genome
     }
   }
   auto insert = connection.statement(
-      "INSERT INTO genomes (hash, text, length, parent1, parent2, origin_run, created_at) "
-      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, coalesce(?7, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')))");
+      "INSERT INTO genomes (hash, text, length, parent1, parent2, origin_run, created_at, kind) "
+      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, coalesce(?7, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')), ?8)");
   insert.bind(1, genome.hash).bind(2, genome.text).bind(3, genome.length);
   insert.bind(4, genome.parent1).bind(5, genome.parent2).bind(6, genome.origin_run);
-  insert.bind(7, created_at);
+  insert.bind(7, created_at).bind(8, std::string(to_string(genome.kind)));
   insert.run();
   return {sqlite3_last_insert_rowid(connection.handle()), true};
 }
@@ -816,15 +849,16 @@ std::vector<RankedGenome> Archive::best(const BestQuery& query) const {
                                    REGAIT_NUMBER_COLUMNS ", e.evaluated_at FROM evaluations e "
                                    "INDEXED BY evaluations_best_fitness "
                                    "JOIN genomes g ON g.id = e.genome_id "
-                                   "WHERE e.body_condition_id = ?1 AND e.sim_version = ?2 "
+                                   "WHERE e.body_condition_id = ?1 AND e.sim_version = ?2 AND g.kind = ?4 "
                                    "ORDER BY e.fitness DESC, e.genome_id LIMIT ?3")
                      : c.statement("SELECT " REGAIT_GENOME_COLUMNS ", e.id, e.sim_version, "
                                    REGAIT_NUMBER_COLUMNS ", e.evaluated_at FROM evaluations e "
                                    "INDEXED BY evaluations_best_distance "
                                    "JOIN genomes g ON g.id = e.genome_id "
-                                   "WHERE e.body_condition_id = ?1 AND e.sim_version = ?2 "
+                                   "WHERE e.body_condition_id = ?1 AND e.sim_version = ?2 AND g.kind = ?4 "
                                    "ORDER BY e.distance_m DESC, e.genome_id LIMIT ?3");
       row.bind(1, query.body_condition_id).bind(2, version).bind(3, query.limit);
+      row.bind(4, std::string(to_string(query.kind)));
       while (row.step()) {
         RankedGenome entry;
         entry.genome = read_genome(row, 0);

@@ -30,13 +30,22 @@ std::string default_archive_path();
 
 // --- values written -------------------------------------------------------------------
 
+// What a genome row holds: a register-machine program (the paper's LGP controller) or a
+// gait table (its section 2 controller, docs/gait-format.md).
+enum class GenomeKind { lgp, gait };
+const char* to_string(GenomeKind kind) noexcept;  // "lgp", "gait"
+std::optional<GenomeKind> genome_kind_from_string(std::string_view text) noexcept;
+
 struct GenomeRecord {
-  std::string hash;  // content hash: lowercase hex SHA-256, 64 characters
-  std::string text;  // the paper's form: one "src1, src2, op, dst," line per instruction
-  int length = 0;    // instructions; must equal the lines of `text`
+  std::string hash;  // content hash: lowercase hex SHA-256 of `text`, 64 characters
+  // lgp: the paper's form, one "src1, src2, op, dst," line per instruction;
+  // gait: the gait table's text, one "ticks: u0 .. u11" line per posture
+  std::string text;
+  int length = 0;    // instructions (lgp) or postures (gait); must equal the lines of `text`
   std::optional<std::string> parent1;  // content hashes; none for a first-generation genome
   std::optional<std::string> parent2;
   std::optional<std::int64_t> origin_run;  // the run that produced it
+  GenomeKind kind = GenomeKind::lgp;
 };
 
 // The numbers of one evaluation (evolution::Outcome, field for field).
@@ -136,6 +145,7 @@ struct StoredGenome {
   std::optional<std::string> parent2;
   std::optional<std::int64_t> origin_run;
   std::string created_at;  // ISO 8601 UTC
+  GenomeKind kind = GenomeKind::lgp;
 };
 
 struct BodyCondition {
@@ -161,6 +171,7 @@ struct BestQuery {
   RankBy by = RankBy::fitness;
   int limit = 10;                          // 1..10000
   std::optional<std::string> sim_version;  // none: every simulator version, merged
+  GenomeKind kind = GenomeKind::lgp;       // programs and gait tables are ranked apart
 };
 
 struct RankedGenome {

@@ -28,6 +28,7 @@ json genome_json(const StoredGenome& genome) {
               {"parent1", genome.parent1 ? json(*genome.parent1) : json(nullptr)},
               {"parent2", genome.parent2 ? json(*genome.parent2) : json(nullptr)},
               {"created_at", genome.created_at}};
+  if (genome.kind != GenomeKind::lgp) out["kind"] = to_string(genome.kind);  // absent: lgp, as before kinds
   return out;
 }
 
@@ -122,6 +123,11 @@ ImportedGenome read_genome(const std::string& archive_path, const Reader& r, con
   genome.record.parent1 = r.optional_string(object, "parent1");
   genome.record.parent2 = r.optional_string(object, "parent2");
   genome.created_at = r.string(object, "created_at");
+  if (const auto kind = r.optional_string(object, "kind")) {
+    const auto parsed = genome_kind_from_string(*kind);
+    if (!parsed) r.fail("kind", "expected \"lgp\" or \"gait\"");
+    genome.record.kind = *parsed;
+  }
   detail::check_genome_record(archive_path, genome.record);
   return genome;
 }

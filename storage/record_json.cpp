@@ -11,6 +11,7 @@ nlohmann::json optional_json(const std::optional<std::int64_t>& value) {
 
 nlohmann::json to_json(const StoredGenome& g) {
   return {{"hash", g.hash},
+          {"kind", to_string(g.kind)},
           {"length", g.length},
           {"text", g.text},
           {"parent1", optional_json(g.parent1)},

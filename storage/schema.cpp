@@ -121,9 +121,16 @@ CREATE INDEX fault_events_by_time ON fault_events (at);
 CREATE INDEX fault_events_active ON fault_events (at) WHERE cleared_at IS NULL;
 )sql";
 
+// Gait tables (regait evolve-gait) are archived beside the register-machine programs,
+// told apart by kind; every row archived before is a program.
+constexpr const char* kVersion2 = R"sql(
+ALTER TABLE genomes ADD COLUMN kind TEXT NOT NULL DEFAULT 'lgp' CHECK (kind IN ('lgp', 'gait'));
+)sql";
+
 constexpr std::array kMigrations{
     Migration{1, "create the archive: genomes, body conditions, evaluations, runs, "
                  "run_stats, deployments, fault_events", kVersion1},
+    Migration{2, "genomes get a kind: lgp (a register-machine program) or gait (a gait table)", kVersion2},
 };
 
 std::string quoted(const Connection& connection) { return "archive '" + connection.path() + "': "; }

@@ -34,7 +34,7 @@ TEST(Cli, ShowPrintsThePapersListing) {
 }
 
 TEST(Cli, EverySubcommandHasHelp) {
-  for (const char* command : {"evolve", "replay", "show", "archive"}) {
+  for (const char* command : {"evolve", "evolve-gait", "replay", "show", "archive"}) {
     const Result r = regait(std::string(command) + " --help");
     EXPECT_EQ(r.status, 0) << command;
     EXPECT_NE(r.out.find("usage: regait " + std::string(command)), std::string::npos) << r.out;
@@ -144,6 +144,62 @@ TEST(Cli, EvolveIsBitIdenticalForOneAndTwoThreads) {
   EXPECT_EQ(read(dir / "one/best.genome"), read(dir / "two/best.genome"));
   ASSERT_EQ(regait(common + " --seed 8 --threads 2 --out " + (dir / "other").string()).status, 0);
   EXPECT_NE(read(dir / "one/stats.csv"), read(dir / "other/stats.csv"));
+}
+
+// The paper's section 2: the evolution strategy over gait tables, from the hand-made gait.
+TEST(Cli, EvolveGaitWritesItsFilesArchivesTheTablesAndTheBestReplays) {
+  const fs::path dir = scratch("evolve-gait");
+  const std::string archive = (dir / "a.db").string();
+  const std::string common = "evolve-gait --generations 16 --ticks 250 --endurance-ticks 500 --seed 2";
+  const Result r = regait(common + " --out " + (dir / "run").string() + " --archive " + archive);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("generation "), std::string::npos) << "a progress line";
+  EXPECT_NE(r.err.find("symmetric=yes"), std::string::npos) << "the hand-made gait is evolved as its first half";
+  const std::string stats = read(dir / "run/stats.csv");
+  EXPECT_EQ(stats.rfind("generation,best_fitness,generation_best_fitness,best_distance_m,mean_sigma,best_cycle_s,evaluations\n", 0), 0u);
+  EXPECT_EQ(std::count(stats.begin(), stats.end(), '\n'), 17);
+  const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
+  EXPECT_EQ(summary["generations"], 16);
+  EXPECT_EQ(summary["config"]["strategy"]["population_size"], 30);
+  EXPECT_EQ(r.out.rfind("stopped by generations after 16 generations", 0), 0u) << r.out;
+  // best.gait is a gait file that replays to what evolution measured
+  const Result replay = regait("replay --gait " + (dir / "run/best.gait").string() + " --ticks 250 --json");
+  ASSERT_EQ(replay.status, 0) << replay.err;
+  EXPECT_EQ(nlohmann::json::parse(replay.out)["fitness"], summary["best"]["outcome"]["fitness"]);
+  // archived as kind gait, ranked apart from the programs
+  const Result best = regait("archive best --kind gait --json --archive " + archive);
+  ASSERT_EQ(best.status, 0) << best.err;
+  const auto ranked = nlohmann::json::parse(best.out);
+  ASSERT_FALSE(ranked.empty());
+  EXPECT_EQ(ranked[0]["hash"], summary["best"]["hash"]) << ranked.dump();
+  EXPECT_EQ(ranked[0]["kind"], "gait");
+  const Result programs = regait("archive best --json --archive " + archive);
+  EXPECT_EQ(programs.out.find(summary["best"]["hash"].get<std::string>()), std::string::npos) << programs.out;
+  const Result show = regait("archive show " + summary["best"]["hash"].get<std::string>().substr(0, 12) + " --archive " + archive);
+  ASSERT_EQ(show.status, 0) << show.err;
+  EXPECT_NE(show.out.find("kind     gait"), std::string::npos) << show.out;
+  // the same seed, the same run, on one thread or two
+  ASSERT_EQ(regait(common + " --quiet --no-archive --threads 1 --out " + (dir / "one").string()).status, 0);
+  ASSERT_EQ(regait(common + " --quiet --no-archive --threads 2 --out " + (dir / "two").string()).status, 0);
+  EXPECT_EQ(read(dir / "one/stats.csv"), read(dir / "two/stats.csv"));
+  EXPECT_EQ(read(dir / "one/best.gait"), read(dir / "two/best.gait"));
+  EXPECT_EQ(read(dir / "one/stats.csv"), stats);
+}
+
+TEST(Cli, EvolveGaitRefusesWhatItCannotDoWithAClearMessage) {
+  const Result robot = regait("evolve-gait --on robot --generations 1 --no-archive");
+  EXPECT_EQ(robot.status, 2);
+  EXPECT_NE(robot.err.find("--on robot"), std::string::npos) << robot.err;
+  const Result moon = regait("evolve-gait --on moon --no-archive");
+  EXPECT_EQ(moon.status, 2);
+  EXPECT_NE(moon.err.find("expected sim or robot"), std::string::npos) << moon.err;
+  const fs::path dir = scratch("evolve-gait-bad");
+  std::ofstream(dir / "bad.gait") << "40: 1 2 3\n";
+  const Result bad = regait("evolve-gait --no-archive --generations 1 --gait " + (dir / "bad.gait").string());
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("bad.gait"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("line 1"), std::string::npos) << bad.err;
+  EXPECT_EQ(regait("evolve-gait --generations 1 --minutes 1 --no-archive").status, 2);
 }
 
 }  // namespace

@@ -4,7 +4,7 @@
 // fresh default archive ($XDG_DATA_HOME), and these rewrites, each of which must apply:
 //
 //   R=build/regait         -> the binary under test
-//   --minutes 2            -> --minutes 0.05 (3 s instead of two minutes, each of 3 evolutions)
+//   --minutes 2            -> --minutes 0.05 (3 s instead of two minutes, each of 4 evolutions)
 //   --run-for 60           -> --run-for 20 --api-port P (P a free port: tests run side by side
 //   127.0.0.1:8080         -> 127.0.0.1:P                and beside a daemon on 8080)
 //
@@ -104,7 +104,7 @@ TEST(ReadmeTour, EveryCommandRunsAsWritten) {
     EXPECT_EQ(c.find("8080"), std::string::npos) << c;
   }
   EXPECT_EQ(rewritten_binary, 1);
-  EXPECT_EQ(minutes, 3) << "the tour's three two-minute evolutions";
+  EXPECT_EQ(minutes, 4) << "the tour's four two-minute evolutions";
   EXPECT_EQ(run_for, 1);
   EXPECT_GE(ports, 2);
 

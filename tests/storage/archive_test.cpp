@@ -129,6 +129,40 @@ TEST_F(ArchiveTest, BestByFitnessAndByDistanceWithTiesByAge) {
             Kind::not_found);
 }
 
+TEST_F(ArchiveTest, GaitTablesAreArchivedAsTheirKindAndRankedApartFromPrograms) {
+  evaluated(1, 3.0, 0.9, intact);
+  const GenomeRecord gait{hash_of(50), "40: 112 123 96 101 144 144 101 96 123 112 128 128\n20: 1 2 3 4 5 6 7 8 9 10 11 12.5\n",
+                          2, std::nullopt, std::nullopt, std::nullopt, GenomeKind::gait};
+  archive.put_genome(gait);
+  archive.put_evaluation({hash_of(50), intact, kSim, numbers_of(9.0, 2.0)});
+  const auto programs = archive.best({intact, RankBy::fitness, 10, std::nullopt});
+  ASSERT_EQ(programs.size(), 1u) << "a gait table is not a program the daemon could deploy";
+  EXPECT_EQ(programs[0].genome.hash, hash_of(1));
+  EXPECT_EQ(programs[0].genome.kind, GenomeKind::lgp);
+  const auto tables = archive.best({intact, RankBy::distance, 10, std::nullopt, GenomeKind::gait});
+  ASSERT_EQ(tables.size(), 1u);
+  EXPECT_EQ(tables[0].genome.hash, hash_of(50));
+  EXPECT_EQ(tables[0].genome.kind, GenomeKind::gait);
+  EXPECT_EQ(tables[0].genome.text, gait.text);
+  EXPECT_EQ(archive.genome(hash_of(50)).length, 2);
+  // each kind's text is checked as that kind's
+  GenomeRecord program_as_gait = genome_of(2);
+  program_as_gait.kind = GenomeKind::gait;
+  GenomeRecord gait_as_program = gait;
+  gait_as_program.hash = hash_of(51);
+  gait_as_program.kind = GenomeKind::lgp;
+  GenomeRecord short_posture = gait;
+  short_posture.hash = hash_of(52);
+  short_posture.text = "40: 1 2 3\n";
+  short_posture.length = 1;
+  for (const auto& record : {program_as_gait, gait_as_program, short_posture}) {
+    EXPECT_EQ(error_of([&] { archive.put_genome(record); }).kind(), Kind::invalid_input) << record.text;
+  }
+  EXPECT_EQ(genome_kind_from_string("gait"), GenomeKind::gait);
+  EXPECT_EQ(genome_kind_from_string("lgp"), GenomeKind::lgp);
+  EXPECT_FALSE(genome_kind_from_string("LGP").has_value());
+}
+
 TEST_F(ArchiveTest, BestMergesSimulatorVersionsOrFiltersOne) {
   evaluated(1, 3.0, 0.0, intact, "sim-a");
   evaluated(2, 5.0, 0.0, intact, "sim-b");

@@ -76,6 +76,34 @@ TEST_F(ArchiveJsonTest, RoundTripKeepsGenomeEvaluationsAndLineage) {
   EXPECT_FALSE(copy.lineage.ancestors[1].genome.has_value());
 }
 
+TEST_F(ArchiveJsonTest, AGaitTableTravelsAsAGaitTable) {
+  const GenomeRecord gait{hash_of(60), "40: 1 2 3 4 5 6 7 8 9 10 11 12\n", 1, std::nullopt, std::nullopt,
+                          std::nullopt, GenomeKind::gait};
+  source.put_genome(gait);
+  const std::string file = dir.file("gait.json");
+  source.export_genome(gait.hash, file);
+  EXPECT_NE(read_file(file).find("\"kind\": \"gait\""), std::string::npos) << read_file(file);
+  Archive target(dir.file("target.db"));
+  const std::string files[] = {file};
+  target.import_files(files);
+  EXPECT_EQ(target.genome(gait.hash).kind, GenomeKind::gait);
+  // a program's export carries no kind (files from before kinds import as they did)
+  const std::string program = dir.file("program.json");
+  source.export_genome(child_hash, program);
+  EXPECT_EQ(read_file(program).find("\"kind\""), std::string::npos);
+  // an unknown kind is refused by name
+  std::string text = read_file(file);
+  text.replace(text.find("\"gait\""), 6, "\"walk\"");
+  write_file(dir.file("bad.json"), text);
+  const std::string bad[] = {dir.file("bad.json")};
+  try {
+    Archive(dir.file("other.db")).import_files(bad);
+    FAIL() << "kind walk imported";
+  } catch (const StorageError& e) {
+    EXPECT_NE(std::string(e.what()).find("kind"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(ArchiveJsonTest, ImportIsIdempotent) {
   const std::string file = dir.file("child.json");
   source.export_genome(child_hash, file);

@@ -146,6 +146,29 @@ TEST(Migrations, StepByStepFromEmptyAndFromAnOlderVersion) {
   EXPECT_EQ(result.to_version, 2);
 }
 
+// The archive's own step 2: an archive written before gait tables keeps its rows, all
+// of them programs (kind lgp), and takes gait tables afterwards.
+TEST(Migrations, AVersionOneArchiveKeepsItsGenomesAsProgramsAndTakesGaitTables) {
+  TempDir dir;
+  const std::string path = dir.file("v1.db");
+  {
+    auto connection = connect(path);
+    const auto result = detail::migrate(connection, archive_migrations().first(1));
+    ASSERT_EQ(result.to_version, 1);
+    RawDb(path).exec("INSERT INTO genomes (hash, text, length) VALUES ('" + std::string(64, 'a') + "', '1, 2, 3, 14,', 1)");
+  }
+  Archive archive(path);
+  EXPECT_EQ(archive.schema_version(), latest_schema_version());
+  EXPECT_EQ(archive.genome(std::string(64, 'a')).kind, GenomeKind::lgp);
+  GenomeRecord gait{std::string(64, 'b'), "40: 1 2 3 4 5 6 7 8 9 10 11 12\n", 1, std::nullopt, std::nullopt,
+                    std::nullopt, GenomeKind::gait};
+  archive.put_genome(gait);
+  EXPECT_EQ(archive.genome(gait.hash).kind, GenomeKind::gait);
+  RawDb db(path);
+  EXPECT_EQ(db.text("SELECT group_concat(kind) FROM genomes ORDER BY id"), "lgp,gait");
+  EXPECT_THROW(db.exec("UPDATE genomes SET kind = 'other'"), std::exception) << "the kind is CHECKed";
+}
+
 TEST(Migrations, AFailedStepIsUndoneAndLeavesThePreviousVersion) {
   TempDir dir;
   const std::string path = dir.file("m.db");
