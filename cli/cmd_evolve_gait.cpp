@@ -248,10 +248,20 @@ int cmd_evolve_gait(int argc, char** argv) {
     summary["archive"] = archive->path();
     summary["run"] = archive->run_id();
   }
-  if (const auto& best = es.best()) {
-    summary["best"] = {{"gait", best_path.string()}, {"hash", evolution::content_hash(best->table)}, {"generation", best->generation},
-                       {"cycle_s", evolution::cycle_ticks(best->table) / 125.0},
-                       {"outcome", evolution::to_json(best->outcome)}};
+  summary["start"] = {{"gait", gait_path}, {"outcome", evolution::to_json(start_outcome)},
+                      {"endurance", evolution::to_json(start_endurance)}};
+  if (kept) {
+    const evolution::GaitChampion& best = kept->champion;
+    summary["best"] = {{"gait", best_path.string()}, {"hash", evolution::content_hash(best.table)},
+                       {"generation", best.generation}, {"cycle_s", evolution::cycle_ticks(best.table) / 125.0},
+                       {"outcome", evolution::to_json(best.outcome)},
+                       {"endurance", evolution::to_json(kept->endurance)}};
+    if (start_outcome.distance_m > 0) summary["distance_ratio"] = best.outcome.distance_m / start_outcome.distance_m;
+  }
+  // the best of all evaluations, when it is not best.gait (it fell in the endurance test)
+  if (const auto& best = es.best(); best && (!kept || best->table != kept->champion.table)) {
+    summary["best_evaluated"] = {{"hash", evolution::content_hash(best->table)}, {"generation", best->generation},
+                                 {"outcome", evolution::to_json(best->outcome)}};
   }
   write_json_file(out_dir / "summary.json", summary);
   if (!quiet) {

@@ -161,6 +161,12 @@ TEST(Cli, EvolveGaitWritesItsFilesArchivesTheTablesAndTheBestReplays) {
   const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
   EXPECT_EQ(summary["generations"], 16);
   EXPECT_EQ(summary["config"]["strategy"]["population_size"], 30);
+  // the start table measured the same way is the baseline; best.gait walked the endurance test
+  EXPECT_GT(summary["start"]["outcome"]["distance_m"].get<double>(), 0.0) << summary.dump();
+  EXPECT_EQ(summary["best"]["endurance"]["fell"], false) << summary.dump();
+  EXPECT_GE(summary["best"]["outcome"]["fitness"].get<double>(), summary["start"]["outcome"]["fitness"].get<double>());
+  EXPECT_DOUBLE_EQ(summary["distance_ratio"].get<double>(), summary["best"]["outcome"]["distance_m"].get<double>() /
+                                                                summary["start"]["outcome"]["distance_m"].get<double>());
   EXPECT_EQ(r.out.rfind("stopped by generations after 16 generations", 0), 0u) << r.out;
   // best.gait is a gait file that replays to what evolution measured
   const Result replay = regait("replay --gait " + (dir / "run/best.gait").string() + " --ticks 250 --json");
