@@ -269,7 +269,9 @@ int cmd_evolve_gait(int argc, char** argv) {
               << " generations (" << es.evaluations() << " evaluations) in " << fixed(elapsed, 0) << " s";
     if (kept) {
       const evolution::Outcome& o = kept->champion.outcome;
-      std::cout << "; best gait (generation " << kept->champion.generation << "): fitness " << fixed(o.fitness, 4)
+      const std::uint64_t generation = kept->champion.generation;
+      std::cout << "; best gait (" << (generation ? "generation " + std::to_string(generation) : "the start table")
+                << "): fitness " << fixed(o.fitness, 4)
                 << ", " << fixed(o.distance_m, 3) << " m in " << seconds(evaluation.ticks);
       if (endurance.ticks > 0) std::cout << ", " << fixed(kept->endurance.distance_m, 3) << " m in " << seconds(endurance.ticks) << " without a fall";
       if (summary.contains("distance_ratio")) {

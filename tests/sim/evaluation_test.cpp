@@ -86,6 +86,22 @@ TEST(Evaluation, ShippedStaticGaitWalksHalfAMetreInTwentySecondsAndStandsForSixt
   EXPECT_GT(sixty.outcome.distance_m, 1.5);
 }
 
+// models/gaits/elvina-evolved.gait, what `regait evolve-gait --minutes 10` made of the
+// hand-made table (docs/gait-evolution.md): the paper's ratio (1.62) or better in 20 s,
+// and it keeps walking for 60 s.
+TEST(Evaluation, TheShippedEvolvedGaitWalksFarther) {
+  const EvaluationResult hand_made = run_gait(read_file(testing::shipped_gait()), 2500);
+  const std::string evolved = read_file(std::string(REGAIT_SOURCE_DIR) + "/models/gaits/elvina-evolved.gait");
+  const EvaluationResult twenty = run_gait(evolved, 2500);
+  EXPECT_FALSE(twenty.outcome.fell);
+  EXPECT_GE(twenty.outcome.distance_m, 1.6 * hand_made.outcome.distance_m);
+  EXPECT_LT(twenty.outcome.slip_m, twenty.outcome.distance_m / 4);
+  const EvaluationResult sixty = run_gait(evolved, 7500);
+  EXPECT_FALSE(sixty.outcome.fell);
+  EXPECT_GE(sixty.outcome.distance_m, 2.5 * twenty.outcome.distance_m) << "it walks away, not in a circle";
+  EXPECT_LT(std::abs(sixty.outcome.heading_deg), 10.0);
+}
+
 TEST(Evaluation, SteppingInPlaceCountsStepsButNoForwardSteps) {
   // Stepping in place: real lift-offs and touch-downs, no forward progress.
   const EvaluationResult r = run_gait(kSteppingInPlace, 2500);
