@@ -250,7 +250,7 @@ void Supervisor::deploy(std::shared_ptr<const DeployedController> controller, co
   const std::uint64_t first_frame = loop_.swaps() != swaps ? loop_.swap_frame() : 0;  // 0: not yet
   if (running_ && !condition_.empty()) {
     const RobotRecord walked = running_record();
-    if (walked.robot_s >= RecoveryPolicyConfig{}.trial_s) robot_records_[evolution::content_hash(*running_)] = walked;
+    if (walked.robot_s >= policy().trial_s) robot_records_[evolution::content_hash(*running_)] = walked;
   }
   begin_record();
   running_ = controller->genome;
@@ -311,8 +311,7 @@ void Supervisor::deploy_from_repertoire(const models::FaultSet& condition) {
     return;
   }
   const RepertoireEntry& entry = *match->entry;
-  RecoveryPolicyConfig policy;
-  policy.margin_m = config_.margin;
+  const RecoveryPolicyConfig policy = this->policy();
   std::optional<evolution::Outcome> running_there;
   if (running_) {
     const std::string running_hash = evolution::content_hash(*running_);
@@ -347,7 +346,7 @@ void Supervisor::deploy_from_repertoire(const models::FaultSet& condition) {
 
 evolution::Outcome Supervisor::as_walked(const std::string& genome_hash, const evolution::Outcome& predicted) const {
   const auto it = robot_records_.find(genome_hash);
-  return it == robot_records_.end() ? predicted : as_observed(predicted, it->second, RecoveryPolicyConfig{});
+  return it == robot_records_.end() ? predicted : as_observed(predicted, it->second, policy());
 }
 
 void Supervisor::deploy_intact(const std::optional<evolution::Genome>& fallback_genome) {
@@ -683,7 +682,7 @@ std::optional<models::Fault> Supervisor::calibrate_weak(const models::Fault& wea
 // repertoire's answer, the child); at most two changes per recovery.
 void Supervisor::recalibrate_weak_by_progress() {
   if (trial_ || !running_ || condition_.empty() || recalibrations_ >= 2) return;
-  RecoveryPolicyConfig policy;
+  const RecoveryPolicyConfig policy = this->policy();
   const RobotRecord record = running_record();
   if (!record.measured_m) return;
   if (record.robot_s < progress_from_s_) progress_from_s_ = progress_from_m_ = 0;  // a new record
@@ -829,12 +828,17 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition, const s
   start_child();
 }
 
+RecoveryPolicyConfig Supervisor::policy() const {
+  RecoveryPolicyConfig policy;
+  policy.margin_m = config_.margin;
+  return policy;
+}
+
 void Supervisor::consider(const evolution::Genome& genome, const std::string& reason, bool instant) {
   const evolution::Outcome o = evaluate(genome, condition_);
   archive_evaluation(genome, condition_, o);
   if (running_ && evolution::content_hash(genome) == evolution::content_hash(*running_)) return;
-  RecoveryPolicyConfig policy;
-  policy.margin_m = config_.margin;
+  const RecoveryPolicyConfig policy = this->policy();
   // the running genome as the robot has shown it on this body, where it has had the time
   const evolution::Outcome running = as_observed(running_outcome_, running_record(), policy);
   const std::string hash = evolution::content_hash(genome);
@@ -859,7 +863,7 @@ void Supervisor::consider(const evolution::Genome& genome, const std::string& re
 // is not tried again on this body; after max_trials reverts the running genome stays.
 void Supervisor::check_trial() {
   if (!trial_) return;
-  RecoveryPolicyConfig policy;
+  const RecoveryPolicyConfig policy = this->policy();
   const RobotRecord now = running_record();
   TrialMeasurement m;
   m.robot_s = now.robot_s;

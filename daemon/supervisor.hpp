@@ -169,6 +169,8 @@ class Supervisor {
   void check_trial();
   void log_overheating();  // a servo's thermal shutdown and its end, as the detector saw them
   RobotRecord running_record() const;
+  // The deployment rules (recovery_policy.hpp) with this supervisor's margin.
+  RecoveryPolicyConfig policy() const;
   TiltProfile tilt_profile(const DeployedController& controller);
   void judge_tilt_for(const std::string& genome_hash, const evolution::Outcome& outcome);
   std::int64_t condition_id(const models::FaultSet& faults);
