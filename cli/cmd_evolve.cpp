@@ -27,8 +27,6 @@ double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-
-
 }  // namespace
 
 void write_json_file(const std::filesystem::path& path, const nlohmann::json& value) {
