@@ -107,7 +107,11 @@ function sampleCanvas() {
     const first = await page.evaluate(sampleCanvas);
     const t0 = Date.now();
     const state0 = await page.evaluate(() => document.getElementById("odometry").textContent);
+    // two seconds at least, and three more pictures drawn (on a loaded machine the
+    // drawing rate falls, to 0.8 a second seen with the suite beside: wait for it)
     await new Promise((r) => setTimeout(r, 2000));
+    const drawn = () => page.evaluate(() => window.regaitDashboard.rendered);
+    await until("three more pictures", async () => (await drawn()) >= first.rendered + 3, 20000);
     const second = await page.evaluate(sampleCanvas);
     result.seconds = (Date.now() - t0) / 1000;
     result.first = first;

@@ -167,14 +167,15 @@ TEST_F(Dashboard, CanvasShowsTheRobotWalking) {
   // the robot, floor grid, path and target: not a blank canvas
   EXPECT_GT(a["differing"].get<double>(), pixels * 0.01) << r.dump(1);
   EXPECT_GT(b["differing"].get<double>(), pixels * 0.01) << r.dump(1);
-  // two seconds later the picture has changed (the robot moved); it is drawn at most once
-  // per frame of the stream (30 a second): in SwiftShader on the shared 2-core machine 11
-  // to 29 times a second, depending on the load (Chromium above), 4.4 with the suite and a
-  // sanitizer build beside it; at least 2 here, so a view that stopped drawing, or drew
-  // once, fails (the frame rate is measured, not asserted: docs/api.md)
+  // two seconds or more later the picture has changed (the robot moved); it is drawn at
+  // most once per frame of the stream (30 a second): in SwiftShader on the shared 2-core
+  // machine 11 to 29 times a second, depending on the load (Chromium above), 4.4 and 0.8
+  // with the suite and a sanitizer build beside it. The check waits for three more
+  // pictures, so a view that stopped drawing, or drew once, fails; the rate is measured,
+  // not asserted (docs/api.md)
   EXPECT_NE(a["sum"], b["sum"]) << r.dump(1);
+  EXPECT_GE(b["rendered"].get<double>() - a["rendered"].get<double>(), 3.0) << r.dump(1);
   const double per_second = (b["rendered"].get<double>() - a["rendered"].get<double>()) / r["seconds"].get<double>();
-  EXPECT_GE(per_second, 2.0) << r.dump(1);
   std::cout << "[dashboard] pictures drawn per second: " << per_second << "\n";
   EXPECT_NE(r["odometry_before"], r["odometry_after"]) << r.dump(1);
   EXPECT_EQ(r["console_errors"], json::array()) << r.dump(1);
