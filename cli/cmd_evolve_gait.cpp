@@ -16,7 +16,6 @@
 #include "cli/run_recorder.hpp"
 #include "cli/stop_signal.hpp"
 #include "evolution/gait_strategy.hpp"
-#include "evolution/population.hpp"
 #include "sim/evaluation.hpp"
 #include "sim/run_config.hpp"
 
@@ -26,8 +25,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
 storage::GenomeRecord record_of(const evolution::GaitTable& table) {
   storage::GenomeRecord record;
   record.kind = storage::GenomeKind::gait;
@@ -36,9 +33,6 @@ storage::GenomeRecord record_of(const evolution::GaitTable& table) {
   record.length = static_cast<int>(table.postures.size());
   return record;
 }
-
-// The archive keeps the top of the final population, as regait evolve does.
-constexpr std::size_t kFinalTop = RunRecorder::kFinalTop;
 
 nlohmann::json to_json(const evolution::GaitStrategyConfig& c) {
   return {{"population_size", c.population_size}, {"init_range_units", c.init_range_units},
@@ -141,7 +135,8 @@ int cmd_evolve_gait(int argc, char** argv) {
     evolution::Outcome endurance;
   };
   std::optional<Kept> kept;
-  const auto seconds = [](int ticks) { return fixed(ticks / 125.0, 0) + " s"; };
+  const double control_hz = model->world.control_hz;
+  const auto seconds = [&](int ticks) { return fixed(ticks / control_hz, 0) + " s"; };
   const auto keep = [&](const evolution::GaitChampion& c, const evolution::Outcome& long_walk, const std::string& what) {
     kept = Kept{c, long_walk};
     evolution::save_gait_file(c.table, best_path.string(),
@@ -164,7 +159,7 @@ int cmd_evolve_gait(int argc, char** argv) {
     if (long_walk.fell) {
       log::info("evolve_gait.best_falls", {{"generation", std::to_string(c.generation)},
                                            {"fitness", fixed(c.outcome.fitness, 4)},
-                                           {"fell_after_s", fixed(long_walk.survived_ticks / 125.0, 1)}});
+                                           {"fell_after_s", fixed(long_walk.survived_ticks / control_hz, 1)}});
       return;
     }
     keep(c, long_walk, "generation " + std::to_string(c.generation));
@@ -178,16 +173,23 @@ int cmd_evolve_gait(int argc, char** argv) {
   auto last_progress = started;
   std::string stop_reason = "interrupted";
   const bool quiet = args.has("quiet");
+  // a batch may run past --generations: what is reported stops there
+  const auto generations_done = [&] {
+    return max_generations ? std::min(es.generations(), max_generations) : es.generations();
+  };
+  // best.gait's 20-s distance over the start table's
+  const auto distance_ratio = [&]() -> std::optional<double> {
+    if (!kept || !(start_outcome.distance_m > 0)) return std::nullopt;
+    return kept->champion.outcome.distance_m / start_outcome.distance_m;
+  };
   auto progress = [&] {
     const auto& best = es.best();
-    std::cerr << "generation " << (max_generations ? std::min(es.generations(), max_generations) : es.generations()) << "  evaluations " << es.evaluations() << "  best_fitness "
+    std::cerr << "generation " << generations_done() << "  evaluations " << es.evaluations() << "  best_fitness "
               << (best ? fixed(best->outcome.fitness, 4) : "-") << "  best_distance "
               << (best ? fixed(best->outcome.distance_m, 3) : "-") << " m  cycle "
-              << (best ? fixed(evolution::cycle_ticks(best->table) / 125.0, 2) : "-") << " s  best.gait "
+              << (best ? fixed(evolution::cycle_ticks(best->table) / control_hz, 2) : "-") << " s  best.gait "
               << (kept ? fixed(kept->champion.outcome.distance_m, 3) + " m" : "-");
-    if (kept && start_outcome.distance_m > 0) {
-      std::cerr << " (" << fixed(kept->champion.outcome.distance_m / start_outcome.distance_m, 2) << "x start)";
-    }
+    if (const auto ratio = distance_ratio()) std::cerr << " (" << fixed(*ratio, 2) << "x start)";
     std::cerr << "  elapsed " << fixed(seconds_since(started), 0) << " s" << std::endl;
   };
   while (true) {
@@ -203,7 +205,8 @@ int cmd_evolve_gait(int argc, char** argv) {
     for (const evolution::GaitStatsRow& row : es.step()) {
       if (max_generations && row.generation > max_generations) break;
       stats << row.generation << ',' << row.best_fitness << ',' << row.generation_best_fitness << ','
-            << row.best_distance_m << ',' << row.mean_sigma << ',' << row.best_cycle_s << ',' << row.evaluations
+            << row.best_distance_m << ',' << row.mean_sigma << ',' << row.best_cycle_ticks / control_hz << ','
+            << row.evaluations
             << '\n';
       if (archive) {
         const double postures = static_cast<double>(start.postures.size());
@@ -222,15 +225,10 @@ int cmd_evolve_gait(int argc, char** argv) {
   if (!quiet) progress();
 
   if (archive) {
-    std::vector<const evolution::GaitMember*> evaluated;
-    for (const evolution::GaitMember& m : es.population()) {
-      if (m.outcome) evaluated.push_back(&m);
+    // the top of the final population, as regait evolve archives it
+    for (const evolution::GaitMember* m : es.top(RunRecorder::kFinalTop)) {
+      archive->record_genome(record_of(m->table), *m->outcome);
     }
-    std::stable_sort(evaluated.begin(), evaluated.end(), [](const auto* x, const auto* y) {
-      return evolution::selection_fitness(*x->outcome) > evolution::selection_fitness(*y->outcome);
-    });
-    if (evaluated.size() > kFinalTop) evaluated.resize(kFinalTop);
-    for (const evolution::GaitMember* m : evaluated) archive->record_genome(record_of(m->table), *m->outcome);
     archive->end(stop_reason == "interrupted",
                  kept ? std::optional(evolution::content_hash(kept->champion.table)) : std::nullopt);
   }
@@ -241,7 +239,7 @@ int cmd_evolve_gait(int argc, char** argv) {
                             {"config", config},
                             {"model", model_path},
                             {"faults", model->faults.to_string()},
-                            {"generations", std::min(es.generations(), max_generations ? max_generations : es.generations())},
+                            {"generations", generations_done()},
                             {"evaluations", es.evaluations()},
                             {"elapsed_s", elapsed}};
   if (archive) {
@@ -253,10 +251,10 @@ int cmd_evolve_gait(int argc, char** argv) {
   if (kept) {
     const evolution::GaitChampion& best = kept->champion;
     summary["best"] = {{"gait", best_path.string()}, {"hash", evolution::content_hash(best.table)},
-                       {"generation", best.generation}, {"cycle_s", evolution::cycle_ticks(best.table) / 125.0},
+                       {"generation", best.generation}, {"cycle_s", evolution::cycle_ticks(best.table) / control_hz},
                        {"outcome", evolution::to_json(best.outcome)},
                        {"endurance", evolution::to_json(kept->endurance)}};
-    if (start_outcome.distance_m > 0) summary["distance_ratio"] = best.outcome.distance_m / start_outcome.distance_m;
+    if (const auto ratio = distance_ratio()) summary["distance_ratio"] = *ratio;
   }
   // the best of all evaluations, when it is not best.gait (it fell in the endurance test)
   if (const auto& best = es.best(); best && (!kept || best->table != kept->champion.table)) {
@@ -265,7 +263,7 @@ int cmd_evolve_gait(int argc, char** argv) {
   }
   write_json_file(out_dir / "summary.json", summary);
   if (!quiet) {
-    std::cout << "stopped by " << stop_reason << " after " << summary["generations"].get<std::uint64_t>()
+    std::cout << "stopped by " << stop_reason << " after " << generations_done()
               << " generations (" << es.evaluations() << " evaluations) in " << fixed(elapsed, 0) << " s";
     if (kept) {
       const evolution::Outcome& o = kept->champion.outcome;
@@ -274,9 +272,8 @@ int cmd_evolve_gait(int argc, char** argv) {
                 << "): fitness " << fixed(o.fitness, 4)
                 << ", " << fixed(o.distance_m, 3) << " m in " << seconds(evaluation.ticks);
       if (endurance.ticks > 0) std::cout << ", " << fixed(kept->endurance.distance_m, 3) << " m in " << seconds(endurance.ticks) << " without a fall";
-      if (summary.contains("distance_ratio")) {
-        std::cout << " (" << fixed(summary["distance_ratio"].get<double>(), 2) << " times the start table's "
-                  << fixed(start_outcome.distance_m, 3) << " m)";
+      if (const auto ratio = distance_ratio()) {
+        std::cout << " (" << fixed(*ratio, 2) << " times the start table's " << fixed(start_outcome.distance_m, 3) << " m)";
       }
       std::cout << ", in " << best_path.string();
     } else {

@@ -2,6 +2,7 @@
 // status: 0 done, 1 failed at run time, 2 bad command line or bad input file.
 #pragma once
 
+#include <chrono>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json_fwd.hpp>
@@ -32,6 +33,9 @@ std::string default_gait_path();     // models/gaits/elvina-static.gait
 
 // Writes `value` (indented) to `path` through a temporary renamed into place.
 void write_json_file(const std::filesystem::path& path, const nlohmann::json& value);
+
+// Wall time since `start`, seconds (progress lines, time budgets).
+double seconds_since(std::chrono::steady_clock::time_point start);
 
 // `value` with `digits` digits after the point, for progress lines and summaries.
 std::string fixed(double value, int digits);

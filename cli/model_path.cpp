@@ -28,6 +28,10 @@ std::string shipped_file(const std::string& in_source, const std::string& instal
 std::string default_start_genome() { return shipped_file("models/genomes/start.genome", "genomes/start.genome"); }
 std::string default_gait_path() { return shipped_file("models/gaits/elvina-static.gait", "gaits/elvina-static.gait"); }
 
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 std::string fixed(double value, int digits) {
   char text[64];
   std::snprintf(text, sizeof text, "%.*f", digits, value);

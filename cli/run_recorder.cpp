@@ -68,26 +68,22 @@ storage::GenomeRecord RunRecorder::record_of(
     record.parent1 = parents->first;
     record.parent2 = parents->second;
   }
-  record.origin_run = run_id_;
   return record;
 }
 
-void RunRecorder::queue_evaluation(const evolution::Genome& genome,
-                                   const std::optional<evolution::Parents>& parents,
-                                   const evolution::Outcome& outcome) {
-  writer_->add_evaluation(record_of(genome, parents), body_condition_, sim::sim_version(),
-                          daemon::to_numbers(outcome));
+void RunRecorder::queue(storage::GenomeRecord record, const evolution::Outcome& outcome) {
+  record.origin_run = run_id_;
+  writer_->add_evaluation(std::move(record), body_condition_, sim::sim_version(), daemon::to_numbers(outcome));
 }
 
 void RunRecorder::record_best(const evolution::Champion& champion) {
   const ScopeTimer timer(spent_);
-  queue_evaluation(champion.genome, champion.parents, champion.outcome);
+  queue(record_of(champion.genome, champion.parents), champion.outcome);
 }
 
 void RunRecorder::record_genome(storage::GenomeRecord record, const evolution::Outcome& outcome) {
   const ScopeTimer timer(spent_);
-  record.origin_run = run_id_;
-  writer_->add_evaluation(std::move(record), body_condition_, sim::sim_version(), daemon::to_numbers(outcome));
+  queue(std::move(record), outcome);
 }
 
 void RunRecorder::record_stats(const storage::RunStatsRow& row) {
@@ -118,7 +114,7 @@ void RunRecorder::finish(const evolution::SteadyStateTournament& run, bool stopp
   {
     const ScopeTimer timer(spent_);
     for (const evolution::Member& member : run.population().top(kFinalTop))
-      queue_evaluation(member.genome, member.parents, *member.outcome);
+      queue(record_of(member.genome, member.parents), *member.outcome);
   }
   std::optional<std::string> best;
   if (run.best()) best = evolution::content_hash(run.best()->genome);

@@ -73,9 +73,9 @@ class RunRecorder {
  private:
   storage::GenomeRecord record_of(const evolution::Genome& genome,
                                   const std::optional<evolution::Parents>& parents) const;
-  void queue_evaluation(const evolution::Genome& genome,
-                        const std::optional<evolution::Parents>& parents,
-                        const evolution::Outcome& outcome);
+  // Queues `record` (origin_run set here) with its outcome on the run's body condition;
+  // the callers time it.
+  void queue(storage::GenomeRecord record, const evolution::Outcome& outcome);
 
   std::chrono::steady_clock::duration spent_{};  // first: the archive's opening counts
   storage::Archive archive_;

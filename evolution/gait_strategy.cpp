@@ -12,7 +12,6 @@ namespace regait::evolution {
 namespace {
 
 constexpr std::size_t kTournamentSize = 4;
-constexpr double kControlHz = 125.0;
 
 void require(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument("gait strategy: " + what);
@@ -74,6 +73,18 @@ GaitStrategy::GaitStrategy(GaitStrategyConfig config, const GaitEvaluator& evalu
   const bool symmetric = is_mirror_symmetric(start, mirror_);
   evolved_postures_ = symmetric ? start.postures.size() / 2 : start.postures.size();
   population_ = initial_population(start);
+}
+
+std::vector<const GaitMember*> GaitStrategy::top(std::size_t count) const {
+  std::vector<const GaitMember*> evaluated;
+  for (const GaitMember& member : population_) {
+    if (member.outcome) evaluated.push_back(&member);
+  }
+  std::stable_sort(evaluated.begin(), evaluated.end(), [](const GaitMember* x, const GaitMember* y) {
+    return selection_fitness(*x->outcome) > selection_fitness(*y->outcome);
+  });
+  if (evaluated.size() > count) evaluated.resize(count);
+  return evaluated;
 }
 
 GaitTable GaitStrategy::normalised(GaitTable table) const {
@@ -221,7 +232,7 @@ GaitStatsRow GaitStrategy::run_tournament(const std::size_t* slots, std::vector<
   double sigma_sum = 0.0;
   for (const GaitMember& member : population_) sigma_sum += member.sigma;
   row.mean_sigma = sigma_sum / static_cast<double>(population_.size());
-  row.best_cycle_s = cycle_ticks(best_->table) / kControlHz;
+  row.best_cycle_ticks = cycle_ticks(best_->table);
   row.evaluations = evaluations_;
   return row;
 }

@@ -81,7 +81,7 @@ struct GaitStatsRow {
   double generation_best_fitness = 0.0;  // best of this tournament's four
   double best_distance_m = 0.0;       // distance_m of the best so far
   double mean_sigma = 0.0;            // population's mean step size, units
-  double best_cycle_s = 0.0;          // the best table's cycle, seconds at 125 Hz
+  int best_cycle_ticks = 0;           // the best table's cycle, control ticks
   std::uint64_t evaluations = 0;      // evaluator calls so far
 
   friend bool operator==(const GaitStatsRow&, const GaitStatsRow&) = default;
@@ -114,6 +114,9 @@ class GaitStrategy {
   std::uint64_t generations() const noexcept { return generations_; }
   std::uint64_t evaluations() const noexcept { return evaluations_; }
   std::size_t batch_size() const noexcept { return batch_size_; }
+  // The `count` best evaluated members, by fitness descending; ties by slot ascending
+  // (as Population::top).
+  std::vector<const GaitMember*> top(std::size_t count) const;
   // True when the start table was symmetric and only its first half evolves.
   bool symmetric() const noexcept { return evolved_postures_ * 2 == population_.front().table.postures.size(); }
 

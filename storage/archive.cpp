@@ -353,15 +353,11 @@ void check_genome_record(const std::string& path, const GenomeRecord& genome) {
     const std::size_t end = std::min(genome.text.find('\n', start), genome.text.size());
     const std::string_view line = std::string_view(genome.text).substr(start, end - start);
     if (!is_blank(line)) {
-      if (genome.kind == GenomeKind::lgp && !is_instruction_line(line)) {
+      const bool gait = genome.kind == GenomeKind::gait;
+      if (!(gait ? is_posture_line(line) : is_instruction_line(line))) {
         throw StorageError(Kind::invalid_input,
-                           who + "text line " + std::to_string(lines + 1) + " '" +
-                               std::string(line) + "' is not \"src1, src2, op, dst,\"");
-      }
-      if (genome.kind == GenomeKind::gait && !is_posture_line(line)) {
-        throw StorageError(Kind::invalid_input,
-                           who + "text line " + std::to_string(lines + 1) + " '" +
-                               std::string(line) + "' is not \"ticks: u0 .. u11\"");
+                           who + "text line " + std::to_string(lines + 1) + " '" + std::string(line) +
+                               "' is not " + (gait ? "\"ticks: u0 .. u11\"" : "\"src1, src2, op, dst,\""));
       }
       ++lines;
     }
@@ -530,7 +526,7 @@ std::pair<std::int64_t, bool> insert_genome(Connection& connection, const Genome
       "VALUES (?1, ?2, ?3, ?4, ?5, ?6, coalesce(?7, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')), ?8)");
   insert.bind(1, genome.hash).bind(2, genome.text).bind(3, genome.length);
   insert.bind(4, genome.parent1).bind(5, genome.parent2).bind(6, genome.origin_run);
-  insert.bind(7, created_at).bind(8, std::string(to_string(genome.kind)));
+  insert.bind(7, created_at).bind(8, to_string(genome.kind));
   insert.run();
   return {sqlite3_last_insert_rowid(connection.handle()), true};
 }
@@ -858,7 +854,7 @@ std::vector<RankedGenome> Archive::best(const BestQuery& query) const {
                                    "WHERE e.body_condition_id = ?1 AND e.sim_version = ?2 AND g.kind = ?4 "
                                    "ORDER BY e.distance_m DESC, e.genome_id LIMIT ?3");
       row.bind(1, query.body_condition_id).bind(2, version).bind(3, query.limit);
-      row.bind(4, std::string(to_string(query.kind)));
+      row.bind(4, to_string(query.kind));
       while (row.step()) {
         RankedGenome entry;
         entry.genome = read_genome(row, 0);
