@@ -8,6 +8,7 @@ add_library(regait_cli
   cmd_replay.cpp
   cmd_evolve.cpp
   cmd_evolve_gait.cpp
+  on_robot.cpp
   stop_signal.cpp
   run_recorder.cpp
   cmd_archive.cpp

@@ -172,7 +172,11 @@ int cmd_daemon(int argc, char** argv) {
     bus = dynamixel.get();
     backend = std::move(dynamixel);
   } else {
-    auto sim_backend = std::make_unique<hal::SimHal>(model, config.sim);
+    // hal.sim_model: the SimHal simulates another body than the daemon's model (a stand-in
+    // for the real robot); the faults it is given are checked against it
+    const auto sim_model = config.sim_model_path.empty() ? model : load_model_or_default(config.sim_model_path);
+    if (inject) models::validate_faults(*sim_model, *inject);
+    auto sim_backend = std::make_unique<hal::SimHal>(sim_model, config.sim);
     sim = sim_backend.get();
     backend = std::move(sim_backend);
   }
@@ -188,7 +192,9 @@ int cmd_daemon(int argc, char** argv) {
   if (odometry) supervisor.set_odometry(&*odometry);  // a swap's progress measured on the robot
 
   log::info("daemon.start", {{"pid", std::to_string(::getpid())}, {"model", model->name},
-                             {"hal", config.hal_backend}, {"rate_hz", fixed(config.loop.rate_hz, 1)},
+                             {"hal", config.hal_backend},
+                             {"sim_model", config.sim_model_path.empty() ? "-" : config.sim_model_path},
+                             {"rate_hz", fixed(config.loop.rate_hz, 1)},
                              {"time_scale", fixed(config.loop.time_scale, 2)}, {"archive", archive.path()},
                              {"fallback", daemon::to_string(config.loop.fallback)},
                              {"genome", config.genome_path.empty() ? "-" : config.genome_path}});

@@ -11,6 +11,7 @@
 #include "base/log.hpp"
 #include "cli/cli_args.hpp"
 #include "cli/commands.hpp"
+#include "cli/on_robot.hpp"
 #include "cli/run_recorder.hpp"
 #include "cli/stop_signal.hpp"
 #include "evolution/steady_state.hpp"
@@ -38,10 +39,13 @@ void write_json_file(const std::filesystem::path& path, const nlohmann::json& va
 int cmd_evolve(int argc, char** argv) {
   ArgParser args("evolve",
                  "Evolves a walking controller by steady-state tournament (the paper's Table 2)\n"
-                 "on the simulated robot. Prints a progress line every second (stderr) and what\n"
-                 "it found at the end (stdout); Ctrl-C stops cleanly and keeps everything. Writes\n"
-                 "DIR/stats.csv, DIR/best.genome, DIR/config.json and DIR/summary.json, and\n"
-                 "records the run in the genome archive (docs/archive.md).");
+                 "on the simulated robot, or continues evolving one on the robot (--on robot, the\n"
+                 "paper's phase 2: from the seed genomes, default the shipped walker, each\n"
+                 "candidate walks on the robot's HAL, measured by its own odometry). Prints a\n"
+                 "progress line every second (stderr) and what it found at the end (stdout);\n"
+                 "Ctrl-C stops cleanly and keeps everything. Writes DIR/stats.csv, DIR/best.genome,\n"
+                 "DIR/config.json, DIR/summary.json (and on the robot DIR/trials.csv), and records\n"
+                 "the run in the genome archive (docs/archive.md).");
   args.positional("", "", 0, 0)
       .option("config", "NAME|FILE", "configuration preset (default, paper) or JSON file")
       .option("seed", "N", "random seed (default 1); the same seed gives the same run")
@@ -62,20 +66,31 @@ int cmd_evolve(int argc, char** argv) {
                            "      summary: {\"event\":\"best\",...} at each new best, {\"event\":\"finished\",...}\n"
                            "      at the end (the daemon's recovery reads them)")
       .flag("quiet", "no progress lines, no closing summary");
+  add_robot_options(args, "the simulator, in parallel; on the robot the population defaults to\n"
+                          "      30 variants of the seed genomes");
   if (!args.parse(argc, argv)) return 0;
   if (args.has("tournaments") && args.has("minutes"))
     throw UsageError("give --tournaments or --minutes, not both");
   if (args.has("archive") && args.has("no-archive"))
     throw UsageError("give --archive or --no-archive, not both");
 
+  const bool on_robot = robot_requested(args, {"tournaments", "minutes"});
+  const std::uint64_t max_trials = trials_limit(args);
   sim::RunConfig config = sim::load_run_config(args.get_or("config", "default"));
+  if (on_robot) {
+    // one robot, tens of trials: a small population of variants of a walker, one
+    // tournament at a time (docs/gait-evolution.md, "On the robot")
+    config.evolution.population_size = 30;
+    config.evolution.seed_variants = 1;
+    config.evolution.batch_tournaments = 1;
+  }
   if (args.has("population"))
     config.evolution.population_size = static_cast<int>(args.get_int("population", 0, 8, 1'000'000));
   if (args.has("seed-variants")) config.evolution.seed_variants = args.get_double("seed-variants", 0, 0, 1);
   evolution::validate(config.evolution);
   const auto seed = static_cast<std::uint64_t>(args.get_int("seed", 1, 0, INT64_MAX));
   const int hardware = std::max(1u, std::thread::hardware_concurrency());
-  const int threads = static_cast<int>(args.get_int("threads", hardware, 1, 256));
+  const int threads = on_robot ? 1 : static_cast<int>(args.get_int("threads", hardware, 1, 256));
   const auto max_tournaments = static_cast<std::uint64_t>(args.get_int("tournaments", 0, 1, INT64_MAX));
   const double max_minutes = args.get_double("minutes", 0, 0, 1e7);
   const std::filesystem::path out_dir = args.get_or("out", "runs/seed-" + std::to_string(seed));
@@ -89,13 +104,27 @@ int cmd_evolve(int argc, char** argv) {
   stats << "tournament,best_fitness,tournament_best_fitness,mean_length,best_distance_m\n";
   stats << std::setprecision(17);
 
-  const sim::SimEvaluator evaluator(model, config.evaluation);
+  // where the candidates are tried: the simulator, or the robot (its trials)
+  std::unique_ptr<OnRobot> robot;
+  std::unique_ptr<evolution::Evaluator> evaluator_owned;
+  if (on_robot) {
+    robot = std::make_unique<OnRobot>(args, model_path, config.evaluation.ticks, out_dir);
+    evaluator_owned = std::make_unique<daemon::RobotEvaluator>(robot->trials(), config.evaluation.ticks,
+                                                               config.evaluation, sim::joint_layout(*model),
+                                                               robot->observer(config.evaluation.ticks, true));
+  } else {
+    evaluator_owned = std::make_unique<sim::SimEvaluator>(model, config.evaluation);
+  }
+  const evolution::Evaluator& evaluator = *evaluator_owned;
   std::vector<evolution::Genome> seed_genomes;
-  for (std::string rest = args.get_or("seed-genomes", ""); !rest.empty();) {
+  for (std::string rest = args.get_or("seed-genomes", on_robot ? default_start_genome() : ""); !rest.empty();) {
     const auto comma = rest.find(',');
     seed_genomes.push_back(evolution::load_genome_file(rest.substr(0, comma)));
     rest = comma == std::string::npos ? "" : rest.substr(comma + 1);
   }
+  // on the robot, the walker it starts from walks first: the baseline
+  const std::optional<evolution::Genome> first_seed =
+      robot && !seed_genomes.empty() ? std::optional(seed_genomes.front()) : std::nullopt;
   evolution::SteadyStateTournament run(config.evolution, evaluator, seed, threads, std::move(seed_genomes));
 
   // --- archive: the run, its statistics, every new best and the final top
@@ -103,7 +132,7 @@ int cmd_evolve(int argc, char** argv) {
   if (!args.has("no-archive")) {
     archive = std::make_unique<RunRecorder>(RecordedRun{
         args.get_or("archive", storage::default_archive_path()), !args.has("archive"),
-        body_condition_of(*model), to_json(config).dump(), seed});
+        body_condition_of(*model), to_json(config).dump(), seed, on_robot ? "robot-trials:sim" : ""});
   }
   // --- end archive
 
@@ -126,6 +155,11 @@ int cmd_evolve(int argc, char** argv) {
   std::optional<CatchStopSignals> catch_signals(std::in_place);
 
   const auto start = Clock::now();
+  std::optional<std::pair<evolution::Genome, evolution::Outcome>> baseline;
+  if (first_seed) {
+    baseline.emplace(*first_seed, evaluator.evaluate(*first_seed));
+    robot->set_phase("evolution");
+  }
   auto last_progress = start;
   std::string stop_reason = "interrupted";
   auto progress = [&] {
@@ -148,6 +182,10 @@ int cmd_evolve(int argc, char** argv) {
       stop_reason = "minutes";
       break;
     }
+    if (max_trials && run.evaluations() >= max_trials) {
+      stop_reason = "trials";
+      break;
+    }
     for (const evolution::StatsRow& row : run.step()) {
       if (max_tournaments && row.tournament > max_tournaments) break;
       stats << row.tournament << ',' << row.best_fitness << ',' << row.tournament_best_fitness << ','
@@ -166,6 +204,7 @@ int cmd_evolve(int argc, char** argv) {
   if (archive) archive->finish(run, stop_reason == "interrupted");
   const double elapsed = seconds_since(start);
   nlohmann::json summary = {{"stopped_by", stop_reason},
+                            {"on", on_robot ? "robot" : "sim"},
                             {"seed", seed},
                             {"threads", threads},
                             {"model", model_path},
@@ -187,6 +226,18 @@ int cmd_evolve(int argc, char** argv) {
                        {"length", best->genome.size()},
                        {"outcome", evolution::to_json(best->outcome)}};
   }
+  if (robot) {
+    summary["robot"] = robot->summary();
+    if (baseline) {
+      const std::string hash = evolution::content_hash(baseline->first);
+      summary["start"] = {{"genome", hash}, {"outcome", evolution::to_json(baseline->second)}};
+      if (const auto truth = robot->truth_of(hash, baseline->second)) summary["start"]["truth_distance_m"] = *truth;
+    }
+    if (const auto& best = run.best()) {
+      if (const auto truth = robot->truth_of(evolution::content_hash(best->genome), best->outcome))
+        summary["best"]["truth_distance_m"] = *truth;
+    }
+  }
   write_json_file(out_dir / "summary.json", summary);
   if (json_events) {
     std::cout << nlohmann::json{{"event", "finished"}, {"summary", summary}}.dump() << std::endl;
@@ -197,8 +248,16 @@ int cmd_evolve(int argc, char** argv) {
     if (const auto& best = run.best()) {
       std::cout << "; best genome " << evolution::content_hash(best->genome).substr(0, 12) << " (tournament "
                 << best->tournament << ", length " << best->genome.size() << "): fitness "
-                << fixed(best->outcome.fitness, 4) << ", " << fixed(best->outcome.distance_m, 3) << " m, in "
-                << best_path.string();
+                << fixed(best->outcome.fitness, 4) << ", " << fixed(best->outcome.distance_m, 3) << " m";
+      if (robot) {
+        std::cout << " by the robot's own odometry";
+        if (summary["best"].contains("truth_distance_m"))
+          std::cout << " (the SimHal's ground truth: " << fixed(summary["best"]["truth_distance_m"].get<double>(), 3)
+                    << " m)";
+        if (baseline) std::cout << ", the seed walked " << fixed(baseline->second.distance_m, 3) << " m";
+        std::cout << ", " << robot->trials().trials() << " trials on the robot";
+      }
+      std::cout << ", in " << best_path.string();
     }
     if (archive) std::cout << "; archive run " << archive->run_id() << " in " << archive->path();
     std::cout << std::endl;

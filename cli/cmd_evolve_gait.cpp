@@ -1,5 +1,6 @@
 // regait evolve-gait: the paper's section 2 evolution strategy over gait tables
-// (evolution/gait_strategy.hpp), evaluated on the simulated robot.
+// (evolution/gait_strategy.hpp), evaluated in simulation or by trials on the robot
+// (daemon/robot_trials.hpp).
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -14,7 +15,9 @@
 #include "cli/cli_args.hpp"
 #include "cli/commands.hpp"
 #include "cli/run_recorder.hpp"
+#include "cli/on_robot.hpp"
 #include "cli/stop_signal.hpp"
+#include "daemon/robot_trials.hpp"
 #include "evolution/gait_strategy.hpp"
 #include "sim/evaluation.hpp"
 #include "sim/run_config.hpp"
@@ -48,21 +51,24 @@ nlohmann::json to_json(const evolution::GaitStrategyConfig& c) {
 int cmd_evolve_gait(int argc, char** argv) {
   ArgParser args("evolve-gait",
                  "Evolves a gait table (the paper's section 2: a steady-state evolution strategy,\n"
-                 "tournaments of four, population 30) from the hand-made gait, on the simulated\n"
-                 "robot. Prints a progress line every second (stderr) and what it found (stdout);\n"
-                 "Ctrl-C stops cleanly and keeps everything. Writes DIR/stats.csv (one row per\n"
-                 "generation), DIR/best.gait (replay it with 'regait replay --gait') and\n"
-                 "DIR/summary.json, and records the tables in the archive (kind gait).");
+                 "tournaments of four, population 30) from the hand-made gait, in simulation or\n"
+                 "by trials on the robot (--on robot: each candidate walks on the robot's HAL, its\n"
+                 "progress measured by the robot's own odometry; a fall ends the walk, hot servos\n"
+                 "rest first). Prints a progress line every second (stderr) and what it found\n"
+                 "(stdout); Ctrl-C stops cleanly and keeps everything. Writes DIR/stats.csv (one\n"
+                 "row per generation), DIR/best.gait (replay it with 'regait replay --gait'),\n"
+                 "DIR/summary.json and, on the robot, DIR/trials.csv; records the tables in the\n"
+                 "archive (kind gait).");
   args.positional("", "", 0, 0)
       .option("gait", "FILE", "the table evolution starts from (default: models/gaits/elvina-static.gait)")
       .option("population", "N", "population size (default 30, the paper's)")
       .option("range", "U", "initial search range: each member's units differ from the start table's by\n"
-                            "      a uniform integer in [-U, U] (default 2)")
+                            "      a uniform integer in [-U, U] (default 2; on the robot 0: its members differ in\n"
+                            "      tempo, and mutation does the rest)")
       .option("mutation-rate", "P", "probability that each gene (a unit, a transition's ticks) is mutated (default 0.04)")
       .option("sigma", "U", "initial mutation step size, servo units (default 1.5; self-adapted)")
       .option("generations", "N", "stop after N generations (a generation: one tournament of four)")
       .option("minutes", "M", "stop after M minutes (default without --generations: 10)")
-      .option("on", "sim|robot", "where candidates are tried: sim (default), robot (not yet: see docs/gait-evolution.md)")
       .option("seed", "N", "random seed (default 1); the same seed gives the same run")
       .option("threads", "N", "evaluation threads (default: all cores); results do not depend on it")
       .option("ticks", "N", "control ticks each candidate walks (default 2500 = 20 s, the evaluation's)")
@@ -75,27 +81,28 @@ int cmd_evolve_gait(int argc, char** argv) {
                                      storage::default_archive_path() + ")")
       .flag("no-archive", "do not record the run in an archive")
       .flag("quiet", "no progress lines, no closing summary");
+  add_robot_options(args, "the simulator, in parallel");
   if (!args.parse(argc, argv)) return 0;
   if (args.has("generations") && args.has("minutes")) throw UsageError("give --generations or --minutes, not both");
   if (args.has("archive") && args.has("no-archive")) throw UsageError("give --archive or --no-archive, not both");
-  const std::string on = args.get_or("on", "sim");
-  if (on != "sim" && on != "robot") throw UsageError("--on: expected sim or robot, got '" + on + "'");
-  if (on == "robot") {
-    throw UsageError("--on robot: trials on the robot through the daemon are not built yet; "
-                     "evolve with --on sim (docs/gait-evolution.md says what is left)");
-  }
+  const bool on_robot = robot_requested(args, {"generations", "minutes"});
+  const std::uint64_t max_trials = trials_limit(args);
 
   evolution::GaitStrategyConfig strategy;
   strategy.population_size = static_cast<int>(args.get_int("population", strategy.population_size, 4, 10000));
-  strategy.init_range_units = args.get_double("range", strategy.init_range_units, 0, 255);
+  // on the robot, with tens of trials and not thousands, the search starts narrow
+  // (docs/decisions.md, "Gait evolution on the robot")
+  strategy.init_range_units = args.get_double("range", on_robot ? 0 : strategy.init_range_units, 0, 255);
   strategy.mutation_rate = args.get_double("mutation-rate", strategy.mutation_rate, 0, 1);
   strategy.sigma_units = args.get_double("sigma", strategy.sigma_units, strategy.sigma_min, strategy.sigma_max);
+  // one robot: each tournament's offspring can be drawn by the next
+  if (on_robot) strategy.batch_tournaments = 1;
   evolution::validate(strategy);
   const auto seed = static_cast<std::uint64_t>(args.get_int("seed", 1, 0, INT64_MAX));
   const int hardware = std::max(1u, std::thread::hardware_concurrency());
-  const int threads = static_cast<int>(args.get_int("threads", hardware, 1, 256));
+  const int threads = on_robot ? 1 : static_cast<int>(args.get_int("threads", hardware, 1, 256));
   const auto max_generations = static_cast<std::uint64_t>(args.get_int("generations", 0, 1, INT64_MAX));
-  const double max_minutes = args.get_double("minutes", max_generations ? 0 : 10, 0, 1e7);
+  const double max_minutes = args.get_double("minutes", max_generations || max_trials ? 0 : 10, 0, 1e7);
   const std::string gait_path = args.get_or("gait", default_gait_path());
   if (gait_path.empty()) throw UsageError("no --gait given and no shipped models/gaits/elvina-static.gait found");
   const evolution::GaitTable start = evolution::load_gait_file(gait_path);
@@ -105,26 +112,44 @@ int cmd_evolve_gait(int argc, char** argv) {
 
   sim::EvaluationConfig evaluation = sim::run_preset("default").evaluation;
   evaluation.ticks = static_cast<int>(args.get_int("ticks", 2500, 125, 10'000'000));
-  const sim::SimGaitEvaluator evaluator(model, evaluation);
   sim::EvaluationConfig endurance = evaluation;
   endurance.ticks = static_cast<int>(args.get_int("endurance-ticks", 7500, 0, 10'000'000));
-  const sim::SimGaitEvaluator endurance_test(model, endurance);
-  evolution::GaitStrategy es(strategy, evaluator, start, seed, threads, sim::joint_layout(*model));
 
   std::filesystem::create_directories(out_dir);
+  // where the candidates are tried: the simulator, or the robot (its trials)
+  std::unique_ptr<OnRobot> robot;
+  std::unique_ptr<evolution::GaitEvaluator> evaluator_owned, endurance_owned;
+  if (on_robot) {
+    robot = std::make_unique<OnRobot>(args, model_path, evaluation.ticks, out_dir);
+    evaluator_owned = std::make_unique<daemon::RobotGaitEvaluator>(robot->trials(), evaluation.ticks,
+                                                                   robot->observer(evaluation.ticks, true));
+    endurance_owned = std::make_unique<daemon::RobotGaitEvaluator>(robot->trials(), endurance.ticks,
+                                                                   robot->observer(endurance.ticks, false));
+  } else {
+    evaluator_owned = std::make_unique<sim::SimGaitEvaluator>(model, evaluation);
+    endurance_owned = std::make_unique<sim::SimGaitEvaluator>(model, endurance);
+  }
+  const evolution::GaitEvaluator& evaluator = *evaluator_owned;
+  const evolution::GaitEvaluator& endurance_test = *endurance_owned;
+  evolution::GaitStrategy es(strategy, evaluator, start, seed, threads, sim::joint_layout(*model));
+
   std::ofstream stats(out_dir / "stats.csv");
   if (!stats) throw std::runtime_error((out_dir / "stats.csv").string() + ": cannot write");
   stats << "generation,best_fitness,generation_best_fitness,best_distance_m,mean_sigma,best_cycle_s,evaluations\n"
         << std::setprecision(17);
-  const nlohmann::json config = {{"method", "gait-es"}, {"strategy", to_json(strategy)}, {"ticks", evaluation.ticks},
+  const nlohmann::json config = {{"method", "gait-es"},
+                                 {"on", on_robot ? "robot" : "sim"},
+                                 {"strategy", to_json(strategy)},
+                                 {"ticks", evaluation.ticks},
                                  {"endurance_ticks", endurance.ticks},
-                                 {"start_gait", gait_path}, {"fitness", sim::to_string(evaluation.fitness.kind)}};
+                                 {"start_gait", gait_path},
+                                 {"fitness", on_robot ? "odometry" : sim::to_string(evaluation.fitness.kind)}};
 
   std::unique_ptr<RunRecorder> archive;
   if (!args.has("no-archive")) {
     archive = std::make_unique<RunRecorder>(RecordedRun{args.get_or("archive", storage::default_archive_path()),
                                                         !args.has("archive"), body_condition_of(*model), config.dump(),
-                                                        seed});
+                                                        seed, on_robot ? "robot-trials:sim" : ""});
   }
 
   const std::filesystem::path best_path = out_dir / "best.gait";
@@ -152,6 +177,7 @@ int cmd_evolve_gait(int argc, char** argv) {
   const evolution::Outcome start_outcome = evaluator.evaluate(start);
   const evolution::Outcome start_endurance = endurance.ticks > 0 ? endurance_test.evaluate(start) : start_outcome;
   if (!start_outcome.fell && !start_endurance.fell) keep({start, start_outcome, 0}, start_endurance, "the start table");
+  if (robot) robot->set_phase("evolution");
   es.on_new_best([&](const evolution::GaitChampion& c) {
     if (archive) archive->record_genome(record_of(c.table), c.outcome);
     if (c.outcome.fell || (kept && !(c.outcome.fitness > kept->champion.outcome.fitness))) return;
@@ -198,6 +224,10 @@ int cmd_evolve_gait(int argc, char** argv) {
       stop_reason = "generations";
       break;
     }
+    if (max_trials && es.evaluations() >= max_trials) {
+      stop_reason = "trials";
+      break;
+    }
     if (max_minutes > 0 && seconds_since(started) >= max_minutes * 60) {
       stop_reason = "minutes";
       break;
@@ -234,6 +264,7 @@ int cmd_evolve_gait(int argc, char** argv) {
   }
   const double elapsed = seconds_since(started);
   nlohmann::json summary = {{"stopped_by", stop_reason},
+                            {"on", on_robot ? "robot" : "sim"},
                             {"seed", seed},
                             {"threads", threads},
                             {"config", config},
@@ -248,12 +279,21 @@ int cmd_evolve_gait(int argc, char** argv) {
   }
   summary["start"] = {{"gait", gait_path}, {"outcome", evolution::to_json(start_outcome)},
                       {"endurance", evolution::to_json(start_endurance)}};
+  if (robot) {
+    summary["robot"] = robot->summary();
+    if (const auto truth = robot->truth_of(evolution::content_hash(start), start_outcome))
+      summary["start"]["truth_distance_m"] = *truth;
+  }
   if (kept) {
     const evolution::GaitChampion& best = kept->champion;
     summary["best"] = {{"gait", best_path.string()}, {"hash", evolution::content_hash(best.table)},
                        {"generation", best.generation}, {"cycle_s", evolution::cycle_ticks(best.table) / control_hz},
                        {"outcome", evolution::to_json(best.outcome)},
                        {"endurance", evolution::to_json(kept->endurance)}};
+    if (robot) {
+      if (const auto truth = robot->truth_of(evolution::content_hash(best.table), best.outcome))
+        summary["best"]["truth_distance_m"] = *truth;
+    }
     if (const auto ratio = distance_ratio()) summary["distance_ratio"] = *ratio;
   }
   // the best of all evaluations, when it is not best.gait (it fell in the endurance test)
@@ -264,7 +304,9 @@ int cmd_evolve_gait(int argc, char** argv) {
   write_json_file(out_dir / "summary.json", summary);
   if (!quiet) {
     std::cout << "stopped by " << stop_reason << " after " << generations_done()
-              << " generations (" << es.evaluations() << " evaluations) in " << fixed(elapsed, 0) << " s";
+              << " generations (" << es.evaluations() << " evaluations";
+    if (robot) std::cout << ", " << robot->trials().trials() << " trials on the robot";
+    std::cout << ") in " << fixed(elapsed, 0) << " s";
     if (kept) {
       const evolution::Outcome& o = kept->champion.outcome;
       const std::uint64_t generation = kept->champion.generation;
@@ -274,6 +316,12 @@ int cmd_evolve_gait(int argc, char** argv) {
       if (endurance.ticks > 0) std::cout << ", " << fixed(kept->endurance.distance_m, 3) << " m in " << seconds(endurance.ticks) << " without a fall";
       if (const auto ratio = distance_ratio()) {
         std::cout << " (" << fixed(*ratio, 2) << " times the start table's " << fixed(start_outcome.distance_m, 3) << " m)";
+      }
+      if (robot) {
+        std::cout << " by the robot's own odometry";
+        if (summary["best"].contains("truth_distance_m") && summary["start"].contains("truth_distance_m"))
+          std::cout << " (the SimHal's ground truth: " << fixed(summary["best"]["truth_distance_m"].get<double>(), 3)
+                    << " m against " << fixed(summary["start"]["truth_distance_m"].get<double>(), 3) << " m)";
       }
       std::cout << ", in " << best_path.string();
     } else {

@@ -42,6 +42,7 @@ RunRecorder::RunRecorder(const RecordedRun& run)
         return open_for_writing(run);
       }()) {
   const ScopeTimer timer(spent_);
+  evaluated_by_ = run.evaluated_by.empty() ? std::string(sim::sim_version()) : run.evaluated_by;
   body_condition_ = archive_.ensure_body_condition(run.body.model_hash, run.body.model_name, run.body.faults);
   run_id_ = archive_.start_run(
       {storage::RunKind::evolve, run.config_json, body_condition_, run.seed});
@@ -73,7 +74,7 @@ storage::GenomeRecord RunRecorder::record_of(
 
 void RunRecorder::queue(storage::GenomeRecord record, const evolution::Outcome& outcome) {
   record.origin_run = run_id_;
-  writer_->add_evaluation(std::move(record), body_condition_, sim::sim_version(), daemon::to_numbers(outcome));
+  writer_->add_evaluation(std::move(record), body_condition_, evaluated_by_, daemon::to_numbers(outcome));
 }
 
 void RunRecorder::record_best(const evolution::Champion& champion) {

@@ -36,6 +36,9 @@ struct RecordedRun {
   BodyConditionKey body;
   std::string config_json;          // the run's configuration (config.json)
   std::uint64_t seed = 0;
+  // Who made the run's evaluations (the archive's sim_version): "" is this simulator
+  // (sim::sim_version()); trials on the robot name the robot ("robot-trials:sim").
+  std::string evaluated_by;
 };
 
 class RunRecorder {
@@ -80,6 +83,7 @@ class RunRecorder {
   std::chrono::steady_clock::duration spent_{};  // first: the archive's opening counts
   storage::Archive archive_;
   std::int64_t body_condition_ = 0;
+  std::string evaluated_by_;
   std::int64_t run_id_ = 0;
   std::unique_ptr<storage::BatchWriter> writer_;
   bool ended_ = false;

@@ -8,6 +8,7 @@ add_library(regait_daemon
   detector.cpp
   odometry.cpp
   twin_walk.cpp
+  robot_trials.cpp
   tilt_profile.cpp
   child_process.cpp
   recovery_policy.cpp

@@ -230,15 +230,17 @@ DaemonConfig daemon_config_from_json(const json& d) {
   c.loop.realtime_priority = integer(d, "realtime_priority", "realtime_priority", c.loop.realtime_priority, 1, 99);
   if (d.contains("hal")) {
     const json& h = d["hal"];
-    only_keys(h, "hal", {"backend", "model", "reset_after_fall_s", "port", "baud", "dynamixel"});
+    only_keys(h, "hal", {"backend", "model", "sim_model", "reset_after_fall_s", "port", "baud", "dynamixel"});
     c.hal_backend = text(h, "backend", "hal.backend", c.hal_backend);
     if (c.hal_backend != "sim" && c.hal_backend != "dynamixel")
       fail("hal.backend", "expected \"sim\" or \"dynamixel\", got \"" + c.hal_backend + "\"");
     if (c.hal_backend != "dynamixel")
       for (const char* key : {"port", "baud", "dynamixel"})
         if (h.contains(key)) fail(std::string("hal.") + key, "only for hal.backend \"dynamixel\"");
+    if (c.hal_backend != "sim" && h.contains("sim_model")) fail("hal.sim_model", "only for hal.backend \"sim\"");
     dynamixel_from_json(h, c.dynamixel);
     c.model_path = text(h, "model", "hal.model", c.model_path);
+    c.sim_model_path = text(h, "sim_model", "hal.sim_model", c.sim_model_path);
     c.sim.reset_after_fall_s = number(h, "reset_after_fall_s", "hal.reset_after_fall_s", c.sim.reset_after_fall_s, 0, 3600);
   }
   c.archive_path = text(d, "archive", "archive", c.archive_path);
@@ -300,6 +302,7 @@ DaemonConfig load_daemon_config(const std::string& path) {
 json to_json(const DaemonConfig& c) {
   json hal = {{"backend", c.hal_backend}, {"model", c.model_path}, {"reset_after_fall_s", c.sim.reset_after_fall_s}};
   if (c.hal_backend == "dynamixel") hal["dynamixel"] = dynamixel_to_json(c.dynamixel);
+  if (!c.sim_model_path.empty()) hal["sim_model"] = c.sim_model_path;
   return {{"rate_hz", c.loop.rate_hz},
           {"time_scale", c.loop.time_scale},
           {"fallback", to_string(c.loop.fallback)},

@@ -26,6 +26,9 @@ struct DaemonConfig {
   LoopConfig loop;                 // rate_hz, time_scale, fallback, realtime, realtime_priority
   std::string hal_backend = "sim"; // hal.backend: "sim" or "dynamixel"
   std::string model_path;          // hal.model: "" = the default model
+  // hal.sim_model (sim only): the model the SimHal simulates when it is not hal.model, a
+  // stand-in for a real robot that differs from the model evolution uses ("" = hal.model)
+  std::string sim_model_path;
   hal::SimHalOptions sim;          // hal.reset_after_fall_s
   // hal.dynamixel.* (docs/hardware.md; hal.port and hal.baud are a short form of its port
   // and baud); torque_off_at_stop follows `fallback`.

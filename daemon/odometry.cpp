@@ -494,12 +494,18 @@ OdometryMark Odometry::mark() const noexcept {
   return m;
 }
 
+Travel travel_between(const OdometryMark& from, const OdometryMark& to) noexcept {
+  // the robot's forward at yaw psi in the world: (sin psi, -cos psi) (forward -y at yaw
+  // 0), its left (cos psi, sin psi)
+  const double dx = to.x_m - from.x_m, dy = to.y_m - from.y_m;
+  const double s = std::sin(from.yaw_rad), c = std::cos(from.yaw_rad);
+  return Travel{dx * s - dy * c, dx * c + dy * s, std::remainder(to.yaw_rad - from.yaw_rad, 2 * std::numbers::pi)};
+}
+
 std::optional<OdometryProgress> Odometry::progress_since(const OdometryMark& mark) const noexcept {
   const OdometryMark now = this->mark();
   if (now.generation != mark.generation) return std::nullopt;
-  // the robot's forward at yaw psi in the world: (sin psi, -cos psi) (forward -y at yaw 0)
-  const double forward = (now.x_m - mark.x_m) * std::sin(mark.yaw_rad) - (now.y_m - mark.y_m) * std::cos(mark.yaw_rad);
-  return OdometryProgress{now.time_s - mark.time_s, forward};
+  return OdometryProgress{now.time_s - mark.time_s, travel_between(mark, now).forward_m};
 }
 
 OdometryStatus Odometry::status() const noexcept {

@@ -108,6 +108,14 @@ struct OdometryMark {
   std::uint64_t generation = 0;  // reset() count: a mark from before a reset is void
 };
 
+// How far a robot went from one pose to another, in the frame of the first: `forward`
+// along the heading it had there, `left` across it, `turn` the change of heading
+// (rad, (-pi, pi]). The odometry's marks, or the simulator's ground truth, alike.
+struct Travel {
+  double forward_m = 0, left_m = 0, turn_rad = 0;
+};
+Travel travel_between(const OdometryMark& from, const OdometryMark& to) noexcept;
+
 class Odometry final : public FrameObserver {
  public:
   static constexpr int kMaxBodies = 32;

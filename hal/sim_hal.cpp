@@ -87,7 +87,11 @@ SimTruth SimHal::truth() const {
   }
   t.forward_m = forward_m_.load();
   t.falls = falls_.load();
+  t.stand_ups = stand_ups_.load();
   t.ticks = truth_ticks_.load();
+  t.x_m = x_m_.load();
+  t.y_m = y_m_.load();
+  t.yaw_rad = yaw_rad_.load();
   return t;
 }
 
@@ -139,6 +143,7 @@ void SimHal::stand_up() noexcept {
   state_->restart();
   torso_y_start_ = state_->body_position(model_->torso_body).y();
   fallen_ticks_ = 0;
+  stand_ups_.fetch_add(1, std::memory_order_relaxed);
 }
 
 Status SimHal::read(Frame& frame) noexcept {
@@ -192,8 +197,11 @@ Status SimHal::write(const Command& command) noexcept {
   if (state_->diverged()) return Status::error;
   ++ticks_;
   truth_ticks_.store(ticks_, std::memory_order_relaxed);
-  forward_m_.store(forward_before_m_ - (state_->body_position(model_->torso_body).y() - torso_y_start_),
-                   std::memory_order_relaxed);
+  const Eigen::Vector3d torso = state_->body_position(model_->torso_body);
+  forward_m_.store(forward_before_m_ - (torso.y() - torso_y_start_), std::memory_order_relaxed);
+  x_m_.store(torso.x(), std::memory_order_relaxed);
+  y_m_.store(torso.y(), std::memory_order_relaxed);
+  yaw_rad_.store(state_->torso_yaw(), std::memory_order_relaxed);
   const bool fallen = state_->torso_tilt() > kFallTiltRad ||
                       state_->head_position().z() < kFallHeightFraction * head_start_m_;
   if (fallen) {

@@ -47,8 +47,13 @@ struct SimHalOptions {
 struct SimTruth {
   models::FaultSet injected;   // faults injected and not cleared
   double forward_m = 0.0;      // m, torso's forward travel since activation (all stand-ups)
-  int falls = 0;               // falls since activation
+  int falls = 0;               // falls since the SimHal was made
+  int stand_ups = 0;           // times it was stood up again since then
   std::uint64_t ticks = 0;     // steps simulated since activation
+  // The torso where it is now, in the world (a stand-up puts it back at the start pose):
+  // x, y (m) and the yaw of its forward axis (rad, 0: forward along -y, the start's).
+  // Each number is current; together they may be a tick apart.
+  double x_m = 0.0, y_m = 0.0, yaw_rad = 0.0;
 };
 
 class SimHal final : public Backend, public FaultInjector {
@@ -108,6 +113,8 @@ class SimHal final : public Backend, public FaultInjector {
   bool faults_changed_ = false;             // guarded
   std::atomic<double> forward_m_{0.0};
   std::atomic<int> falls_{0};
+  std::atomic<int> stand_ups_{0};
+  std::atomic<double> x_m_{0.0}, y_m_{0.0}, yaw_rad_{0.0};
   std::atomic<std::uint64_t> truth_ticks_{0};
 };
 

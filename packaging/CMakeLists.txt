@@ -41,7 +41,7 @@ regait_install_copy(regait.service regait.service)
 regait_install_copy(regait.json regait.json)
 
 install(TARGETS regait RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
-install(FILES "${PROJECT_SOURCE_DIR}/models/elvina.json" DESTINATION "${CMAKE_INSTALL_DATADIR}/regait/models")
+install(FILES "${PROJECT_SOURCE_DIR}/models/elvina.json" "${PROJECT_SOURCE_DIR}/models/elvina-real.json" DESTINATION "${CMAKE_INSTALL_DATADIR}/regait/models")
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/models/gaits" "${PROJECT_SOURCE_DIR}/models/genomes"
         DESTINATION "${CMAKE_INSTALL_DATADIR}/regait")
 install(FILES "${PROJECT_SOURCE_DIR}/docs/daemon.md" DESTINATION "${CMAKE_INSTALL_DOCDIR}")

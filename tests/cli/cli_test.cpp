@@ -192,10 +192,80 @@ TEST(Cli, EvolveGaitWritesItsFilesArchivesTheTablesAndTheBestReplays) {
   EXPECT_EQ(read(dir / "one/stats.csv"), stats);
 }
 
+TEST(Cli, EvolveGaitOnTheRobotTriesEachCandidateOnTheSimHalAndMeasuresItByOdometry) {
+  const fs::path dir = scratch("evolve-gait-robot");
+  const std::string archive = (dir / "a.db").string();
+  const Result r = regait("evolve-gait --on robot --trials 8 --ticks 500 --endurance-ticks 750 --seed 3 --out " +
+                          (dir / "run").string() + " --archive " + archive);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("event=robot.trial"), std::string::npos) << "a line per trial";
+  const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
+  EXPECT_EQ(summary["on"], "robot");
+  EXPECT_EQ(summary["stopped_by"], "trials");
+  EXPECT_GE(summary["evaluations"].get<int>(), 8);
+  EXPECT_EQ(summary["config"]["strategy"]["batch_tournaments"], 1) << "one robot: one tournament at a time";
+  EXPECT_EQ(summary["config"]["fitness"], "odometry");
+  // every trial in trials.csv: the start table (4 s and 6 s), then the candidates
+  const std::string trials = read(dir / "run/trials.csv");
+  EXPECT_EQ(trials.rfind("trial,phase,walk_s,hash,distance_m,truth_distance_m,fell,", 0), 0u) << trials;
+  const int rows = static_cast<int>(std::count(trials.begin(), trials.end(), '\n')) - 1;
+  EXPECT_EQ(rows, summary["robot"]["trials"].get<int>());
+  EXPECT_GE(rows, 2 + summary["evaluations"].get<int>());
+  EXPECT_NE(trials.find("\n1,start,4,"), std::string::npos) << trials;
+  EXPECT_NE(trials.find("\n2,start,6,"), std::string::npos) << trials;
+  EXPECT_NE(trials.find(",evolution,4,"), std::string::npos) << trials;
+  // the robot's own estimate against the SimHal's ground truth
+  const double start_odometry = summary["start"]["outcome"]["distance_m"];
+  const double start_truth = summary["start"]["truth_distance_m"];
+  EXPECT_GT(start_truth, 0.1) << summary.dump();
+  EXPECT_NEAR(start_odometry, start_truth, 0.2 * start_truth);
+  ASSERT_TRUE(summary["robot"]["odometry"].contains("median_error")) << summary.dump();
+  EXPECT_LT(summary["robot"]["odometry"]["median_error"].get<double>(), 0.2);
+  EXPECT_NE(r.out.find("trials on the robot"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("ground truth"), std::string::npos) << r.out;
+  // archived as measured by the robot, apart from the simulator's evaluations
+  const Result robot_best = regait("archive best --kind gait --json --sim-version robot-trials:sim --archive " + archive);
+  ASSERT_EQ(robot_best.status, 0) << robot_best.err;
+  EXPECT_FALSE(nlohmann::json::parse(robot_best.out).empty()) << robot_best.out;
+  const Result sim_best = regait("archive best --kind gait --json --archive " + archive);
+  ASSERT_EQ(sim_best.status, 0) << sim_best.err;
+  EXPECT_TRUE(nlohmann::json::parse(sim_best.out).empty()) << sim_best.out;
+  // the robot is one: no threads; robot flags need the robot
+  EXPECT_EQ(regait("evolve-gait --on robot --threads 2 --trials 1 --no-archive").status, 2);
+  const Result sim_flag = regait("evolve-gait --trials 3 --no-archive");
+  EXPECT_EQ(sim_flag.status, 2);
+  EXPECT_NE(sim_flag.err.find("--trials is for --on robot"), std::string::npos) << sim_flag.err;
+}
+
+TEST(Cli, EvolveOnTheRobotContinuesFromTheShippedWalkerMeasuredByOdometry) {
+  // the paper's phase 2: a population of variants of the shipped walker, tried on a
+  // SimHal of the perturbed stand-in for the real robot
+  const fs::path dir = scratch("evolve-robot");
+  const std::string archive = (dir / "a.db").string();
+  const Result r = regait("evolve --on robot --trials 5 --population 8 --robot-model " REGAIT_SOURCE_DIR
+                          "/models/elvina-real.json --out " + (dir / "run").string() + " --archive " + archive);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
+  EXPECT_EQ(summary["on"], "robot");
+  EXPECT_EQ(summary["stopped_by"], "trials");
+  EXPECT_EQ(summary["robot"]["model"], "elvina-real");
+  // the seed (models/genomes/start.genome) walked first, and the robot measured it
+  const double start_odometry = summary["start"]["outcome"]["distance_m"];
+  const double start_truth = summary["start"]["truth_distance_m"];
+  EXPECT_GT(start_truth, 0.5) << summary.dump();
+  EXPECT_NEAR(start_odometry, start_truth, 0.2 * start_truth);
+  EXPECT_TRUE(fs::exists(dir / "run/best.genome"));
+  const std::string trials = read(dir / "run/trials.csv");
+  EXPECT_EQ(static_cast<int>(std::count(trials.begin(), trials.end(), '\n')) - 1, summary["robot"]["trials"].get<int>());
+  EXPECT_NE(trials.find("\n1,start,20,"), std::string::npos) << trials;
+  EXPECT_NE(r.out.find("trials on the robot"), std::string::npos) << r.out;
+  const Result robot_best = regait("archive best --json --sim-version robot-trials:sim --archive " + archive);
+  ASSERT_EQ(robot_best.status, 0) << robot_best.err;
+  EXPECT_FALSE(nlohmann::json::parse(robot_best.out).empty()) << robot_best.out;
+  EXPECT_EQ(regait("evolve --on robot --trials 3 --minutes 1 --no-archive").status, 2);
+}
+
 TEST(Cli, EvolveGaitRefusesWhatItCannotDoWithAClearMessage) {
-  const Result robot = regait("evolve-gait --on robot --generations 1 --no-archive");
-  EXPECT_EQ(robot.status, 2);
-  EXPECT_NE(robot.err.find("--on robot"), std::string::npos) << robot.err;
   const Result moon = regait("evolve-gait --on moon --no-archive");
   EXPECT_EQ(moon.status, 2);
   EXPECT_NE(moon.err.find("expected sim or robot"), std::string::npos) << moon.err;

@@ -26,3 +26,4 @@ add_dependencies(test_daemon_reload regait)
 regait_add_test(daemon/bus_daemon LIBS regait_daemon TIMEOUT 180)  # 25 s measured alone, 53 s for all three under load
 target_compile_definitions(test_daemon_bus_daemon PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_daemon_bus_daemon regait)
+regait_add_test(daemon/robot_trials LIBS regait_daemon TIMEOUT 180)

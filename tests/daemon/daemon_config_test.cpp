@@ -45,7 +45,7 @@ TEST(DaemonConfig, DefaultsAndValues) {
 TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
   const json every = json::parse(R"({
     "rate_hz": 100.0, "time_scale": 2.0, "fallback": "torque_off", "realtime": false, "realtime_priority": 30,
-    "hal": {"backend": "sim", "model": "m.json", "reset_after_fall_s": 3.0},
+    "hal": {"backend": "sim", "model": "m.json", "sim_model": "real.json", "reset_after_fall_s": 3.0},
     "archive": "a.db", "genome": "g.genome", "evaluation": "paper",
     "recovery": {"budget_minutes": 2.0, "margin": 0.1, "threads": 2, "population": 64, "seed": 9,
                  "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "repertoire": false, "repertoire_max_param_distance": 0.3, "seed_variants": 0.25, "repertoire_file": "r.json", "nice": 10},
@@ -136,6 +136,8 @@ TEST(DaemonConfig, DynamixelBackend) {
   EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "baud": 1000001}})"),
             "daemon config: hal.baud: expected one of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, got 1000001");
   EXPECT_EQ(refusal(R"({"hal": {"port": "/dev/ttyUSB0"}})"), "daemon config: hal.port: only for hal.backend \"dynamixel\"");
+  EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "sim_model": "real.json"}})"),
+            "daemon config: hal.sim_model: only for hal.backend \"sim\"");
   EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "port": "a", "dynamixel": {"port": "b"}}})"),
             "daemon config: hal.port: given twice: as hal.port and hal.dynamixel.port");
   EXPECT_EQ(refusal(R"({"hal": {"backend": "dynamixel", "dynamixel": {"ids": [1, 2, 3]}}})"),

@@ -1,0 +1,218 @@
+#include "daemon/robot_trials.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+#include "base/log.hpp"
+#include "sim/evaluation.hpp"
+
+namespace regait::daemon {
+
+namespace {
+
+using SteadyClock = std::chrono::steady_clock;
+
+std::int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyClock::now().time_since_epoch()).count();
+}
+
+std::string one_decimal(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.1f", value);
+  return buffer;
+}
+
+// The SimHal's ground truth as a mark of the odometry's kind (the same travel_between).
+OdometryMark truth_mark(const hal::SimHal& sim) {
+  const hal::SimTruth t = sim.truth();
+  OdometryMark m;
+  m.x_m = t.x_m;
+  m.y_m = t.y_m;
+  m.yaw_rad = t.yaw_rad;
+  return m;
+}
+
+constexpr double kHeatingWhileResting = 3.0;  // °C over the rest's start: the rest does not cool
+
+LoopConfig loop_config(const models::RobotModel& model) {
+  LoopConfig loop;
+  loop.rate_hz = model.world.control_hz;
+  return loop;
+}
+
+}  // namespace
+
+void validate(const TrialConfig& c) {
+  const auto fail = [](const std::string& what) { throw std::invalid_argument("trials: " + what); };
+  if (c.walk_ticks < 1) fail("walk_ticks must be at least 1");
+  if (c.settle_ticks < 1) fail("settle_ticks must be at least 1");
+  if (c.rest_above_c && c.rest_until_c && *c.rest_until_c > *c.rest_above_c)
+    fail("rest_until_c must not be above rest_above_c");
+  if (!(c.max_rest_s >= 0)) fail("max_rest_s must be at least 0");
+  if (!(c.stand_up_timeout_s > 0)) fail("stand_up_timeout_s must be positive");
+  if (!(c.fall_penalty_m >= 0)) fail("fall_penalty_m must be at least 0");
+  if (!(c.time_scale >= 0) || !std::isfinite(c.time_scale)) fail("time_scale must be 0 or positive");
+}
+
+RobotTrials::RobotTrials(hal::HardwareComponent& hardware, std::shared_ptr<const models::RobotModel> model,
+                         TrialConfig config, const hal::SimHal* truth)
+    : hardware_(hardware),
+      model_(std::move(model)),
+      config_(config),
+      truth_(truth),
+      rate_hz_(model_->world.control_hz),
+      tick_(loop_config(*model_), sim::start_pose(*model_)),
+      odometry_(model_) {
+  validate(config_);
+  // the rest thresholds, from the servos' shutdown temperature where not given
+  const double ambient = model_->world.ambient_c;
+  double shutdown = 0;
+  for (const models::Joint& j : model_->joints) {
+    shutdown = std::max(shutdown, j.servo.shutdown_c);
+    cooling_time_s_ = std::max(cooling_time_s_, j.servo.thermal_time_s);
+  }
+  rest_above_c_ = config_.rest_above_c.value_or(ambient + 0.40 * (shutdown - ambient));
+  rest_until_c_ = config_.rest_until_c.value_or(std::min(rest_above_c_, ambient + 0.25 * (shutdown - ambient)));
+  if (rest_until_c_ > rest_above_c_) throw std::invalid_argument("trials: rest_until_c must not be above rest_above_c");
+  if (hardware_.state() == hal::State::unconfigured) hardware_.configure();
+  if (hardware_.state() == hal::State::inactive) hardware_.activate();
+  if (hardware_.state() != hal::State::active)
+    throw std::runtime_error("trials: the HAL (" + hardware_.backend().name() + ") is not active: " +
+                             hardware_.last_error());
+}
+
+TickReport RobotTrials::tick() {
+  if (config_.time_scale > 0) {
+    const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / (rate_hz_ * config_.time_scale)));
+    const std::int64_t now = steady_ns();
+    if (next_tick_ns_ == 0 || now - next_tick_ns_ > 20 * period_ns) next_tick_ns_ = now;  // start, or far behind
+    if (next_tick_ns_ > now) std::this_thread::sleep_for(std::chrono::nanoseconds(next_tick_ns_ - now));
+    next_tick_ns_ += period_ns;
+  }
+  const TickReport report = tick_.run(hardware_, &odometry_);
+  if (report.hal_error)
+    throw std::runtime_error("trials: the HAL (" + hardware_.backend().name() + ") failed: " + hardware_.last_error());
+  // each servo's temperature readings smoothed over a second: single readings are noisy
+  // (the hottest of twelve more so), and a rest decided on them ends early, or never
+  const double share = ticks_ == 0 ? 1 : 1 / rate_hz_;
+  for (int j = 0; j < hal::kJointCount; ++j)
+    smoothed_c_[j] += share * (tick_.frame().joints[j].temperature_c - smoothed_c_[j]);
+  ++ticks_;
+  return report;
+}
+
+double RobotTrials::hottest() const noexcept { return *std::max_element(smoothed_c_.begin(), smoothed_c_.end()); }
+
+void RobotTrials::rest(TrialReport& report) {
+  tick();  // a fresh reading
+  const double start_c = hottest();
+  if (start_c <= rest_above_c_) return;
+  // the thermal model's expectation: the hottest relaxes towards ambient with the time constant
+  const double ambient = model_->world.ambient_c;
+  const double expected_s =
+      cooling_time_s_ * std::log(std::max(1.0, (start_c - ambient) / std::max(1e-9, rest_until_c_ - ambient)));
+  log::info("trials.rest", {{"hottest_c", one_decimal(start_c)}, {"until_c", one_decimal(rest_until_c_)},
+                            {"expected_s", one_decimal(expected_s)}});
+  const auto limit = static_cast<std::uint64_t>(config_.max_rest_s * rate_hz_);
+  std::uint64_t rested = 0;
+  while (hottest() > rest_until_c_) {
+    // a servo that heats while the robot stands (a strained pose, two legs pushing
+    // against each other) does not cool by standing: waiting would only cook it
+    if (hottest() > start_c + kHeatingWhileResting) {
+      throw std::runtime_error("trials: the servos heat while the robot stands (hottest " + one_decimal(hottest()) +
+                               " °C, from " + one_decimal(start_c) +
+                               " °C): let it cool with its torque off, then start again");
+    }
+    if (rested >= limit) {
+      throw std::runtime_error("trials: the servos did not cool to " + one_decimal(rest_until_c_) + " °C in " +
+                               one_decimal(config_.max_rest_s) + " s of rest (hottest " + one_decimal(hottest()) +
+                               " °C)");
+    }
+    tick();
+    ++rested;
+  }
+  report.rest_s = static_cast<double>(rested) / rate_hz_;
+  report.expected_rest_s = expected_s;
+  rest_s_ += report.rest_s;
+  log::info("trials.rested", {{"s", one_decimal(report.rest_s)}, {"hottest_c", one_decimal(hottest())}});
+}
+
+bool RobotTrials::wait_standing(bool fallen_before) {
+  bool fell = fallen_before;
+  const auto limit = static_cast<std::uint64_t>(config_.stand_up_timeout_s * rate_hz_);
+  std::uint64_t waited = 0;
+  int standing = 0;
+  while (standing < config_.settle_ticks) {
+    const TickReport report = tick();
+    fell = fell || report.fell;
+    const bool down = tick_.fallen() || !odometry_.status().tracking;
+    standing = down ? 0 : standing + 1;
+    if (down && ++waited > limit) {
+      throw std::runtime_error("trials: the robot has not stood up within " + one_decimal(config_.stand_up_timeout_s) +
+                               " s of the last trial (stand it up, and start again)");
+    }
+  }
+  return fell;
+}
+
+TrialReport RobotTrials::run(evolution::Controller& controller, int walk_ticks) {
+  if (walk_ticks <= 0) walk_ticks = config_.walk_ticks;
+  TrialReport report;
+  report.trial = ++trials_;
+  tick_.set_controller(nullptr);
+  rest(report);
+  wait_standing(false);
+
+  // 3. the walk, from the stand pose
+  const OdometryMark start = odometry_.mark();
+  const std::uint64_t stance_changes = odometry_.status().stance_changes;
+  const std::optional<OdometryMark> truth_start = truth_ ? std::optional(truth_mark(*truth_)) : std::nullopt;
+  report.hottest_start_c = hottest();
+  tick_.set_controller(&controller);
+  int walked = 0;
+  bool fell = false;
+  while (walked < walk_ticks && !fell) {
+    fell = tick().fell;
+    ++walked;
+  }
+  const Travel travel = travel_between(start, odometry_.mark());
+  if (truth_start) report.truth_forward_m = travel_between(*truth_start, truth_mark(*truth_)).forward_m;
+  report.hottest_end_c = hottest();
+  tick_.set_controller(nullptr);
+
+  evolution::Outcome& o = report.outcome;
+  o.distance_m = travel.forward_m;
+  o.lateral_m = std::abs(travel.left_m);
+  o.heading_deg = travel.turn_rad * 180 / std::numbers::pi;
+  o.survived_ticks = walked;
+  o.fell = fell;
+  o.steps = static_cast<int>(odometry_.status().stance_changes - stance_changes);
+  o.fitness = travel.forward_m - (fell ? config_.fall_penalty_m : 0);
+
+  // 4. standing again (a fallen robot stood up) before anything else is tried
+  report.stood_up = wait_standing(fell);
+  return report;
+}
+
+evolution::Outcome RobotGaitEvaluator::evaluate(const evolution::GaitTable& table) const {
+  evolution::GaitController controller(table);
+  const TrialReport report = trials_.run(controller, walk_ticks_);
+  if (on_trial_) on_trial_(evolution::content_hash(table), report);
+  return report.outcome;
+}
+
+evolution::Outcome RobotEvaluator::evaluate(const evolution::Genome& genome) const {
+  const DeployedController deployed(genome, controller_, layout_);
+  evolution::VrmController controller(deployed.program, deployed.settings, deployed.mirror);
+  const TrialReport report = trials_.run(controller, walk_ticks_);
+  if (on_trial_) on_trial_(deployed.hash, report);
+  return report.outcome;
+}
+
+}  // namespace regait::daemon
