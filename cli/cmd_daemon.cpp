@@ -155,9 +155,6 @@ int cmd_daemon(int argc, char** argv) {
   // ---- the HAL backend: the simulated twin, or Dynamixel servos on a serial bus ----
   // With the bus there is no SimHal: fault injection is refused (inject into the bus
   // emulator instead) and the ground truth (walked_m) is the emulator's.
-  std::unique_ptr<hal::Backend> backend;
-  hal::SimHal* sim = nullptr;
-  hal::dynamixel::DynamixelHal* bus = nullptr;
   if (config.hal_backend == "dynamixel") {
     if (inject) {
       std::cerr << "regait daemon: --inject needs the sim backend (with the bus emulator, write 'fault SPEC' to its "
@@ -168,20 +165,15 @@ int cmd_daemon(int argc, char** argv) {
       std::cerr << "regait daemon: hal.backend \"dynamixel\" runs in real time: time_scale must be 1\n";
       return 2;
     }
-    auto dynamixel = std::make_unique<hal::dynamixel::DynamixelHal>(model, config.dynamixel);
-    bus = dynamixel.get();
-    backend = std::move(dynamixel);
-  } else {
-    // hal.sim_model: the SimHal simulates another body than the daemon's model (a stand-in
-    // for the real robot); the faults it is given are checked against it
-    const auto sim_model = config.sim_model_path.empty() ? model : load_model_or_default(config.sim_model_path);
-    if (inject) models::validate_faults(*sim_model, *inject);
-    auto sim_backend = std::make_unique<hal::SimHal>(sim_model, config.sim);
-    sim = sim_backend.get();
-    backend = std::move(sim_backend);
   }
+  // hal.sim_model: the SimHal may simulate another body than the daemon's model (a stand-in
+  // for the real robot); the faults it is given are checked against it
+  daemon::RobotHal robot = daemon::make_robot_hal(config, model);
+  hal::SimHal* sim = robot.sim;
+  hal::dynamixel::DynamixelHal* bus = robot.bus;
+  if (sim && inject) models::validate_faults(sim->model(), *inject);
   // ---- end of the backend ----
-  hal::HardwareComponent hardware(std::move(backend));
+  hal::HardwareComponent hardware(std::move(robot.backend));
   daemon::Detector detector(model, config.detector);
   // the daemon's own estimate of the distance walked, from the frames alone (docs/daemon.md, "Odometry")
   std::optional<daemon::Odometry> odometry;

@@ -132,7 +132,7 @@ int cmd_evolve(int argc, char** argv) {
   if (!args.has("no-archive")) {
     archive = std::make_unique<RunRecorder>(RecordedRun{
         args.get_or("archive", storage::default_archive_path()), !args.has("archive"),
-        body_condition_of(*model), to_json(config).dump(), seed, on_robot ? "robot-trials:sim" : ""});
+        body_condition_of(*model), to_json(config).dump(), seed, robot ? robot->evaluated_by() : ""});
   }
   // --- end archive
 

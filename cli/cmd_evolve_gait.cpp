@@ -149,7 +149,7 @@ int cmd_evolve_gait(int argc, char** argv) {
   if (!args.has("no-archive")) {
     archive = std::make_unique<RunRecorder>(RecordedRun{args.get_or("archive", storage::default_archive_path()),
                                                         !args.has("archive"), body_condition_of(*model), config.dump(),
-                                                        seed, on_robot ? "robot-trials:sim" : ""});
+                                                        seed, robot ? robot->evaluated_by() : ""});
   }
 
   const std::filesystem::path best_path = out_dir / "best.gait";

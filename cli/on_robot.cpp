@@ -11,19 +11,34 @@ namespace regait::cli {
 
 namespace {
 
-constexpr const char* kRobotOnly[] = {"trials", "robot-model", "time-scale", "rest-above", "rest-until"};
+constexpr const char* kRobotOnly[] = {"trials", "robot-model", "robot-config", "time-scale", "rest-above",
+                                      "rest-until"};
 
-std::unique_ptr<hal::SimHal> sim_with_faults(std::shared_ptr<const models::RobotModel> model,
-                                             const models::FaultSet& faults) {
-  auto sim = std::make_unique<hal::SimHal>(std::move(model));
-  if (!faults.empty()) sim->inject(faults);  // the robot's true body, before it is switched on
-  return sim;
+// The robot's HAL: --robot-config's hal section (the daemon's configuration), else the
+// SimHal; --robot-model is the SimHal's body, --faults are injected into it.
+daemon::RobotHal robot_hal(const ArgParser& args, std::shared_ptr<const models::RobotModel> model) {
+  daemon::DaemonConfig config;
+  if (args.has("robot-config")) config = daemon::load_daemon_config(*args.get("robot-config"));
+  if (args.has("robot-model")) {
+    if (config.hal_backend != "sim") throw UsageError("--robot-model is the SimHal's body: not with hal.backend \"dynamixel\"");
+    config.sim_model_path = *args.get("robot-model");
+  }
+  const models::FaultSet faults = load_fault_spec(args.get_or("faults", ""));
+  if (config.hal_backend != "sim") {
+    if (!faults.empty())
+      throw UsageError("--faults with hal.backend \"dynamixel\": inject them into the robot (the bus emulator's control FIFO)");
+    if (args.get_double("time-scale", 1, 0, 1000) != 1)
+      throw UsageError("--time-scale: hal.backend \"dynamixel\" runs in real time (1)");
+  }
+  daemon::RobotHal robot = daemon::make_robot_hal(config, std::move(model));
+  if (robot.sim && !faults.empty()) robot.sim->inject(faults);  // the true body, before it is switched on
+  return robot;
 }
 
-daemon::TrialConfig trial_config(const ArgParser& args, int walk_ticks) {
+daemon::TrialConfig trial_config(const ArgParser& args, int walk_ticks, bool real_time) {
   daemon::TrialConfig trial;
   trial.walk_ticks = walk_ticks;
-  trial.time_scale = args.get_double("time-scale", 0, 0, 1000);
+  trial.time_scale = real_time ? 1 : args.get_double("time-scale", 0, 0, 1000);
   if (args.has("rest-above")) trial.rest_above_c = args.get_double("rest-above", 0, -50, 200);
   if (args.has("rest-until")) trial.rest_until_c = args.get_double("rest-until", 0, -50, 200);
   if (trial.rest_above_c && trial.rest_until_c && *trial.rest_until_c > *trial.rest_above_c)
@@ -39,6 +54,8 @@ void add_robot_options(ArgParser& args, const std::string& sim_help) {
       .option("trials", "N", "--on robot: stop after N trials of candidates")
       .option("robot-model", "FILE", "--on robot: the model the SimHal simulates, the robot's true body (default:\n"
                                      "      --model; models/elvina-real.json, a perturbed copy, stands in for the real robot)")
+      .option("robot-config", "FILE", "--on robot: the daemon's configuration file; its hal section is the robot\n"
+                                      "      (hal.backend \"dynamixel\": the servos on the bus, in real time; docs/hardware.md)")
       .option("time-scale", "S", "--on robot: robot seconds per wall second (default 0: as fast as it goes; 1: real time)")
       .option("rest-above", "C", "--on robot: servos hotter than C °C rest before the next trial (default: 40 % of\n"
                                  "      the way from ambient to the servos' shutdown temperature)")
@@ -67,10 +84,11 @@ std::uint64_t trials_limit(const ArgParser& args) {
 
 OnRobot::OnRobot(const ArgParser& args, const std::string& model_path, int walk_ticks,
                  const std::filesystem::path& out_dir)
-    : model_(load_model_or_default(args.get_or("robot-model", model_path))),
-      sim_(sim_with_faults(model_, load_fault_spec(args.get_or("faults", ""))).release()),
-      hardware_(std::unique_ptr<hal::Backend>(sim_)),
-      trials_(hardware_, model_, trial_config(args, walk_ticks), sim_),
+    : model_(load_model_or_default(model_path)),
+      robot_(robot_hal(args, model_)),
+      sim_(robot_.sim),
+      hardware_(std::move(robot_.backend)),
+      trials_(hardware_, model_, trial_config(args, walk_ticks, robot_.bus != nullptr), sim_),
       csv_(out_dir / "trials.csv"),
       control_hz_(model_->world.control_hz) {
   if (!csv_) throw std::runtime_error((out_dir / "trials.csv").string() + ": cannot write");
@@ -104,31 +122,37 @@ nlohmann::json OnRobot::summary() const {
     odometry["median_error"] = errors[errors.size() / 2];
     odometry["max_error"] = errors.back();
   }
-  return {{"hal", "sim"},
-          {"model", model_->name},
+  nlohmann::json robot = {{"hal", hardware_.backend().name()},
           {"time_scale", trials_.config().time_scale},
           {"trials", trials_.trials()},
           {"robot_s", trials_.robot_seconds()},
           {"rest_s", trials_.rest_seconds()},
           {"rest_above_c", trials_.rest_above_c()},
           {"rest_until_c", trials_.rest_until_c()},
-          {"falls", sim_->truth().falls},
           {"odometry", odometry}};
+  if (sim_) {
+    robot["model"] = sim_->model().name;  // the SimHal's body
+    robot["falls"] = sim_->truth().falls;
+  }
+  return robot;
 }
+
+std::string OnRobot::evaluated_by() const { return "robot-trials:" + hardware_.backend().name(); }
 
 void OnRobot::record(const std::string& hash, const daemon::TrialReport& r, int walk_ticks, bool evaluation) {
   const evolution::Outcome& o = r.outcome;
-  const double truth = r.truth_forward_m.value_or(0);
-  if (evaluation) evaluations_.emplace(hash, std::pair(o, truth));
-  if (!o.fell) walks_.emplace_back(o.distance_m, truth);
-  csv_ << r.trial << ',' << phase_ << ',' << walk_ticks / control_hz_ << ',' << hash << ',' << o.distance_m << ','
-       << truth << ',' << (o.fell ? 1 : 0) << ',' << o.survived_ticks / control_hz_ << ',' << o.steps << ','
+  const std::optional<double> truth = r.truth_forward_m;
+  if (evaluation && truth) evaluations_.emplace(hash, std::pair(o, *truth));
+  if (!o.fell && truth) walks_.emplace_back(o.distance_m, *truth);
+  csv_ << r.trial << ',' << phase_ << ',' << walk_ticks / control_hz_ << ',' << hash << ',' << o.distance_m << ',';
+  if (truth) csv_ << *truth;  // none without a SimHal
+  csv_ << ',' << (o.fell ? 1 : 0) << ',' << o.survived_ticks / control_hz_ << ',' << o.steps << ','
        << o.heading_deg << ',' << r.rest_s << ',' << r.hottest_start_c << ',' << r.hottest_end_c << ',' << o.fitness
        << '\n';
   csv_.flush();
   log::info("robot.trial", {{"trial", std::to_string(r.trial)}, {"phase", phase_},
                       {"walk_s", fixed(walk_ticks / control_hz_, 0)}, {"distance_m", fixed(o.distance_m, 3)},
-                      {"truth_m", fixed(truth, 3)}, {"fell", o.fell ? "yes" : "no"}, {"rest_s", fixed(r.rest_s, 0)},
+                      {"truth_m", truth ? fixed(*truth, 3) : "-"}, {"fell", o.fell ? "yes" : "no"}, {"rest_s", fixed(r.rest_s, 0)},
                       {"hottest_c", fixed(r.hottest_end_c, 1)}});
 }
 

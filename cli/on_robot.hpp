@@ -1,6 +1,7 @@
 // --on robot for regait evolve and regait evolve-gait (docs/gait-evolution.md, "On the
 // robot"): the options, the robot the trials run on (the SimHal of --robot-model with the
-// --faults injected: a true body the evolution does not see) and the record of every
+// --faults injected: a true body the evolution does not see; or the HAL of the daemon's
+// configuration, --robot-config, the Dynamixel bus among them) and the record of every
 // trial, DIR/trials.csv, with the robot's own odometry beside the SimHal's ground truth.
 #pragma once
 
@@ -16,6 +17,7 @@
 #include <vector>
 
 #include "cli/cli_args.hpp"
+#include "daemon/daemon_config.hpp"
 #include "daemon/robot_trials.hpp"
 #include "hal/sim_hal.hpp"
 
@@ -31,8 +33,9 @@ std::uint64_t trials_limit(const ArgParser& args);
 
 class OnRobot {
  public:
-  // The robot of --robot-model (default `model_path`) with --faults, walks of
-  // `walk_ticks`; DIR/trials.csv in `out_dir`.
+  // The robot (above), believed to be `model_path` (its odometry's kinematics), walks of
+  // `walk_ticks`; DIR/trials.csv in `out_dir`. Throws UsageError for options that do not
+  // fit its HAL.
   OnRobot(const ArgParser& args, const std::string& model_path, int walk_ticks, const std::filesystem::path& out_dir);
 
   daemon::RobotTrials& trials() noexcept { return trials_; }
@@ -46,12 +49,16 @@ class OnRobot {
   std::optional<double> truth_of(const std::string& hash, const evolution::Outcome& outcome) const;
   // summary.json's "robot": the HAL, the trials, rests, falls, and the odometry's error.
   nlohmann::json summary() const;
+  // The archive's name for who measured the evaluations: "robot-trials:sim", ...
+  std::string evaluated_by() const;
 
  private:
   void record(const std::string& hash, const daemon::TrialReport& r, int walk_ticks, bool evaluation);
 
-  std::shared_ptr<const models::RobotModel> model_;  // the robot's (--robot-model)
-  hal::SimHal* sim_;  // owned by hardware_
+  std::shared_ptr<const models::RobotModel> model_;  // what the robot is believed to be (--model)
+  daemon::RobotHal robot_;                           // its backend, moved into hardware_
+  hal::SimHal* sim_;                                 // null on the bus
+
   hal::HardwareComponent hardware_;
   daemon::RobotTrials trials_;
   std::ofstream csv_;

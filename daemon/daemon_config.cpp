@@ -299,6 +299,21 @@ DaemonConfig load_daemon_config(const std::string& path) {
   }
 }
 
+RobotHal make_robot_hal(const DaemonConfig& config, std::shared_ptr<const models::RobotModel> model) {
+  RobotHal robot;
+  if (config.hal_backend == "dynamixel") {
+    auto bus = std::make_unique<hal::dynamixel::DynamixelHal>(std::move(model), config.dynamixel);
+    robot.bus = bus.get();
+    robot.backend = std::move(bus);
+  } else {
+    if (!config.sim_model_path.empty()) model = models::load_model_file(config.sim_model_path);
+    auto sim = std::make_unique<hal::SimHal>(std::move(model), config.sim);
+    robot.sim = sim.get();
+    robot.backend = std::move(sim);
+  }
+  return robot;
+}
+
 json to_json(const DaemonConfig& c) {
   json hal = {{"backend", c.hal_backend}, {"model", c.model_path}, {"reset_after_fall_s", c.sim.reset_after_fall_s}};
   if (c.hal_backend == "dynamixel") hal["dynamixel"] = dynamixel_to_json(c.dynamixel);

@@ -43,6 +43,16 @@ struct DaemonConfig {
   double summary_interval_s = 10;  // s, wall time between summary lines
 };
 
+// The robot's HAL as the configuration names it: the SimHal (of hal.sim_model if given,
+// else `model`) or the Dynamixel bus; `sim` and `bus` point into `backend`, one of them
+// null. Loading hal.sim_model throws models::ModelError.
+struct RobotHal {
+  std::unique_ptr<hal::Backend> backend;
+  hal::SimHal* sim = nullptr;
+  hal::dynamixel::DynamixelHal* bus = nullptr;
+};
+RobotHal make_robot_hal(const DaemonConfig& config, std::shared_ptr<const models::RobotModel> model);
+
 // Parses a configuration document; throws DaemonConfigError naming the field.
 DaemonConfig daemon_config_from_json(const nlohmann::json& document);
 // The "api" section alone (also what a reload re-reads); throws DaemonConfigError.

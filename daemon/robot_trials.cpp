@@ -150,6 +150,11 @@ bool RobotTrials::wait_standing(bool fallen_before) {
   int standing = 0;
   while (standing < config_.settle_ticks) {
     const TickReport report = tick();
+    if (!tick_.frame().imu.present || tick_.frame().foot_count == 0) {
+      throw std::runtime_error("trials: the " + hardware_.backend().name() +
+                               " HAL reports no IMU or no foot switches: the robot cannot measure its own "
+                               "progress (the odometry needs both)");
+    }
     fell = fell || report.fell;
     const bool down = tick_.fallen() || !odometry_.status().tracking;
     standing = down ? 0 : standing + 1;

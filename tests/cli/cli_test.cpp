@@ -230,6 +230,12 @@ TEST(Cli, EvolveGaitOnTheRobotTriesEachCandidateOnTheSimHalAndMeasuresItByOdomet
   const Result sim_best = regait("archive best --kind gait --json --archive " + archive);
   ASSERT_EQ(sim_best.status, 0) << sim_best.err;
   EXPECT_TRUE(nlohmann::json::parse(sim_best.out).empty()) << sim_best.out;
+  // the robot of the daemon's configuration: its hal section, here a SimHal of another body
+  std::ofstream(dir / "daemon.json") << R"({"hal": {"sim_model": ")" REGAIT_SOURCE_DIR R"(/models/elvina-real.json"}})";
+  const Result configured = regait("evolve-gait --on robot --trials 1 --ticks 250 --endurance-ticks 250 --no-archive "
+                                   "--robot-config " + (dir / "daemon.json").string() + " --out " + (dir / "cfg").string());
+  ASSERT_EQ(configured.status, 0) << configured.err;
+  EXPECT_EQ(nlohmann::json::parse(read(dir / "cfg/summary.json"))["robot"]["model"], "elvina-real");
   // the robot is one: no threads; robot flags need the robot
   EXPECT_EQ(regait("evolve-gait --on robot --threads 2 --trials 1 --no-archive").status, 2);
   const Result sim_flag = regait("evolve-gait --trials 3 --no-archive");

@@ -160,6 +160,35 @@ TEST(BusDaemon, ALockedKneeInTheEmulatorIsDiagnosedThroughTheBus) {
   EXPECT_TRUE(eventually([&] { return daemon->log_has("event=diagnosis fault=knee_l:locked"); }, 30s)) << daemon->log();
 }
 
+// Trials on the robot through the Dynamixel backend (regait evolve-gait --on robot with
+// the daemon's configuration, hal.backend "dynamixel"): the bus carries the servos only,
+// so the robot cannot measure its own progress there yet; the command says so at once
+// instead of waiting for a robot that never stands, and refuses what the bus cannot do.
+TEST(BusDaemon, TrialsOnTheBusSayWhatTheRobotCannotMeasure) {
+  Bus bus("bus-trials");
+  const fs::path config = bus.dir / "config.json";
+  std::ofstream(config) << R"({"hal": {"backend": "dynamixel", "port": ")" << bus.link << R"(", "baud": 1000000}})";
+  ProcessGroup evolve({REGAIT_BINARY, "evolve-gait", "--on", "robot", "--robot-config", config.string(), "--trials",
+                       "2", "--no-archive", "--out", (bus.dir / "run").string()},
+                      bus.dir / "evolve.log");
+  const auto status = evolve.wait(60s);
+  ASSERT_TRUE(status.has_value()) << evolve.log();
+  EXPECT_NE(WEXITSTATUS(*status), 0) << evolve.log();
+  EXPECT_TRUE(evolve.log_has("event=dynamixel.configured")) << "it reached the servos: " << evolve.log();
+  EXPECT_TRUE(evolve.log_has("the dynamixel HAL reports no IMU or no foot switches")) << evolve.log();
+  for (const std::vector<std::string>& bad : std::vector<std::vector<std::string>>{
+           {"--faults", "knee_l:limp"}, {"--time-scale", "0"}, {"--robot-model", "models/elvina-real.json"}}) {
+    std::vector<std::string> argv = {REGAIT_BINARY, "evolve-gait", "--on", "robot", "--robot-config", config.string(),
+                                     "--trials", "1", "--no-archive", "--out", (bus.dir / "bad").string()};
+    argv.insert(argv.end(), bad.begin(), bad.end());
+    ProcessGroup refused(argv, bus.dir / "refused.log");
+    const auto code = refused.wait(20s);
+    ASSERT_TRUE(code.has_value()) << bad[0];
+    EXPECT_EQ(WEXITSTATUS(*code), 2) << bad[0] << ": " << refused.log();
+    EXPECT_TRUE(refused.log_has(bad[0])) << refused.log();
+  }
+}
+
 TEST(BusDaemon, RefusesToInjectAndToRunFasterThanRealTime) {
   const fs::path dir = daemon_test::scratch_dir("bus-refuse");
   const fs::path config = dir / "config.json";
