@@ -628,6 +628,38 @@ class LoadMeter final : public sim::TickObserver {
   double sum_ = 0;
   int saturated_ = 0, n_ = 0;
 };
+
+// The weak factors tenth / 10 of `weak`, tenth 1 .. `last` (10: `weak` gone, the servo at
+// full strength), each as the body it makes of `others`: `score` gives a body's gap to what
+// the robot showed (none: not a candidate), and the lowest gap below `bound` by more than
+// `margin` wins. A contradictory body (the joint is also something else) is not a
+// candidate. The winning tenth, if any.
+std::optional<int> sweep_weak_factor(const models::Fault& weak, const models::FaultSet& others, int last,
+                                     double bound, double margin,
+                                     const std::function<std::optional<double>(const models::FaultSet&)>& score) {
+  std::optional<int> best;
+  double best_gap = bound;
+  for (int tenth = 1; tenth <= last; ++tenth) {
+    models::Fault candidate = weak;
+    candidate.params = {tenth / 10.0};
+    try {
+      const models::FaultSet body = tenth == 10 ? others : others.with(models::FaultSet({candidate}));
+      const std::optional<double> gap = score(body);
+      if (gap && *gap < best_gap - margin) {
+        best_gap = *gap;
+        best = tenth;
+      }
+    } catch (const std::exception&) {
+      // a contradictory body: this factor is not a candidate
+    }
+  }
+  return best;
+}
+
+models::Fault with_factor(models::Fault weak, int tenth) {
+  weak.params = {tenth / 10.0};
+  return weak;
+}
 }  // namespace
 
 // The detector's torque factor of a weak servo comes from the share of ticks at its
@@ -641,27 +673,17 @@ class LoadMeter final : public sim::TickObserver {
 std::optional<models::Fault> Supervisor::calibrate_weak(const models::Fault& weak, const Evidence& observed) {
   const int joint = model_->joint_index(weak.target);
   if (!running_ || joint < 0) return weak;
-  std::optional<models::Fault> best = weak;
-  double best_gap = 1e300;
-  const models::FaultSet others = condition_.without(models::FaultSet({weak}));
-  for (int tenth = 1; tenth <= 10; ++tenth) {
-    models::Fault candidate = weak;
-    candidate.params = {tenth / 10.0};
-    try {
-      const models::FaultSet body = tenth == 10 ? others : others.with(models::FaultSet({candidate}));
-      LoadMeter meter(joint, static_cast<int>(2 * model_->world.control_hz));
-      evaluate(*running_, body, &meter);  // cached: the recovery evaluates it on the body chosen
-      if (meter.ticks() == 0) continue;  // fell at once
-      const double gap = std::abs(meter.mean() - observed.mean_abs_load) +
-                         std::abs(meter.saturated_fraction() - observed.saturated_fraction);
-      if (gap < best_gap) {
-        best_gap = gap;
-        best = tenth == 10 ? std::nullopt : std::optional(candidate);
-      }
-    } catch (const std::exception&) {
-      // a contradictory body (the joint is also something else): no calibration
-    }
-  }
+  const auto tenth = sweep_weak_factor(
+      weak, condition_.without(models::FaultSet({weak})), 10, 1e300, 0,
+      [&](const models::FaultSet& body) -> std::optional<double> {
+        LoadMeter meter(joint, static_cast<int>(2 * model_->world.control_hz));
+        evaluate(*running_, body, &meter);  // cached: the recovery evaluates it on the body chosen
+        if (meter.ticks() == 0) return std::nullopt;  // fell at once
+        return std::abs(meter.mean() - observed.mean_abs_load) +
+               std::abs(meter.saturated_fraction() - observed.saturated_fraction);
+      });
+  const std::optional<models::Fault> best =
+      !tenth ? std::optional(weak) : *tenth == 10 ? std::nullopt : std::optional(with_factor(weak, *tenth));
   if (best != weak)
     log::info(best ? "diagnosis.calibrated" : "diagnosis.dismissed",
               {{"fault", models::to_string(weak)}, {"calibrated", best ? models::to_string(*best) : "the gait's own strain"},
@@ -697,25 +719,13 @@ void Supervisor::recalibrate_weak_by_progress() {
   bool changed = false;
   for (models::Fault& weak : faults) {
     if (weak.kind != models::FaultKind::weak || weak.params.empty()) continue;
-    std::optional<double> best_factor;
-    double best_gap = std::abs(running_outcome_.distance_m - measured);
-    for (int tenth = 1; tenth <= 9; ++tenth) {
-      models::Fault candidate = weak;
-      candidate.params = {tenth / 10.0};
-      try {
-        const models::FaultSet body = condition_.without(models::FaultSet({weak})).with(models::FaultSet({candidate}));
-        const double gap = std::abs(evaluate(*running_, body).distance_m - measured);
-        if (gap < best_gap - 1e-9) {
-          best_gap = gap;
-          best_factor = tenth / 10.0;
-        }
-      } catch (const std::exception&) {
-        // a contradictory body: this factor is not a candidate
-      }
-    }
-    if (!best_factor || *best_factor == weak.params[0]) continue;
-    models::Fault recalibrated = weak;
-    recalibrated.params = {*best_factor};
+    const auto tenth = sweep_weak_factor(weak, condition_.without(models::FaultSet({weak})), 9,
+                                         std::abs(running_outcome_.distance_m - measured), 1e-9,
+                                         [&](const models::FaultSet& body) -> std::optional<double> {
+                                           return std::abs(evaluate(*running_, body).distance_m - measured);
+                                         });
+    if (!tenth || *tenth / 10.0 == weak.params[0]) continue;
+    const models::Fault recalibrated = with_factor(weak, *tenth);
     log::info("diagnosis.recalibrated",
               {{"fault", models::to_string(weak)}, {"recalibrated", models::to_string(recalibrated)},
                {"measured_m", fixed(measured)}, {"predicted_m", fixed(running_outcome_.distance_m)},
