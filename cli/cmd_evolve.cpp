@@ -7,6 +7,7 @@
 #include <optional>
 #include <sstream>
 #include <thread>
+#include <vector>
 
 #include "base/log.hpp"
 #include "cli/cli_args.hpp"
@@ -153,6 +154,7 @@ int cmd_evolve(int argc, char** argv) {
                              {"population", std::to_string(config.evolution.population_size)},
                              {"model", model_path}, {"out", out_dir.string()}});
   std::optional<CatchStopSignals> catch_signals(std::in_place);
+  if (robot) robot->trials().set_stop([] { return stop_signal() != 0; });  // within a tick: daemon::TrialsStopped
 
   const auto start = Clock::now();
   std::optional<std::pair<evolution::Genome, evolution::Outcome>> baseline;
@@ -186,7 +188,13 @@ int cmd_evolve(int argc, char** argv) {
       stop_reason = "trials";
       break;
     }
-    for (const evolution::StatsRow& row : run.step()) {
+    std::vector<evolution::StatsRow> rows;
+    try {
+      rows = run.step();
+    } catch (const daemon::TrialsStopped&) {
+      break;  // Ctrl-C during a trial on the robot: "interrupted", everything kept
+    }
+    for (const evolution::StatsRow& row : rows) {
       if (max_tournaments && row.tournament > max_tournaments) break;
       stats << row.tournament << ',' << row.best_fitness << ',' << row.tournament_best_fitness << ','
             << row.mean_length << ',' << row.best_distance_m << '\n';

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <thread>
+#include <vector>
 
 #include "base/log.hpp"
 #include "cli/cli_args.hpp"
@@ -171,6 +172,9 @@ int cmd_evolve_gait(int argc, char** argv) {
                                                              seconds(endurance.ticks) + " without a fall"
                                                        : std::string()));
   };
+  // Ctrl-C from here on stops cleanly; on the robot within a tick (daemon::TrialsStopped)
+  std::optional<CatchStopSignals> catch_signals(std::in_place);
+  if (robot) robot->trials().set_stop([] { return stop_signal() != 0; });
   // The start table, measured the same way: the baseline, and best.gait until beaten
   // (inside the run's time budget).
   const auto started = Clock::now();
@@ -195,7 +199,6 @@ int cmd_evolve_gait(int argc, char** argv) {
                                   {"population", std::to_string(strategy.population_size)},
                                   {"symmetric", es.symmetric() ? "yes" : "no"},
                                   {"gait", gait_path}, {"out", out_dir.string()}});
-  std::optional<CatchStopSignals> catch_signals(std::in_place);
   auto last_progress = started;
   std::string stop_reason = "interrupted";
   const bool quiet = args.has("quiet");
@@ -232,7 +235,13 @@ int cmd_evolve_gait(int argc, char** argv) {
       stop_reason = "minutes";
       break;
     }
-    for (const evolution::GaitStatsRow& row : es.step()) {
+    std::vector<evolution::GaitStatsRow> rows;
+    try {
+      rows = es.step();
+    } catch (const daemon::TrialsStopped&) {
+      break;  // Ctrl-C during a trial on the robot: "interrupted", everything kept
+    }
+    for (const evolution::GaitStatsRow& row : rows) {
       if (max_generations && row.generation > max_generations) break;
       stats << row.generation << ',' << row.best_fitness << ',' << row.generation_best_fitness << ','
             << row.best_distance_m << ',' << row.mean_sigma << ',' << row.best_cycle_ticks / control_hz << ','

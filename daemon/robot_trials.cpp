@@ -88,6 +88,11 @@ RobotTrials::RobotTrials(hal::HardwareComponent& hardware, std::shared_ptr<const
 }
 
 TickReport RobotTrials::tick() {
+  if (stop_ && stop_()) {
+    tick_.set_controller(nullptr);
+    tick_.run(hardware_, &odometry_);  // the stand pose commanded, the robot left standing
+    throw TrialsStopped("trials: stopped");
+  }
   if (config_.time_scale > 0) {
     const auto period_ns = static_cast<std::int64_t>(std::llround(1e9 / (rate_hz_ * config_.time_scale)));
     const std::int64_t now = steady_ns();
@@ -168,6 +173,7 @@ bool RobotTrials::wait_standing(bool fallen_before) {
 
 TrialReport RobotTrials::run(evolution::Controller& controller, int walk_ticks) {
   if (walk_ticks <= 0) walk_ticks = config_.walk_ticks;
+  if (stop_ && stop_()) throw TrialsStopped("trials: stopped");  // none begun once stopped
   TrialReport report;
   report.trial = ++trials_;
   tick_.set_controller(nullptr);

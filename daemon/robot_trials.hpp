@@ -28,6 +28,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <stdexcept>
 #include <string>
 
 #include "daemon/control_tick.hpp"
@@ -68,6 +69,13 @@ struct TrialReport {
   std::optional<double> truth_forward_m;  // m, the SimHal's ground truth of the same progress
 };
 
+// Thrown by a trial that the stop predicate (RobotTrials::set_stop) ended: the robot was
+// left commanded to its stand pose.
+class TrialsStopped : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 class RobotTrials {
  public:
   // `hardware` (configured and activated here if it is not active yet) must outlive the
@@ -81,6 +89,10 @@ class RobotTrials {
   // (0: the configuration's). Throws std::runtime_error if the HAL fails, a rest does not
   // cool the servos in max_rest_s, or a fallen robot is not stood up in time.
   TrialReport run(evolution::Controller& controller, int walk_ticks = 0);
+
+  // Asked before every tick: true ends the trial at once (TrialsStopped), Ctrl-C's way to
+  // stop a command between ticks rather than after minutes of walks and rests.
+  void set_stop(std::function<bool()> stop) { stop_ = std::move(stop); }
 
   const TrialConfig& config() const noexcept { return config_; }
   double rest_above_c() const noexcept { return rest_above_c_; }
@@ -110,6 +122,7 @@ class RobotTrials {
   std::uint64_t trials_ = 0;
   double rest_s_ = 0;
   std::int64_t next_tick_ns_ = 0;            // steady clock, when pacing
+  std::function<bool()> stop_;
   std::array<double, hal::kJointCount> smoothed_c_{};  // °C, each servo's readings over the last second
 };
 

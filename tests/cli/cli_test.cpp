@@ -2,12 +2,15 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <csignal>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "cli_test_util.hpp"
+#include "tests/common/deadline.hpp"
 
 namespace {
 
@@ -241,6 +244,36 @@ TEST(Cli, EvolveGaitOnTheRobotTriesEachCandidateOnTheSimHalAndMeasuresItByOdomet
   const Result sim_flag = regait("evolve-gait --trials 3 --no-archive");
   EXPECT_EQ(sim_flag.status, 2);
   EXPECT_NE(sim_flag.err.find("--trials is for --on robot"), std::string::npos) << sim_flag.err;
+}
+
+TEST(Cli, CtrlCDuringATrialOnTheRobotStopsItAtOnceAndKeepsEverything) {
+  using namespace std::chrono_literals;
+  // trials at real time: a walk takes its seconds; Ctrl-C must not wait for them
+  const fs::path dir = scratch("evolve-gait-robot-sigint");
+  test_support::ChildGuard child({{REGAIT_BINARY, "evolve-gait", "--on", "robot", "--time-scale", "1", "--ticks", "625",
+                                   "--endurance-ticks", "125", "--trials", "30", "--no-archive", "--out",
+                                   (dir / "run").string()},
+                                  {},
+                                  test_support::Output::null(),
+                                  test_support::Output::file(dir / "err.log")});
+  // the first walk of the evolution has begun when the start table's two are in trials.csv
+  ASSERT_TRUE(test_support::wait_until([&] { return read(dir / "err.log").find("phase=start walk_s=1 ") != std::string::npos; },
+                                       60s))
+      << read(dir / "err.log");
+  std::this_thread::sleep_for(2s);  // into the next trial: 1 s standing, a 5-s walk
+  const auto signalled = std::chrono::steady_clock::now();
+  child.signal(SIGINT);
+  const auto status = child.wait(30s);
+  ASSERT_TRUE(status) << "did not stop on SIGINT\n" << read(dir / "err.log");
+  EXPECT_EQ(test_support::exit_code(*status), 0) << read(dir / "err.log");
+  std::cout << "stopped " << std::chrono::duration<double>(std::chrono::steady_clock::now() - signalled).count()
+            << " s after SIGINT\n";
+  const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
+  EXPECT_EQ(summary["stopped_by"], "interrupted");
+  EXPECT_EQ(summary["robot"]["trials"].get<int>(), 3) << "the start table's two and the one interrupted";
+  const std::string trials = read(dir / "run/trials.csv");
+  EXPECT_EQ(std::count(trials.begin(), trials.end(), '\n'), 1 + 2) << "the interrupted walk did not go on: " << trials;
+  EXPECT_TRUE(fs::exists(dir / "run/stats.csv"));
 }
 
 TEST(Cli, EvolveOnTheRobotContinuesFromTheShippedWalkerMeasuredByOdometry) {
