@@ -67,7 +67,7 @@ int cmd_evolve_gait(int argc, char** argv) {
                             "      a uniform integer in [-U, U] (default 2; on the robot 0: its members differ in\n"
                             "      tempo, and mutation does the rest)")
       .option("mutation-rate", "P", "probability that each gene (a unit, a transition's ticks) is mutated (default 0.04)")
-      .option("sigma", "U", "initial mutation step size, servo units (default 1.5; self-adapted)")
+      .option("sigma", "U", "initial mutation step size, servo units (default 1.5, on the robot 3; self-adapted)")
       .option("generations", "N", "stop after N generations (a generation: one tournament of four)")
       .option("minutes", "M", "stop after M minutes (default without --generations: 10)")
       .option("seed", "N", "random seed (default 1); the same seed gives the same run")
@@ -95,7 +95,8 @@ int cmd_evolve_gait(int argc, char** argv) {
   // (docs/decisions.md, "Gait evolution on the robot")
   strategy.init_range_units = args.get_double("range", on_robot ? 0 : strategy.init_range_units, 0, 255);
   strategy.mutation_rate = args.get_double("mutation-rate", strategy.mutation_rate, 0, 1);
-  strategy.sigma_units = args.get_double("sigma", strategy.sigma_units, strategy.sigma_min, strategy.sigma_max);
+  strategy.sigma_units =
+      args.get_double("sigma", on_robot ? 3.0 : strategy.sigma_units, strategy.sigma_min, strategy.sigma_max);
   // one robot: each tournament's offspring can be drawn by the next
   if (on_robot) strategy.batch_tournaments = 1;
   evolution::validate(strategy);

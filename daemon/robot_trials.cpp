@@ -40,9 +40,10 @@ OdometryMark truth_mark(const hal::SimHal& sim) {
 
 constexpr double kHeatingWhileResting = 3.0;  // °C over the rest's start: the rest does not cool
 
-LoopConfig loop_config(const models::RobotModel& model) {
+LoopConfig loop_config(const models::RobotModel& model, FallbackPolicy fallback = FallbackPolicy::hold_stand) {
   LoopConfig loop;
   loop.rate_hz = model.world.control_hz;
+  loop.fallback = fallback;
   return loop;
 }
 
@@ -68,6 +69,7 @@ RobotTrials::RobotTrials(hal::HardwareComponent& hardware, std::shared_ptr<const
       truth_(truth),
       rate_hz_(model_->world.control_hz),
       tick_(loop_config(*model_), sim::start_pose(*model_)),
+      limp_tick_(loop_config(*model_, FallbackPolicy::torque_off), sim::start_pose(*model_)),
       odometry_(model_) {
   validate(config_);
   // the rest thresholds, from the servos' shutdown temperature where not given
@@ -87,7 +89,7 @@ RobotTrials::RobotTrials(hal::HardwareComponent& hardware, std::shared_ptr<const
                              hardware_.last_error());
 }
 
-TickReport RobotTrials::tick() {
+TickReport RobotTrials::tick(bool torque_off) {
   if (stop_ && stop_()) {
     tick_.set_controller(nullptr);
     tick_.run(hardware_, &odometry_);  // the stand pose commanded, the robot left standing
@@ -100,17 +102,20 @@ TickReport RobotTrials::tick() {
     if (next_tick_ns_ > now) std::this_thread::sleep_for(std::chrono::nanoseconds(next_tick_ns_ - now));
     next_tick_ns_ += period_ns;
   }
-  const TickReport report = tick_.run(hardware_, &odometry_);
+  last_ = torque_off ? &limp_tick_ : &tick_;
+  const TickReport report = last_->run(hardware_, &odometry_);
   if (report.hal_error)
     throw std::runtime_error("trials: the HAL (" + hardware_.backend().name() + ") failed: " + hardware_.last_error());
   // each servo's temperature readings smoothed over a second: single readings are noisy
   // (the hottest of twelve more so), and a rest decided on them ends early, or never
   const double share = ticks_ == 0 ? 1 : 1 / rate_hz_;
   for (int j = 0; j < hal::kJointCount; ++j)
-    smoothed_c_[j] += share * (tick_.frame().joints[j].temperature_c - smoothed_c_[j]);
+    smoothed_c_[j] += share * (last_->frame().joints[j].temperature_c - smoothed_c_[j]);
   ++ticks_;
   return report;
 }
+
+const hal::Frame& RobotTrials::frame() const noexcept { return last_->frame(); }
 
 double RobotTrials::hottest() const noexcept { return *std::max_element(smoothed_c_.begin(), smoothed_c_.end()); }
 
@@ -126,22 +131,34 @@ void RobotTrials::rest(TrialReport& report) {
                             {"expected_s", one_decimal(expected_s)}});
   const auto limit = static_cast<std::uint64_t>(config_.max_rest_s * rate_hz_);
   std::uint64_t rested = 0;
+  bool torque_off = false;
+  double heating_from_c = start_c;
   while (hottest() > rest_until_c_) {
-    // a servo that heats while the robot stands (a strained pose, two legs pushing
-    // against each other) does not cool by standing: waiting would only cook it
-    if (hottest() > start_c + kHeatingWhileResting) {
-      throw std::runtime_error("trials: the servos heat while the robot stands (hottest " + one_decimal(hottest()) +
-                               " °C, from " + one_decimal(start_c) +
-                               " °C): let it cool with its torque off, then start again");
+    // a servo that heats while the robot stands (a strained pose: a walk that ended with
+    // the feet where the stand pose does not put them, the legs pushing against each
+    // other through the floor) does not cool by standing: the rest goes on with the
+    // torque off (the robot may sink; it is stood up before the next walk)
+    if (hottest() > heating_from_c + kHeatingWhileResting) {
+      if (torque_off) {
+        // still heating (a simulated torque off holds the joints where they are, strain
+        // and all): standing longer would only cook them; the next walk, or the stand-up
+        // after its fall, changes the stance
+        log::warn("trials.rest_abandoned", {{"hottest_c", one_decimal(hottest())}, {"from_c", one_decimal(start_c)}});
+        break;
+      }
+      log::warn("trials.rest_torque_off", {{"hottest_c", one_decimal(hottest())}, {"from_c", one_decimal(start_c)}});
+      torque_off = true;
+      heating_from_c = hottest();
     }
     if (rested >= limit) {
       throw std::runtime_error("trials: the servos did not cool to " + one_decimal(rest_until_c_) + " °C in " +
                                one_decimal(config_.max_rest_s) + " s of rest (hottest " + one_decimal(hottest()) +
                                " °C)");
     }
-    tick();
+    tick(torque_off);
     ++rested;
   }
+  report.rest_torque_off = torque_off;
   report.rest_s = static_cast<double>(rested) / rate_hz_;
   report.expected_rest_s = expected_s;
   rest_s_ += report.rest_s;
@@ -155,7 +172,7 @@ bool RobotTrials::wait_standing(bool fallen_before) {
   int standing = 0;
   while (standing < config_.settle_ticks) {
     const TickReport report = tick();
-    if (!tick_.frame().imu.present || tick_.frame().foot_count == 0) {
+    if (!frame().imu.present || frame().foot_count == 0) {
       throw std::runtime_error("trials: the " + hardware_.backend().name() +
                                " HAL reports no IMU or no foot switches: the robot cannot measure its own "
                                "progress (the odometry needs both)");

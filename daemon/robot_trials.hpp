@@ -7,7 +7,9 @@
 //      smoothed over a second), the robot holds the stand pose until every servo is at
 //      or below rest_until_c (the paper's robot paused 15 minutes between generations
 //      for this: its servos drift with heat; the thermal model cools them with the
-//      servos' time constant, and says how long a rest should take);
+//      servos' time constant, and says how long a rest should take). Servos that heat
+//      while the robot stands (a strained stance) rest with the torque off instead, and
+//      if they heat even so, the rest is given up for the next walk (logged);
 //   2. stand: upright, a foot down and the odometry tracking for settle_ticks (a fallen
 //      robot is waited for: the SimHal stands it up, on hardware a person does);
 //   3. walk: the controller runs from the stand pose for the trial's ticks; a fall (the
@@ -63,6 +65,7 @@ struct TrialReport {
   evolution::Outcome outcome;         // the robot's own measurement (above)
   double rest_s = 0;                  // s of robot time rested before the walk
   double expected_rest_s = 0;         // s, what the thermal model expected of that rest
+  bool rest_torque_off = false;       // servos heated while it stood: it rested with the torque off
   double hottest_start_c = 0;         // °C, the hottest servo when the walk began (smoothed)
   double hottest_end_c = 0;           // °C, and when it ended
   bool stood_up = false;              // it fell and stood again afterwards
@@ -101,10 +104,10 @@ class RobotTrials {
   double robot_seconds() const noexcept { return static_cast<double>(ticks_) / rate_hz_; }  // ticked so far
   double rest_seconds() const noexcept { return rest_s_; }  // rested so far
   const Odometry& odometry() const noexcept { return odometry_; }
-  const hal::Frame& frame() const noexcept { return tick_.frame(); }
+  const hal::Frame& frame() const noexcept;  // the last read
 
  private:
-  TickReport tick();                         // one paced tick; throws if the HAL fails
+  TickReport tick(bool torque_off = false);  // one paced tick (the fallback limp); throws if the HAL fails
   void rest(TrialReport& report);            // phase 1
   bool wait_standing(bool fallen_before);    // phase 2 (and 4); true if it had to stand up
   double hottest() const noexcept;           // °C, the hottest servo (smoothed readings)
@@ -117,6 +120,8 @@ class RobotTrials {
   double rest_above_c_ = 0, rest_until_c_ = 0;
   double cooling_time_s_ = 0;                // the slowest servo's thermal time constant
   ControlTick tick_;
+  ControlTick limp_tick_;                    // its fallback is the torque off: a rest that a stand would not allow
+  ControlTick* last_ = &tick_;               // the one that ticked last
   Odometry odometry_;
   std::uint64_t ticks_ = 0;
   std::uint64_t trials_ = 0;

@@ -1,7 +1,8 @@
 // Trials on the robot (daemon/robot_trials.hpp) on a real SimHal: a walk measured by the
 // robot's own odometry against the simulator's ground truth; a fall ends the walk and the
 // robot is stood up before the next; hot servos make the next trial wait as long as the
-// thermal model says; the trials as a GaitEvaluator.
+// thermal model says, and servos that heat while the robot stands rest with the torque off
+// and then give the rest up.
 #include "daemon/robot_trials.hpp"
 
 #include <gtest/gtest.h>
@@ -113,6 +114,34 @@ TEST(RobotTrials, HotServosRestBeforeTheNextTrialAsLongAsTheThermalModelSays) {
   EXPECT_GT(second.rest_s, 0.5 * second.expected_rest_s);
   EXPECT_LT(second.rest_s, 2 * second.expected_rest_s);
   EXPECT_DOUBLE_EQ(bench.trials.rest_seconds(), second.rest_s);
+}
+
+TEST(RobotTrials, ServosThatHeatWhileTheRobotStandsRestWithTheTorqueOffAndTheTrialsGoOn) {
+  // the perturbed robot with servos whose position drifts with heat (0.05 units/°C; the
+  // paper's drifted): after the evolved gait's fall the two hip rolls push the standing
+  // robot's legs against each other, heat, drift further; standing does not cool them
+  auto drifting = std::make_shared<models::RobotModel>(*models::load_model_file(REGAIT_SOURCE_DIR "/models/elvina-real.json"));
+  for (models::Joint& j : drifting->joints) j.servo.drift_units_per_c = 0.05;
+  auto* sim = new hal::SimHal(drifting);
+  hal::HardwareComponent hardware{std::unique_ptr<hal::Backend>(sim)};
+  daemon::TrialConfig config = Bench::fast();
+  config.rest_above_c = 26;
+  config.rest_until_c = 25.5;
+  daemon::RobotTrials trials(hardware, drifting, config, sim);
+  evolution::GaitController evolved(evolution::load_gait_file(REGAIT_SOURCE_DIR "/models/gaits/elvina-evolved.gait"));
+  bool torque_off = false;
+  for (int t = 0; t < 6 && !torque_off; ++t) {
+    const daemon::TrialReport r = trials.run(evolved);
+    std::cout << "trial " << r.trial << ": rest " << r.rest_s << " s, torque off " << r.rest_torque_off
+              << ", hottest " << r.hottest_start_c << " C\n";
+    torque_off = r.rest_torque_off;
+    if (torque_off) {
+      EXPECT_LT(r.rest_s, 60) << "a rest that does not cool is given up, not waited out";
+    }
+  }
+  EXPECT_TRUE(torque_off) << "no rest found the servos heating while the robot stood";
+  evolution::GaitController gait(static_gait());
+  EXPECT_NO_THROW(trials.run(gait)) << "the trials go on";
 }
 
 }  // namespace
