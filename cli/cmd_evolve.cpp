@@ -154,14 +154,18 @@ int cmd_evolve(int argc, char** argv) {
                              {"population", std::to_string(config.evolution.population_size)},
                              {"model", model_path}, {"out", out_dir.string()}});
   std::optional<CatchStopSignals> catch_signals(std::in_place);
-  if (robot) robot->trials().set_stop([] { return stop_signal() != 0; });  // within a tick: daemon::TrialsStopped
-
   const auto start = Clock::now();
+  // on the robot, Ctrl-C ends a trial within a tick (daemon::TrialsStopped), and so does
+  // the end of --minutes once the baseline has walked
+  bool evolving = false;
+  const auto out_of_time = [&] { return evolving && max_minutes > 0 && seconds_since(start) >= max_minutes * 60; };
+  if (robot) robot->trials().set_stop([&] { return stop_signal() != 0 || out_of_time(); });
   std::optional<std::pair<evolution::Genome, evolution::Outcome>> baseline;
   if (first_seed) {
     baseline.emplace(*first_seed, evaluator.evaluate(*first_seed));
     robot->set_phase("evolution");
   }
+  evolving = true;
   auto last_progress = start;
   std::string stop_reason = "interrupted";
   auto progress = [&] {
@@ -192,7 +196,8 @@ int cmd_evolve(int argc, char** argv) {
     try {
       rows = run.step();
     } catch (const daemon::TrialsStopped&) {
-      break;  // Ctrl-C during a trial on the robot: "interrupted", everything kept
+      if (out_of_time()) stop_reason = "minutes";
+      break;  // Ctrl-C (or the budget's end) during a trial on the robot: everything kept
     }
     for (const evolution::StatsRow& row : rows) {
       if (max_tournaments && row.tournament > max_tournaments) break;

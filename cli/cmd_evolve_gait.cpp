@@ -173,16 +173,20 @@ int cmd_evolve_gait(int argc, char** argv) {
                                                              seconds(endurance.ticks) + " without a fall"
                                                        : std::string()));
   };
-  // Ctrl-C from here on stops cleanly; on the robot within a tick (daemon::TrialsStopped)
-  std::optional<CatchStopSignals> catch_signals(std::in_place);
-  if (robot) robot->trials().set_stop([] { return stop_signal() != 0; });
   // The start table, measured the same way: the baseline, and best.gait until beaten
   // (inside the run's time budget).
   const auto started = Clock::now();
+  // Ctrl-C from here on stops cleanly; on the robot within a tick (daemon::TrialsStopped),
+  // and so does the end of --minutes once the baseline has walked
+  std::optional<CatchStopSignals> catch_signals(std::in_place);
+  bool evolving = false;
+  const auto out_of_time = [&] { return evolving && max_minutes > 0 && seconds_since(started) >= max_minutes * 60; };
+  if (robot) robot->trials().set_stop([&] { return stop_signal() != 0 || out_of_time(); });
   const evolution::Outcome start_outcome = evaluator.evaluate(start);
   const evolution::Outcome start_endurance = endurance.ticks > 0 ? endurance_test.evaluate(start) : start_outcome;
   if (!start_outcome.fell && !start_endurance.fell) keep({start, start_outcome, 0}, start_endurance, "the start table");
   if (robot) robot->set_phase("evolution");
+  evolving = true;
   es.on_new_best([&](const evolution::GaitChampion& c) {
     if (archive) archive->record_genome(record_of(c.table), c.outcome);
     if (c.outcome.fell || (kept && !(c.outcome.fitness > kept->champion.outcome.fitness))) return;
@@ -240,7 +244,8 @@ int cmd_evolve_gait(int argc, char** argv) {
     try {
       rows = es.step();
     } catch (const daemon::TrialsStopped&) {
-      break;  // Ctrl-C during a trial on the robot: "interrupted", everything kept
+      if (out_of_time()) stop_reason = "minutes";
+      break;  // Ctrl-C (or the budget's end) during a trial on the robot: everything kept
     }
     for (const evolution::GaitStatsRow& row : rows) {
       if (max_generations && row.generation > max_generations) break;
