@@ -46,9 +46,9 @@ namespace regait::daemon {
 struct TrialConfig {
   int walk_ticks = 2500;          // control ticks of a walk (20 s at 125 Hz)
   int settle_ticks = 125;         // standing still before a walk
-  // Rest: the hottest servo's reading above rest_above_c before a walk makes the robot
-  // rest until it has read at most rest_until_c for a second. Unset: from the model's
-  // servos, ambient + 40 % (resp. 25 %) of the way to the shutdown temperature.
+  // Rest: the hottest servo (readings smoothed over a second) above rest_above_c before
+  // a walk makes the robot rest until every servo is at most rest_until_c. Unset: from the
+  // model's servos, ambient + 40 % (resp. 25 %) of the way to the shutdown temperature.
   std::optional<double> rest_above_c;
   std::optional<double> rest_until_c;
   double max_rest_s = 1800;       // s (robot time): a longer rest fails (a servo that does not cool)
