@@ -67,8 +67,8 @@ int cmd_evolve(int argc, char** argv) {
                            "      summary: {\"event\":\"best\",...} at each new best, {\"event\":\"finished\",...}\n"
                            "      at the end (the daemon's recovery reads them)")
       .flag("quiet", "no progress lines, no closing summary");
-  add_robot_options(args, "the simulator, in parallel; on the robot the population defaults to\n"
-                          "      30 variants of the seed genomes");
+  add_robot_options(args, "there the population defaults to 30: the seed genomes (default the\n"
+                          "      shipped walker) and variants of them");
   if (!args.parse(argc, argv)) return 0;
   if (args.has("tournaments") && args.has("minutes"))
     throw UsageError("give --tournaments or --minutes, not both");

@@ -82,7 +82,7 @@ int cmd_evolve_gait(int argc, char** argv) {
                                      storage::default_archive_path() + ")")
       .flag("no-archive", "do not record the run in an archive")
       .flag("quiet", "no progress lines, no closing summary");
-  add_robot_options(args, "the simulator, in parallel");
+  add_robot_options(args, "there --range defaults to 0 and --sigma to 3");
   if (!args.parse(argc, argv)) return 0;
   if (args.has("generations") && args.has("minutes")) throw UsageError("give --generations or --minutes, not both");
   if (args.has("archive") && args.has("no-archive")) throw UsageError("give --archive or --no-archive, not both");

@@ -48,9 +48,10 @@ daemon::TrialConfig trial_config(const ArgParser& args, int walk_ticks, bool rea
 
 }  // namespace
 
-void add_robot_options(ArgParser& args, const std::string& sim_help) {
-  args.option("on", "sim|robot", "where candidates are tried: sim (default: " + sim_help + "), or robot:\n"
-                                 "      trials one after another on the robot's HAL (the SimHal, docs/gait-evolution.md)")
+void add_robot_options(ArgParser& args, const std::string& robot_note) {
+  args.option("on", "sim|robot", "where candidates are tried: sim (default: the simulator, in parallel), or robot:\n"
+                                 "      trials one after another on the robot's HAL (the SimHal, docs/gait-evolution.md);\n"
+                                 "      " + robot_note)
       .option("trials", "N", "--on robot: stop after N trials of candidates")
       .option("robot-model", "FILE", "--on robot: the model the SimHal simulates, the robot's true body (default:\n"
                                      "      --model; models/elvina-real.json, a perturbed copy, stands in for the real robot)")

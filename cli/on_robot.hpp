@@ -23,8 +23,9 @@
 
 namespace regait::cli {
 
-// Adds --on sim|robot, --trials, --robot-model, --time-scale, --rest-above, --rest-until.
-void add_robot_options(ArgParser& args, const std::string& sim_help);
+// Adds --on sim|robot (its help ending with `robot_note`: what changes on the robot),
+// --trials, --robot-model, --robot-config, --time-scale, --rest-above, --rest-until.
+void add_robot_options(ArgParser& args, const std::string& robot_note);
 // --on, checked: true for robot. Throws UsageError for another value, for a robot option
 // without --on robot, and for --threads or a second stop criterion with --trials.
 bool robot_requested(const ArgParser& args, std::initializer_list<const char*> other_stops);
