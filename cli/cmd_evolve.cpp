@@ -175,8 +175,9 @@ int cmd_evolve(int argc, char** argv) {
               << fixed(run.evaluations() / std::max(elapsed, 1e-9), 1) << "  best_fitness "
               << (best ? fixed(best->outcome.fitness, 4) : "-") << "  best_distance "
               << (best ? fixed(best->outcome.distance_m, 3) : "-") << " m  mean_length "
-              << fixed(run.population().mean_length(), 1) << "  elapsed " << fixed(elapsed, 0)
-              << " s" << std::endl;
+              << fixed(run.population().mean_length(), 1);
+    if (robot) std::cerr << "  trials " << robot->trials().trials();
+    std::cerr << "  elapsed " << fixed(elapsed, 0) << " s" << std::endl;
   };
   while (true) {
     if (stop_signal()) break;

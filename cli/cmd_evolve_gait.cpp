@@ -224,6 +224,7 @@ int cmd_evolve_gait(int argc, char** argv) {
               << (best ? fixed(evolution::cycle_ticks(best->table) / control_hz, 2) : "-") << " s  best.gait "
               << (kept ? fixed(kept->champion.outcome.distance_m, 3) + " m" : "-");
     if (const auto ratio = distance_ratio()) std::cerr << " (" << fixed(*ratio, 2) << "x start)";
+    if (robot) std::cerr << "  trials " << robot->trials().trials();
     std::cerr << "  elapsed " << fixed(seconds_since(started), 0) << " s" << std::endl;
   };
   while (true) {
