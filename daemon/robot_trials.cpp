@@ -82,11 +82,19 @@ RobotTrials::RobotTrials(hal::HardwareComponent& hardware, std::shared_ptr<const
   rest_above_c_ = config_.rest_above_c.value_or(ambient + 0.40 * (shutdown - ambient));
   rest_until_c_ = config_.rest_until_c.value_or(std::min(rest_above_c_, ambient + 0.25 * (shutdown - ambient)));
   if (rest_until_c_ > rest_above_c_) throw std::invalid_argument("trials: rest_until_c must not be above rest_above_c");
-  if (hardware_.state() == hal::State::unconfigured) hardware_.configure();
-  if (hardware_.state() == hal::State::inactive) hardware_.activate();
-  if (hardware_.state() != hal::State::active)
-    throw std::runtime_error("trials: the HAL (" + hardware_.backend().name() + ") is not active: " +
-                             hardware_.last_error());
+  // A bus whose servos are still powering up fails its first configuration: tried again
+  // for a few seconds, as the daemon's loop recovers its HAL.
+  const auto give_up = SteadyClock::now() + std::chrono::seconds(10);
+  while (hardware_.state() != hal::State::active) {
+    if (hardware_.state() == hal::State::unconfigured) hardware_.configure();
+    if (hardware_.state() == hal::State::inactive) hardware_.activate();
+    if (hardware_.state() == hal::State::active) break;
+    if (SteadyClock::now() >= give_up)
+      throw std::runtime_error("trials: the HAL (" + hardware_.backend().name() + ") is not active: " +
+                               hardware_.last_error());
+    std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    if (hardware_.state() == hal::State::error) hardware_.recover();
+  }
 }
 
 TickReport RobotTrials::tick(bool torque_off) {

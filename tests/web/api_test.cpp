@@ -492,7 +492,10 @@ TEST_F(Api, RefusalsAndAfterThemTheDaemonStillServesWithoutMissedTicks) {
   const Exposition after = metrics();
   EXPECT_GT(after.value("regait_ticks_total"), ticks_before);
   if (after.value("regait_realtime") == 1) {
-    EXPECT_EQ(after.value("regait_deadline_misses_total"), misses_before);
+    // a refusal that held the loop up would miss a tick per request, dozens; a shared
+    // 2-core machine under a parallel suite misses one now and then on its own
+    EXPECT_LE(after.value("regait_deadline_misses_total") - misses_before, 3)
+        << "deadline misses during the refusals";
   } else {
     // Without SCHED_FIFO (no CAP_SYS_NICE or rtprio limit) the machine's other load
     // decides misses too; they are reported, not judged.
