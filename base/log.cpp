@@ -8,6 +8,12 @@
 
 namespace regait::log {
 
+std::string fixed(double value, int digits) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", digits, value);
+  return text;
+}
+
 namespace {
 std::atomic<Level> g_level{Level::info};
 std::mutex g_write_mutex;

@@ -25,4 +25,7 @@ inline void info(std::string_view e, std::initializer_list<Field> f = {}) { writ
 inline void warn(std::string_view e, std::initializer_list<Field> f = {}) { write(Level::warn, e, f); }
 inline void error(std::string_view e, std::initializer_list<Field> f = {}) { write(Level::error, e, f); }
 
+// `value` with `digits` digits after the point ("%.*f"): a field's number, a progress line's.
+std::string fixed(double value, int digits);
+
 }  // namespace regait::log

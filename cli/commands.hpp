@@ -8,6 +8,7 @@
 #include <nlohmann/json_fwd.hpp>
 #include <string>
 
+#include "base/log.hpp"
 #include "models/fault_set.hpp"
 #include "models/robot_model.hpp"
 
@@ -38,7 +39,7 @@ void write_json_file(const std::filesystem::path& path, const nlohmann::json& va
 double seconds_since(std::chrono::steady_clock::time_point start);
 
 // `value` with `digits` digits after the point, for progress lines and summaries.
-std::string fixed(double value, int digits);
+using log::fixed;
 
 // --faults SPEC: an existing file (JSON, or holding a canonical string), else the
 // canonical string itself (docs/faults.md). Throws models::FaultError.

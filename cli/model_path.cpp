@@ -1,4 +1,3 @@
-#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 
@@ -30,12 +29,6 @@ std::string default_gait_path() { return shipped_file("models/gaits/elvina-stati
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-std::string fixed(double value, int digits) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*f", digits, value);
-  return text;
 }
 
 std::shared_ptr<const models::RobotModel> load_model_or_default(const std::string& path) {

@@ -87,9 +87,8 @@ OnRobot::OnRobot(const ArgParser& args, const std::string& model_path, int walk_
                  const std::filesystem::path& out_dir)
     : model_(load_model_or_default(model_path)),
       robot_(robot_hal(args, model_)),
-      sim_(robot_.sim),
       hardware_(std::move(robot_.backend)),
-      trials_(hardware_, model_, trial_config(args, walk_ticks, robot_.bus != nullptr), sim_),
+      trials_(hardware_, model_, trial_config(args, walk_ticks, robot_.bus != nullptr), robot_.sim),
       csv_(out_dir / "trials.csv"),
       control_hz_(model_->world.control_hz) {
   if (!csv_) throw std::runtime_error((out_dir / "trials.csv").string() + ": cannot write");
@@ -131,9 +130,9 @@ nlohmann::json OnRobot::summary() const {
           {"rest_above_c", trials_.rest_above_c()},
           {"rest_until_c", trials_.rest_until_c()},
           {"odometry", odometry}};
-  if (sim_) {
-    robot["model"] = sim_->model().name;  // the SimHal's body
-    robot["falls"] = sim_->truth().falls;
+  if (robot_.sim) {
+    robot["model"] = robot_.sim->model().name;  // the SimHal's body
+    robot["falls"] = robot_.sim->truth().falls;
   }
   return robot;
 }

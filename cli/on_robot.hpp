@@ -57,8 +57,7 @@ class OnRobot {
   void record(const std::string& hash, const daemon::TrialReport& r, int walk_ticks, bool evaluation);
 
   std::shared_ptr<const models::RobotModel> model_;  // what the robot is believed to be (--model)
-  daemon::RobotHal robot_;                           // its backend, moved into hardware_
-  hal::SimHal* sim_;                                 // null on the bus
+  daemon::RobotHal robot_;                           // its backend moved into hardware_; robot_.sim null on the bus
 
   hal::HardwareComponent hardware_;
   daemon::RobotTrials trials_;

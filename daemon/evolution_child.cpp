@@ -4,7 +4,6 @@
 #include <sys/wait.h>
 
 #include <algorithm>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -18,11 +17,7 @@ namespace {
 
 using json = nlohmann::json;
 
-std::string fixed(double v, int digits) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, "%.*f", digits, v);
-  return buffer;
-}
+using log::fixed;
 
 // A child that cannot be started is tried again after this.
 constexpr auto kStartRetry = std::chrono::seconds(5);

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -20,12 +19,6 @@ using SteadyClock = std::chrono::steady_clock;
 
 std::int64_t steady_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(SteadyClock::now().time_since_epoch()).count();
-}
-
-std::string one_decimal(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.1f", value);
-  return buffer;
 }
 
 // The SimHal's ground truth as a mark of the odometry's kind (the same travel_between).
@@ -135,8 +128,8 @@ void RobotTrials::rest(TrialReport& report) {
   const double ambient = model_->world.ambient_c;
   const double expected_s =
       cooling_time_s_ * std::log(std::max(1.0, (start_c - ambient) / std::max(1e-9, rest_until_c_ - ambient)));
-  log::info("trials.rest", {{"hottest_c", one_decimal(start_c)}, {"until_c", one_decimal(rest_until_c_)},
-                            {"expected_s", one_decimal(expected_s)}});
+  log::info("trials.rest", {{"hottest_c", log::fixed(start_c, 1)}, {"until_c", log::fixed(rest_until_c_, 1)},
+                            {"expected_s", log::fixed(expected_s, 1)}});
   const auto limit = static_cast<std::uint64_t>(config_.max_rest_s * rate_hz_);
   std::uint64_t rested = 0;
   bool torque_off = false;
@@ -151,16 +144,16 @@ void RobotTrials::rest(TrialReport& report) {
         // still heating (a simulated torque off holds the joints where they are, strain
         // and all): standing longer would only cook them; the next walk, or the stand-up
         // after its fall, changes the stance
-        log::warn("trials.rest_abandoned", {{"hottest_c", one_decimal(hottest())}, {"from_c", one_decimal(start_c)}});
+        log::warn("trials.rest_abandoned", {{"hottest_c", log::fixed(hottest(), 1)}, {"from_c", log::fixed(start_c, 1)}});
         break;
       }
-      log::warn("trials.rest_torque_off", {{"hottest_c", one_decimal(hottest())}, {"from_c", one_decimal(start_c)}});
+      log::warn("trials.rest_torque_off", {{"hottest_c", log::fixed(hottest(), 1)}, {"from_c", log::fixed(start_c, 1)}});
       torque_off = true;
       heating_from_c = hottest();
     }
     if (rested >= limit) {
-      throw std::runtime_error("trials: the servos did not cool to " + one_decimal(rest_until_c_) + " °C in " +
-                               one_decimal(config_.max_rest_s) + " s of rest (hottest " + one_decimal(hottest()) +
+      throw std::runtime_error("trials: the servos did not cool to " + log::fixed(rest_until_c_, 1) + " °C in " +
+                               log::fixed(config_.max_rest_s, 1) + " s of rest (hottest " + log::fixed(hottest(), 1) +
                                " °C)");
     }
     tick(torque_off);
@@ -170,7 +163,7 @@ void RobotTrials::rest(TrialReport& report) {
   report.rest_s = static_cast<double>(rested) / rate_hz_;
   report.expected_rest_s = expected_s;
   rest_s_ += report.rest_s;
-  log::info("trials.rested", {{"s", one_decimal(report.rest_s)}, {"hottest_c", one_decimal(hottest())}});
+  log::info("trials.rested", {{"s", log::fixed(report.rest_s, 1)}, {"hottest_c", log::fixed(hottest(), 1)}});
 }
 
 bool RobotTrials::wait_standing(bool fallen_before) {
@@ -189,7 +182,7 @@ bool RobotTrials::wait_standing(bool fallen_before) {
     const bool down = tick_.fallen() || !odometry_.status().tracking;
     standing = down ? 0 : standing + 1;
     if (down && ++waited > limit) {
-      throw std::runtime_error("trials: the robot has not stood up within " + one_decimal(config_.stand_up_timeout_s) +
+      throw std::runtime_error("trials: the robot has not stood up within " + log::fixed(config_.stand_up_timeout_s, 1) +
                                " s of the last trial (stand it up, and start again)");
     }
   }

@@ -44,11 +44,8 @@ std::string short_hash(const std::string& h) { return h.substr(0, 12); }
 constexpr int kChildStopGraceMs = 8000;
 constexpr int kChildReplaceGraceMs = 2000;
 
-std::string fixed(double v, int digits = 3) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, "%.*f", digits, v);
-  return buffer;
-}
+// this file's fields: distances to the mm unless said
+std::string fixed(double v, int digits = 3) { return log::fixed(v, digits); }
 
 }  // namespace
 
@@ -629,6 +626,11 @@ class LoadMeter final : public sim::TickObserver {
   int saturated_ = 0, n_ = 0;
 };
 
+models::Fault with_factor(models::Fault weak, int tenth) {
+  weak.params = {tenth / 10.0};
+  return weak;
+}
+
 // The weak factors tenth / 10 of `weak`, tenth 1 .. `last` (10: `weak` gone, the servo at
 // full strength), each as the body it makes of `others`: `score` gives a body's gap to what
 // the robot showed (none: not a candidate), and the lowest gap below `bound` by more than
@@ -640,10 +642,8 @@ std::optional<int> sweep_weak_factor(const models::Fault& weak, const models::Fa
   std::optional<int> best;
   double best_gap = bound;
   for (int tenth = 1; tenth <= last; ++tenth) {
-    models::Fault candidate = weak;
-    candidate.params = {tenth / 10.0};
     try {
-      const models::FaultSet body = tenth == 10 ? others : others.with(models::FaultSet({candidate}));
+      const models::FaultSet body = tenth == 10 ? others : others.with(models::FaultSet({with_factor(weak, tenth)}));
       const std::optional<double> gap = score(body);
       if (gap && *gap < best_gap - margin) {
         best_gap = *gap;
@@ -656,10 +656,6 @@ std::optional<int> sweep_weak_factor(const models::Fault& weak, const models::Fa
   return best;
 }
 
-models::Fault with_factor(models::Fault weak, int tenth) {
-  weak.params = {tenth / 10.0};
-  return weak;
-}
 }  // namespace
 
 // The detector's torque factor of a weak servo comes from the share of ticks at its
