@@ -40,6 +40,16 @@ find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)  # headers only: Asio and Beast (web/)
 find_package(GTest REQUIRED)
+# Open MPI (or another MPI), optional: evolve --islands and the repertoire build over
+# ranks (cluster/, docs/cluster.md). Only its C API, compiled as C++.
+set(MPI_CXX_SKIP_MPICXX ON)
+find_package(MPI COMPONENTS CXX QUIET)
+if(MPI_CXX_FOUND)
+  message(STATUS "regait: MPI found (${MPIEXEC_EXECUTABLE}): evolve --islands and repertoire build over ranks are on")
+else()
+  message(STATUS "regait: MPI not found: evolve --islands and repertoire build over ranks are off "
+                 "(apt-get install libopenmpi-dev openmpi-bin, then configure again)")
+endif()
 
 # The simulator's identity: archived fitness is only comparable within one.
 set(REGAIT_SIM_VERSION "regait-${PROJECT_VERSION}/ode-${ODE_VERSION}")
@@ -50,6 +60,7 @@ add_subdirectory(evolution)
 add_subdirectory(sim)
 add_subdirectory(storage)
 add_subdirectory(hal)
+add_subdirectory(cluster)
 add_subdirectory(web)
 add_subdirectory(daemon)
 add_subdirectory(cli)

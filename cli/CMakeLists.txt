@@ -9,6 +9,7 @@ add_library(regait_cli
   cmd_evolve.cpp
   cmd_evolve_gait.cpp
   on_robot.cpp
+  evolve_islands.cpp
   stop_signal.cpp
   run_recorder.cpp
   cmd_archive.cpp
@@ -19,7 +20,7 @@ add_library(regait_cli
   cmd_bus_emulator.cpp
 )
 target_include_directories(regait_cli PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(regait_cli PUBLIC regait_dynamixel regait_daemon regait_sim regait_evolution regait_models regait_storage regait_base)
+target_link_libraries(regait_cli PUBLIC regait_cluster regait_dynamixel regait_daemon regait_sim regait_evolution regait_models regait_storage regait_base)
 target_compile_definitions(regait_cli PRIVATE
   REGAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   REGAIT_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/regait")

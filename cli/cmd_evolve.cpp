@@ -12,6 +12,7 @@
 #include "base/log.hpp"
 #include "cli/cli_args.hpp"
 #include "cli/commands.hpp"
+#include "cli/evolve_islands.hpp"
 #include "cli/on_robot.hpp"
 #include "cli/run_recorder.hpp"
 #include "cli/stop_signal.hpp"
@@ -52,6 +53,7 @@ int cmd_evolve(int argc, char** argv) {
       .option("seed", "N", "random seed (default 1); the same seed gives the same run")
       .option("tournaments", "N", "stop after N tournaments")
       .option("minutes", "M", "stop after M minutes")
+      .option("until-distance", "M", "stop once the best genome walks M m in its evaluation without falling")
       .option("threads", "N", "evaluation threads (default: all cores); results do not depend on it")
       .option("population", "N", "population size (overrides the configuration)")
       .option("model", "FILE", "robot model (default: models/elvina.json)")
@@ -66,7 +68,12 @@ int cmd_evolve(int argc, char** argv) {
       .flag("json-events", "for programs: one JSON line on stdout per event instead of the closing\n"
                            "      summary: {\"event\":\"best\",...} at each new best, {\"event\":\"finished\",...}\n"
                            "      at the end (the daemon's recovery reads them)")
-      .flag("quiet", "no progress lines, no closing summary");
+      .flag("quiet", "no progress lines, no closing summary")
+      .flag("islands", "the island model over the ranks of an MPI job (mpirun -np N regait evolve --islands):\n"
+                       "      one population per rank, --population and --tournaments in all; rank 0 writes\n"
+                       "      DIR and the archive, DIR/island-R/stats.csv per rank (docs/cluster.md)")
+      .option("migration-interval", "T", "with --islands: tournaments of each island between migrations (default 50)")
+      .option("migrants", "K", "with --islands: the best K of each island go to the next rank (default 4)");
   add_robot_options(args, "there the population defaults to 30: the seed genomes (default the\n"
                           "      shipped walker) and variants of them");
   if (!args.parse(argc, argv)) return 0;
@@ -75,7 +82,11 @@ int cmd_evolve(int argc, char** argv) {
   if (args.has("archive") && args.has("no-archive"))
     throw UsageError("give --archive or --no-archive, not both");
 
+  const bool islands = args.has("islands");
+  if (!islands && (args.has("migration-interval") || args.has("migrants")))
+    throw UsageError("--migration-interval and --migrants need --islands");
   const bool on_robot = robot_requested(args, {"tournaments", "minutes"});
+  if (islands && on_robot) throw UsageError("--islands evolves in simulation; give it without --on robot");
   const std::uint64_t max_trials = trials_limit(args);
   sim::RunConfig config = sim::load_run_config(args.get_or("config", "default"));
   if (on_robot) {
@@ -94,15 +105,46 @@ int cmd_evolve(int argc, char** argv) {
   const int threads = on_robot ? 1 : static_cast<int>(args.get_int("threads", hardware, 1, 256));
   const auto max_tournaments = static_cast<std::uint64_t>(args.get_int("tournaments", 0, 1, INT64_MAX));
   const double max_minutes = args.get_double("minutes", 0, 0, 1e7);
+  const double until_distance = args.get_double("until-distance", 0, 0, 1e6);
   const std::filesystem::path out_dir = args.get_or("out", "runs/seed-" + std::to_string(seed));
   const std::string model_path = args.get_or("model", default_model_path());
   const auto model = load_model_with_faults(model_path, args.get_or("faults", ""));
 
+  std::vector<evolution::Genome> seed_genomes;
+  for (std::string rest = args.get_or("seed-genomes", on_robot ? default_start_genome() : ""); !rest.empty();) {
+    const auto comma = rest.find(',');
+    seed_genomes.push_back(evolution::load_genome_file(rest.substr(0, comma)));
+    rest = comma == std::string::npos ? "" : rest.substr(comma + 1);
+  }
+  if (islands) {
+    IslandRun island_run{config, seed, 1, max_tournaments, max_minutes, until_distance, out_dir, model_path, model,
+                         std::move(seed_genomes), std::nullopt, args.has("json-events"), args.has("quiet")};
+    island_run.migration_interval =
+        static_cast<std::uint64_t>(args.get_int("migration-interval", 50, 1, INT64_MAX));
+    island_run.migrants = static_cast<std::size_t>(args.get_int("migrants", 4, 0, 1'000'000));
+    if (!args.has("no-archive")) {
+      island_run.archive = RecordedRun{args.get_or("archive", storage::default_archive_path()), !args.has("archive"),
+                                       body_condition_of(*model), to_json(config).dump(), seed, ""};
+    }
+    const CatchStopSignals catch_signals;
+    cluster::Session session([] { return stop_signal() != 0; });
+    // ranks on one machine share its cores
+    island_run.threads = static_cast<int>(
+        args.get_int("threads", std::max(1, hardware / std::max(1, session.local_size())), 1, 256));
+    try {
+      return evolve_islands(session, island_run);
+    } catch (const std::exception& e) {
+      // the other ranks would wait for this one in the next round: end the job
+      std::cerr << "regait evolve: rank " << session.rank() << " of " << session.size() << " on "
+                << session.host() << ": " << e.what() << "\n";
+      session.abort(2);
+    }
+  }
   std::filesystem::create_directories(out_dir);
   write_json_file(out_dir / "config.json", to_json(config));
   std::ofstream stats(out_dir / "stats.csv");
   if (!stats) throw std::runtime_error((out_dir / "stats.csv").string() + ": cannot write");
-  stats << "tournament,best_fitness,tournament_best_fitness,mean_length,best_distance_m\n";
+  stats << "tournament,best_fitness,tournament_best_fitness,mean_length,best_distance_m,evaluations\n";
   stats << std::setprecision(17);
 
   // where the candidates are tried: the simulator, or the robot (its trials)
@@ -117,12 +159,6 @@ int cmd_evolve(int argc, char** argv) {
     evaluator_owned = std::make_unique<sim::SimEvaluator>(model, config.evaluation);
   }
   const evolution::Evaluator& evaluator = *evaluator_owned;
-  std::vector<evolution::Genome> seed_genomes;
-  for (std::string rest = args.get_or("seed-genomes", on_robot ? default_start_genome() : ""); !rest.empty();) {
-    const auto comma = rest.find(',');
-    seed_genomes.push_back(evolution::load_genome_file(rest.substr(0, comma)));
-    rest = comma == std::string::npos ? "" : rest.substr(comma + 1);
-  }
   // on the robot, the walker it starts from walks first: the baseline
   const std::optional<evolution::Genome> first_seed =
       robot && !seed_genomes.empty() ? std::optional(seed_genomes.front()) : std::nullopt;
@@ -193,6 +229,10 @@ int cmd_evolve(int argc, char** argv) {
       stop_reason = "trials";
       break;
     }
+    if (until_distance > 0 && run.best() && walks(run.best()->outcome, until_distance)) {
+      stop_reason = "distance";
+      break;
+    }
     std::vector<evolution::StatsRow> rows;
     try {
       rows = run.step();
@@ -203,7 +243,7 @@ int cmd_evolve(int argc, char** argv) {
     for (const evolution::StatsRow& row : rows) {
       if (max_tournaments && row.tournament > max_tournaments) break;
       stats << row.tournament << ',' << row.best_fitness << ',' << row.tournament_best_fitness << ','
-            << row.mean_length << ',' << row.best_distance_m << '\n';
+            << row.mean_length << ',' << row.best_distance_m << ',' << row.evaluations << '\n';
       if (archive) archive->record_stats(row);
     }
     stats.flush();

@@ -27,6 +27,8 @@
 #include "cli/cli_args.hpp"
 #include "cli/commands.hpp"
 #include "cli/stop_signal.hpp"
+#include "cluster/session.hpp"
+#include "cluster/wire.hpp"
 #include "daemon/child_process.hpp"
 #include "daemon/recovery_policy.hpp"
 #include "daemon/repertoire_file.hpp"
@@ -332,7 +334,210 @@ bool evolve_takes_seed_variants(const std::string& exe) {
 
 std::string minutes_text(double seconds) { return fixed(seconds / 60.0, 1) + " min"; }
 
+// --- one condition, on any rank ---------------------------------------------------------
+
+// A condition to build, as rank 0 hands it to a rank (itself included).
+struct ConditionJob {
+  std::uint64_t k = 0;  // 1-based place in the build order: the directory DIR/<k>
+  std::string condition;
+  std::uint64_t seed = 0;
+  std::vector<std::string> seeds;  // genome texts: the reference, then the nearest conditions' best
+};
+
+struct ConditionResult {
+  bool ok = false;
+  std::string failure;                 // how `regait evolve` ended and its last lines
+  std::optional<std::string> best;     // DIR/<k>/best.genome
+  std::optional<std::string> partial;  // a half-built best of this condition it was seeded with
+};
+
+// The messages of a build over ranks (tags).
+enum : int { kAssign = 1, kResult = 2, kDone = 3 };
+
+void put_optional(cluster::Writer& out, const std::optional<std::string>& text) {
+  out.put(text.has_value());
+  if (text) out.put(*text);
+}
+
+std::optional<std::string> get_optional(cluster::Reader& in) {
+  if (!in.get<bool>()) return std::nullopt;
+  return in.get_string();
+}
+
+std::string encode(const ConditionJob& job) {
+  cluster::Writer out;
+  out.put(job.k).put(job.condition).put(job.seed).put(static_cast<std::uint64_t>(job.seeds.size()));
+  for (const auto& text : job.seeds) out.put(text);
+  return out.take();
+}
+
+ConditionJob decode_job(const std::string& bytes) {
+  cluster::Reader in(bytes);
+  ConditionJob job;
+  job.k = in.get<std::uint64_t>();
+  job.condition = in.get_string();
+  job.seed = in.get<std::uint64_t>();
+  job.seeds.resize(in.get<std::uint64_t>());
+  for (auto& text : job.seeds) text = in.get_string();
+  return job;
+}
+
+std::string encode(const ConditionResult& result) {
+  cluster::Writer out;
+  out.put(result.ok).put(result.failure);
+  put_optional(out, result.best);
+  put_optional(out, result.partial);
+  return out.take();
+}
+
+ConditionResult decode_result(const std::string& bytes) {
+  cluster::Reader in(bytes);
+  ConditionResult result;
+  result.ok = in.get<bool>();
+  result.failure = in.get_string();
+  result.best = get_optional(in);
+  result.partial = get_optional(in);
+  return result;
+}
+
+// What every condition's `regait evolve` has in common.
+struct ChildSetup {
+  std::string exe;
+  double minutes = 15;
+  int threads = 1;
+  std::optional<std::string> model;
+  std::optional<long long> population;
+  bool seed_variants = false;
+  std::optional<std::string> archive;  // none: --no-archive (a build over ranks: rank 0 archives)
+  fs::path out_dir;
+};
+
+std::optional<std::string> read_text(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) return std::nullopt;
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// `regait evolve --faults C ...` for one condition in DIR/<k>, as a child process that
+// poll() watches. Seeded with the job's genomes and, when DIR/<k> holds a best genome of
+// the same condition from a build that stopped, with that one too.
+class ConditionRun {
+ public:
+  ConditionRun(ConditionJob job, const ChildSetup& setup) : job_(std::move(job)) {
+    const fs::path dir = setup.out_dir / std::to_string(job_.k);
+    best_path_ = dir / "best.genome";
+    fs::create_directories(dir / "seeds");
+    const fs::path condition_file = dir / "condition.txt";
+    const auto previous = read_text(condition_file);
+    const bool same_condition = previous && trim(previous->substr(0, previous->find('\n'))) == job_.condition;
+    std::vector<std::string> files;
+    std::set<std::string> hashes;
+    const auto add_seed = [&](const evolution::Genome& genome) {
+      const std::string hash = evolution::content_hash(genome);
+      if (!hashes.insert(hash).second) return false;
+      const fs::path file = dir / "seeds" / (hash.substr(0, kShortHash) + ".genome");
+      evolution::save_genome_file(genome, file.string());
+      files.push_back(file.string());
+      return true;
+    };
+    for (const auto& text : job_.seeds) add_seed(evolution::parse_genome(text));
+    if (same_condition && fs::exists(best_path_)) {
+      try {
+        const evolution::Genome partial = evolution::load_genome_file(best_path_.string());
+        if (add_seed(partial)) partial_ = evolution::to_text(partial);
+      } catch (const std::exception& e) {
+        log::warn("repertoire.partial_unreadable", {{"file", best_path_.string()}, {"error", e.what()}});
+      }
+    } else {
+      std::error_code ignored;
+      fs::remove(best_path_, ignored);
+    }
+    std::ofstream(condition_file) << job_.condition << "\n";
+
+    std::string seed_list;
+    for (const auto& f : files) seed_list += (seed_list.empty() ? "" : ",") + f;
+    std::vector<std::string> args = {setup.exe, "evolve", "--faults", job_.condition, "--minutes",
+                                     fixed(setup.minutes, 6), "--seed", std::to_string(job_.seed), "--threads",
+                                     std::to_string(setup.threads), "--json-events", "--out", dir.string(),
+                                     "--seed-genomes", seed_list};
+    if (setup.archive) {
+      args.insert(args.end(), {"--archive", *setup.archive});
+    } else {
+      args.push_back("--no-archive");
+    }
+    if (setup.model) args.insert(args.end(), {"--model", *setup.model});
+    if (setup.population) args.insert(args.end(), {"--population", std::to_string(*setup.population)});
+    if (setup.seed_variants) args.insert(args.end(), {"--seed-variants", "0.5"});
+    log::info("repertoire.condition", {{"k", std::to_string(job_.k)}, {"condition", job_.condition},
+                                       {"seeds", std::to_string(files.size())},
+                                       {"nearest", std::to_string(job_.seeds.size() - 1)},
+                                       {"partial", partial_ ? "yes" : "no"}, {"seed", std::to_string(job_.seed)}});
+    child_ = std::make_unique<daemon::ChildProcess>(args, 0);
+  }
+
+  const ConditionJob& job() const noexcept { return job_; }
+
+  // Waits up to `ms` for the child; its result once it has ended.
+  std::optional<ConditionResult> poll(int ms) {
+    std::vector<std::string> out, err;
+    const std::optional<int> ended = child_->exited();
+    child_->poll(ended ? 0 : ms, out, err);
+    for (auto& line : err) {
+      log::debug("repertoire.child", {{"line", line}});
+      last_err_.push_back(std::move(line));
+      if (last_err_.size() > 5) last_err_.erase(last_err_.begin());
+    }
+    if (!ended) return std::nullopt;
+    ConditionResult result;
+    result.ok = WIFEXITED(*ended) && WEXITSTATUS(*ended) == 0;
+    if (!result.ok) {
+      result.failure = "regait evolve " + daemon::describe_wait_status(*ended);
+      for (const auto& line : last_err_) result.failure += "\n  " + line;
+    }
+    result.best = read_text(best_path_);
+    result.partial = partial_;
+    return result;
+  }
+
+  void stop() { child_->stop(10000); }
+
+ private:
+  ConditionJob job_;
+  fs::path best_path_;
+  std::optional<std::string> partial_;
+  std::unique_ptr<daemon::ChildProcess> child_;
+  std::vector<std::string> last_err_;
+};
+
+// A rank other than 0 of a build over ranks: builds what rank 0 hands it until told it
+// is done. Returns its exit status.
+int build_worker(cluster::Session& session, const ChildSetup& setup) {
+  while (true) {
+    const auto message = session.receive(std::chrono::milliseconds(200));
+    if (!message) continue;
+    if (message->tag == kDone) return 0;
+    ConditionRun run(decode_job(message->bytes), setup);
+    std::optional<ConditionResult> result;
+    while (!(result = run.poll(200))) {
+      if (stop_signal()) {
+        run.stop();
+        return 1;
+      }
+      if (const auto stop = session.receive(std::chrono::milliseconds(0)); stop && stop->tag == kDone) {
+        run.stop();
+        return 0;
+      }
+    }
+    session.send(0, kResult, encode(*result));
+  }
+}
+
 // --- build ----------------------------------------------------------------------------
+
+int build_at_root(const ArgParser& args, cluster::Session* session, ChildSetup setup, std::uint64_t base_seed,
+                  const std::string& archive_path);
 
 int repertoire_build(int argc, char** argv) {
   ArgParser args("repertoire build",
@@ -375,12 +580,51 @@ int repertoire_build(int argc, char** argv) {
   if (!args.parse(argc, argv)) return 0;
   if (args.has("only") && args.has("conditions")) throw UsageError("give --conditions or --only, not both");
   const double minutes = args.get_double("minutes-per-condition", 15.0, 1e-3, 1e6);
+  const CatchStopSignals catch_signals(/*second_ends_process=*/false);
+  // under mpirun or srun: one condition per rank at a time, rank 0 hands them out and
+  // archives (docs/cluster.md)
+  std::unique_ptr<cluster::Session> session;
+  if (cluster::launched_by_mpi()) session = std::make_unique<cluster::Session>([] { return stop_signal() != 0; });
+  const bool distributed = session && session->size() > 1;
   const int hardware = std::max(1u, std::thread::hardware_concurrency());
-  const int threads = static_cast<int>(args.get_int("threads", hardware, 1, 256));
+  const int threads = static_cast<int>(
+      args.get_int("threads", std::max(1, hardware / (session ? session->local_size() : 1)), 1, 256));
   const auto base_seed = static_cast<std::uint64_t>(args.get_int("seed", 1, 0, INT64_MAX / 2));
-  std::optional<long long> population;
-  if (args.has("population")) population = args.get_int("population", 0, 8, 1'000'000);
-  const fs::path out_dir = args.get_or("out", "runs/repertoire");
+  ChildSetup setup;
+  setup.minutes = minutes;
+  setup.threads = threads;
+  setup.model = args.get("model");
+  if (args.has("population")) setup.population = args.get_int("population", 0, 8, 1'000'000);
+  setup.out_dir = args.get_or("out", "runs/repertoire");
+  const std::string archive_path = args.get_or("archive", storage::default_archive_path());
+  if (!distributed) setup.archive = archive_path;
+  try {
+    if (distributed && session->rank() != 0) {
+      if (args.has("dry-run")) return 0;
+      setup.exe = self_exe();
+      setup.seed_variants = evolve_takes_seed_variants(setup.exe);
+      return build_worker(*session, setup);
+    }
+    return build_at_root(args, session.get(), setup, base_seed, archive_path);
+  } catch (const cluster::Interrupted&) {
+    std::cerr << "repertoire: stopped by " << (stop_signal() == SIGINT ? "SIGINT" : "SIGTERM")
+              << " (under mpirun: the job was stopped or another rank ended); the same command continues\n";
+    return 1;
+  } catch (const std::exception& e) {
+    if (!distributed) throw;
+    // the other ranks wait for this one: end the job
+    std::cerr << "regait repertoire build: rank " << session->rank() << " of " << session->size() << " on "
+              << session->host() << ": " << e.what() << "\n";
+    session->abort(2);
+  }
+}
+
+int build_at_root(const ArgParser& args, cluster::Session* session, ChildSetup setup, std::uint64_t base_seed,
+                  const std::string& archive_path) {
+  const bool distributed = session && session->size() > 1;
+  const double minutes = setup.minutes;
+  const int threads = setup.threads;
+  const fs::path out_dir = setup.out_dir;
   const std::string reference_path = args.get_or("reference", default_reference());
   const auto model = intact_model(args);
   const evolution::Genome reference = evolution::load_genome_file(reference_path);
@@ -405,7 +649,15 @@ int repertoire_build(int argc, char** argv) {
     conditions = default_conditions(model, reference, evaluation);
   }
 
-  const CatchStopSignals catch_signals(/*second_ends_process=*/false);
+  // the ranks still building, told to stop when rank 0 ends early
+  std::set<int> workers;
+  if (distributed) {
+    for (int r = 1; r < session->size(); ++r) workers.insert(r);
+  }
+  const auto release_workers = [&] {
+    for (int r : workers) session->send(r, kDone, "");
+    workers.clear();
+  };
   const auto stopped = [&](std::size_t done, std::size_t total) {
     std::cerr << "repertoire: stopped by " << (stop_signal() == SIGINT ? "SIGINT" : "SIGTERM") << " with " << done
               << " of " << total << " conditions done; the same command continues\n";
@@ -429,9 +681,11 @@ int repertoire_build(int argc, char** argv) {
   });
   log::info("repertoire.reference", {{"conditions", std::to_string(conditions.size())},
                                      {"reference", reference_hash.substr(0, kShortHash)},
+                                     {"ranks", std::to_string(session ? session->size() : 1)},
                                      {"seconds", fixed(std::chrono::duration<double>(Clock::now() - started).count(), 1)}});
 
   if (args.has("dry-run")) {
+    release_workers();
     std::cout << std::left << std::setw(5) << "k" << std::setw(34) << "condition" << std::right << std::setw(12)
               << "reference_m" << "  fell\n";
     for (std::size_t k = 0; k < order.size(); ++k) {
@@ -446,7 +700,7 @@ int repertoire_build(int argc, char** argv) {
 
   storage::Archive::Options options;
   options.create_directories = !args.has("archive");
-  storage::Archive archive(args.get_or("archive", storage::default_archive_path()), options);
+  storage::Archive archive(archive_path, options);
   {
     std::vector<storage::ConditionEvaluation> rows;
     for (std::size_t i = 0; i < conditions.size(); ++i) {
@@ -457,8 +711,8 @@ int repertoire_build(int argc, char** argv) {
     archive.write_condition_evaluations(std::span(&reference_record, 1), rows);
   }
 
-  const std::string exe = self_exe();
-  const bool seed_variants = evolve_takes_seed_variants(exe);
+  setup.exe = self_exe();
+  setup.seed_variants = evolve_takes_seed_variants(setup.exe);
   const auto markers = done_markers(archive, model_hash);
   std::set<std::string> done;
   for (const auto& c : conditions) {
@@ -472,33 +726,11 @@ int repertoire_build(int argc, char** argv) {
   int built = 0;
   fs::create_directories(out_dir);
 
-  for (std::size_t k = 0; k < order.size(); ++k) {
-    const std::size_t i = order[k];
-    const std::string& condition = conditions[i];
-    if (done.count(condition)) continue;
-    const auto condition_started = Clock::now();
-    const fs::path dir = out_dir / std::to_string(k + 1);
-    fs::create_directories(dir / "seeds");
-    const fs::path condition_file = dir / "condition.txt";
-    const bool same_condition = fs::exists(condition_file) && trim([&] {
-                                  std::ifstream in(condition_file);
-                                  std::string s;
-                                  std::getline(in, s);
-                                  return s;
-                                }()) == condition;
-
-    // Seeds: the reference, the best genomes of the nearest conditions built, the partial best.
-    std::vector<std::string> seed_files = {reference_path};
-    std::vector<evolution::Genome> seeds;
-    std::set<std::string> seed_hashes = {reference_hash};
-    const auto add_seed = [&](const evolution::Genome& genome) {
-      const std::string hash = evolution::content_hash(genome);
-      if (!seed_hashes.insert(hash).second) return;
-      const fs::path file = dir / "seeds" / (hash.substr(0, kShortHash) + ".genome");
-      evolution::save_genome_file(genome, file.string());
-      seed_files.push_back(file.string());
-      seeds.push_back(genome);
-    };
+  // A condition's job: seeded with the reference and the best genomes of the nearest
+  // conditions built so far.
+  const auto job_of = [&](std::size_t k) {
+    const std::string& condition = conditions[order[k]];
+    ConditionJob job{k + 1, condition, base_seed + k + 1, {evolution::to_text(reference)}};
     int nearest = 0;
     for (const auto& near : archive.nearest_body_conditions(model_hash, condition, 10000)) {
       if (nearest >= kNearestSeeds) break;
@@ -508,94 +740,48 @@ int repertoire_build(int argc, char** argv) {
       if (near.condition.faults == condition) continue;
       const auto evaluated = evaluated_on(archive, near.condition.id);
       if (!evaluated) continue;
-      add_seed(evolution::parse_genome(evaluated->texts[evaluated->best]));
+      job.seeds.push_back(evaluated->texts[evaluated->best]);
       ++nearest;
     }
-    bool partial = false;
-    if (same_condition && fs::exists(dir / "best.genome")) {
-      try {
-        add_seed(evolution::load_genome_file((dir / "best.genome").string()));
-        partial = true;
-      } catch (const std::exception& e) {
-        log::warn("repertoire.partial_unreadable", {{"file", (dir / "best.genome").string()}, {"error", e.what()}});
-      }
-    } else {
-      std::error_code ignored;
-      fs::remove(dir / "best.genome", ignored);
-    }
-    {
-      std::ofstream(condition_file) << condition << "\n";
-    }
+    return job;
+  };
 
-    const std::uint64_t seed = base_seed + k + 1;
-    std::string seed_list;
-    for (const auto& f : seed_files) seed_list += (seed_list.empty() ? "" : ",") + f;
-    std::vector<std::string> child_args = {exe, "evolve", "--faults", condition, "--minutes", fixed(minutes * 1.0, 6),
-                                           "--seed", std::to_string(seed), "--threads", std::to_string(threads),
-                                           "--archive", archive.path(), "--json-events", "--out", dir.string(),
-                                           "--seed-genomes", seed_list};
-    if (args.has("model")) child_args.insert(child_args.end(), {"--model", *args.get("model")});
-    if (population) child_args.insert(child_args.end(), {"--population", std::to_string(*population)});
-    if (seed_variants) child_args.insert(child_args.end(), {"--seed-variants", "0.5"});
-    log::info("repertoire.condition", {{"k", std::to_string(k + 1)}, {"condition", condition},
-                                       {"seeds", std::to_string(seed_files.size())}, {"nearest", std::to_string(nearest)},
-                                       {"partial", partial ? "yes" : "no"}, {"seed", std::to_string(seed)}});
-    int status = 0;
-    {
-      daemon::ChildProcess child(child_args, 0);
-      std::vector<std::string> out, err, last_err;
-      std::optional<int> ended;
-      while (!(ended = child.exited())) {
-        if (stop_signal()) {
-          child.stop(10000);
-          return stopped(skipped + static_cast<std::size_t>(built), total);
-        }
-        out.clear();
-        err.clear();
-        child.poll(200, out, err);
-        for (auto& line : err) {
-          log::debug("repertoire.child", {{"line", line}});
-          last_err.push_back(std::move(line));
-          if (last_err.size() > 5) last_err.erase(last_err.begin());
-        }
-      }
-      out.clear();
-      err.clear();
-      child.poll(0, out, err);
-      for (auto& line : err) last_err.push_back(std::move(line));
-      status = *ended;
-      if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-        if (stop_signal()) return stopped(skipped + static_cast<std::size_t>(built), total);
-        std::cerr << "repertoire: condition " << condition << ": regait evolve "
-                  << daemon::describe_wait_status(status) << "\n";
-        for (std::size_t l = last_err.size() > 5 ? last_err.size() - 5 : 0; l < last_err.size(); ++l)
-          std::cerr << "  " << last_err[l] << "\n";
-        return 1;
-      }
+  // A condition evolved: the reference, the child's best and the seeds, evaluated as the
+  // daemon does, archived; its entry marked. False if the evolution failed.
+  const auto complete = [&](const ConditionJob& job, const ConditionResult& result,
+                            std::chrono::steady_clock::time_point condition_started) {
+    if (!result.ok) {
+      std::cerr << "repertoire: condition " << job.condition << ": " << result.failure << "\n";
+      return false;
     }
-
-    // The reference, the child's best and the seeds, evaluated as the daemon does.
+    const std::size_t i = order[job.k - 1];
+    const std::string& condition = job.condition;
     const auto body = body_of(*model, condition);
     const sim::SimEvaluator evaluator(body, evaluation);
     std::vector<storage::GenomeRecord> genomes;
     std::vector<storage::ConditionEvaluation> rows;
+    std::set<std::string> evaluated_hashes = {reference_hash};
     const auto evaluate = [&](const evolution::Genome& genome, const evolution::Outcome* known) {
-      const evolution::Outcome o = known ? *known : evaluator.evaluate(genome);
       genomes.push_back(record_of(genome));
+      const evolution::Outcome o = known ? *known : evaluator.evaluate(genome);
       rows.push_back({model_hash, model->name, condition, genomes.back().hash, sim::sim_version(),
                       daemon::to_numbers(o)});
-      return o;
+    };
+    const auto evaluate_text = [&](const std::string& text) {
+      const evolution::Genome genome = evolution::parse_genome(text);
+      if (evaluated_hashes.insert(evolution::content_hash(genome)).second) evaluate(genome, nullptr);
     };
     evaluate(reference, &reference_outcomes[i]);
-    for (const auto& s : seeds) evaluate(s, nullptr);
-    if (fs::exists(dir / "best.genome")) evaluate(evolution::load_genome_file((dir / "best.genome").string()), nullptr);
+    for (std::size_t s = 1; s < job.seeds.size(); ++s) evaluate_text(job.seeds[s]);
+    if (result.partial) evaluate_text(*result.partial);
+    if (result.best) evaluate_text(*result.best);
     archive.write_condition_evaluations(genomes, rows);
     const auto condition_id = archive.find_body_condition(model_hash, condition);
     const auto evaluated = evaluated_on(archive, condition_id->id);
     const Candidate& entry = evaluated->candidates[evaluated->best];
 
     const json marker = {{"repertoire", {{"condition", condition}, {"minutes", minutes}, {"entry", entry.genome_hash}}}};
-    const std::int64_t run = archive.start_run({storage::RunKind::evolve, marker.dump(), condition_id->id, seed});
+    const std::int64_t run = archive.start_run({storage::RunKind::evolve, marker.dump(), condition_id->id, job.seed});
     archive.end_run(run, storage::RunStatus::finished, entry.genome_hash);
     done.insert(condition);
 
@@ -603,13 +789,88 @@ int repertoire_build(int argc, char** argv) {
     const double seconds = std::chrono::duration<double>(Clock::now() - condition_started).count();
     built_seconds += seconds;
     const std::size_t left = total - done.size();
-    std::cerr << "repertoire " << k + 1 << "/" << total << " " << condition << ": " << describe(entry.outcome)
+    std::cerr << "repertoire " << job.k << "/" << total << " " << condition << ": " << describe(entry.outcome)
               << " (reference walker " << fixed(reference_outcomes[i].distance_m, 3) << " m"
               << (reference_outcomes[i].fell || reference_outcomes[i].diverged ? ", falls" : "") << ") in "
               << minutes_text(seconds) << ", " << left << " left";
-    if (left > 0) std::cerr << " ~" << minutes_text(built_seconds / built * static_cast<double>(left));
+    // with R ranks at work, R conditions are built at a time
+    const double at_once = distributed ? static_cast<double>(session->size()) : 1.0;
+    if (left > 0) std::cerr << " ~" << minutes_text(built_seconds / built * static_cast<double>(left) / at_once);
     std::cerr << std::endl;
+    return true;
+  };
+
+  // Hand the conditions out in build order, one to each free rank (this one too), and
+  // complete them as they come back.
+  std::size_t next = 0;
+  const auto next_job = [&]() -> std::optional<std::size_t> {
+    while (next < order.size() && done.count(conditions[order[next]])) ++next;
+    if (next == order.size()) return std::nullopt;
+    return next++;
+  };
+  std::optional<ConditionRun> local;
+  Clock::time_point local_started;
+  std::map<int, std::pair<ConditionJob, Clock::time_point>> remote;  // rank -> its condition
+  std::set<int> idle = workers;
+  bool failed = false;
+  try {
+    while (!failed) {
+      if (stop_signal()) {
+        if (local) local->stop();
+        release_workers();
+        return stopped(done.size(), total);
+      }
+      if (!local) {
+        if (const auto k = next_job()) {
+          local_started = Clock::now();
+          local.emplace(job_of(*k), setup);
+        }
+      }
+      while (!idle.empty()) {
+        const auto k = next_job();
+        if (!k) break;
+        const int rank = *idle.begin();
+        idle.erase(idle.begin());
+        ConditionJob job = job_of(*k);
+        log::info("repertoire.assign", {{"k", std::to_string(job.k)}, {"condition", job.condition},
+                                        {"rank", std::to_string(rank)}});
+        session->send(rank, kAssign, encode(job));
+        remote.emplace(rank, std::pair(std::move(job), Clock::now()));
+      }
+      if (!local && remote.empty()) break;
+      if (local) {
+        if (const auto result = local->poll(100)) {
+          failed = !complete(local->job(), *result, local_started);
+          local.reset();
+        }
+      } else {
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      while (distributed && !failed) {
+        const auto message = session->receive(std::chrono::milliseconds(0));
+        if (!message) break;
+        const auto it = remote.find(message->from);
+        if (message->tag != kResult || it == remote.end()) {
+          throw std::runtime_error("unexpected message (tag " + std::to_string(message->tag) + ") from rank " +
+                                   std::to_string(message->from));
+        }
+        const auto [job, condition_started] = it->second;
+        remote.erase(it);
+        idle.insert(message->from);
+        failed = !complete(job, decode_result(message->bytes), condition_started);
+      }
+    }
+  } catch (const cluster::Interrupted&) {
+    if (local) local->stop();
+    return stopped(done.size(), total);
   }
+  if (failed) {
+    if (local) local->stop();
+    // the other ranks may be half-way through a condition or a reply: end the job
+    if (distributed) session->abort(1);
+    return 1;
+  }
+  release_workers();
   std::cout << "repertoire: " << total << " conditions done (" << built << " built now, " << skipped
             << " before) in " << archive.path() << "\n";
   return 0;

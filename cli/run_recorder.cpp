@@ -112,14 +112,18 @@ void RunRecorder::record_stats(const evolution::StatsRow& row) {
 }
 
 void RunRecorder::finish(const evolution::SteadyStateTournament& run, bool stopped) {
-  {
-    const ScopeTimer timer(spent_);
-    for (const evolution::Member& member : run.population().top(kFinalTop))
-      queue(record_of(member.genome, member.parents), *member.outcome);
-  }
   std::optional<std::string> best;
   if (run.best()) best = evolution::content_hash(run.best()->genome);
-  end(stopped, best);
+  finish(run.population().top(kFinalTop), best, stopped);
+}
+
+void RunRecorder::finish(const std::vector<evolution::Member>& top, const std::optional<std::string>& best_hash,
+                         bool stopped) {
+  {
+    const ScopeTimer timer(spent_);
+    for (const evolution::Member& member : top) queue(record_of(member.genome, member.parents), *member.outcome);
+  }
+  end(stopped, best_hash);
 }
 
 }  // namespace regait::cli

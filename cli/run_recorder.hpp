@@ -65,6 +65,8 @@ class RunRecorder {
   // Archives the top kFinalTop members, writes everything queued and ends the run
   // 'finished' or 'stopped' with its best genome.
   void finish(const evolution::SteadyStateTournament& run, bool stopped);
+  // The same for a run of several populations (evolve --islands): their merged top.
+  void finish(const std::vector<evolution::Member>& top, const std::optional<std::string>& best_hash, bool stopped);
 
   // The same for what is not a register-machine program (gait tables: regait
   // evolve-gait): `record` (origin_run set here) with its outcome on the run's body

@@ -36,6 +36,26 @@ std::vector<Member> Population::top(std::size_t count) const {
   return best;
 }
 
+std::vector<std::size_t> Population::worst(std::size_t count) const {
+  std::vector<std::size_t> evaluated, unevaluated;
+  for (std::size_t slot = members_.size(); slot-- > 0;) {
+    (members_[slot].outcome ? evaluated : unevaluated).push_back(slot);
+  }
+  std::stable_sort(evaluated.begin(), evaluated.end(), [this](std::size_t x, std::size_t y) {
+    return selection_fitness(*members_[x].outcome) < selection_fitness(*members_[y].outcome);
+  });
+  evaluated.insert(evaluated.end(), unevaluated.begin(), unevaluated.end());
+  evaluated.resize(std::min(count, evaluated.size()));
+  return evaluated;
+}
+
+void Population::place(std::size_t slot, Member member) {
+  Member& old = members_.at(slot);
+  total_length_ = total_length_ - old.genome.size() + member.genome.size();
+  member.fingerprint = fingerprint(member.genome);
+  old = std::move(member);
+}
+
 void Population::replace(std::size_t slot, Genome genome, std::uint64_t born_in_tournament,
                          std::optional<Parents> parents) {
   Member& member = members_.at(slot);

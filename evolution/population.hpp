@@ -52,11 +52,18 @@ class Population {
 
   // The `count` best evaluated members, by fitness descending; ties by slot ascending.
   std::vector<Member> top(std::size_t count) const;
+  // The slots of the `count` worst members, worst first: the evaluated ones by fitness
+  // ascending (ties: the higher slot first), then, if there are too few, the unevaluated
+  // ones from the last slot down.
+  std::vector<std::size_t> worst(std::size_t count) const;
 
   // A new genome in `slot`, with no outcome yet.
   void replace(std::size_t slot, Genome genome, std::uint64_t born_in_tournament,
                std::optional<Parents> parents = std::nullopt);
   void set_outcome(std::size_t slot, const Outcome& outcome);
+  // `member` (another population's, outcome and lineage kept) in `slot`; its
+  // fingerprint is computed here.
+  void place(std::size_t slot, Member member);
 
  private:
   std::vector<Member> members_;

@@ -87,6 +87,18 @@ std::vector<StatsRow> SteadyStateTournament::step() {
   return rows;
 }
 
+void SteadyStateTournament::immigrate(std::vector<Member> immigrants) {
+  const std::vector<std::size_t> slots = population_.worst(immigrants.size());
+  for (std::size_t i = 0; i < slots.size(); ++i) {
+    Member& member = immigrants[i];
+    if (!member.outcome) throw std::invalid_argument("an immigrant without an outcome");
+    member.born_in_tournament = tournaments_;
+    const Outcome outcome = *member.outcome;
+    population_.place(slots[i], std::move(member));
+    cache_.insert(population_[slots[i]].genome, population_[slots[i]].fingerprint, outcome);
+  }
+}
+
 SteadyStateTournament::EvaluationPlan SteadyStateTournament::plan_evaluations(
     const std::vector<std::size_t>& slots) {
   EvaluationPlan plan;

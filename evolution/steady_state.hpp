@@ -73,6 +73,16 @@ class SteadyStateTournament {
   // fitness strictly greater than every earlier evaluation).
   void on_new_best(NewBestObserver observer) { observer_ = std::move(observer); }
 
+  // The island model (cli/evolve_islands.cpp, docs/cluster.md): the `count` best
+  // evaluated members, best first (Population::top), sent to another island; and
+  // members received from one, evaluated there on the same body with the same
+  // deterministic evaluation, which take the places of this population's worst
+  // (Population::worst) with their outcomes (also into the outcome cache), as if born in
+  // the last tournament. The best so far changes only when an immigrant wins a
+  // tournament here. Deterministic: no draw of the Rng.
+  std::vector<Member> emigrants(std::size_t count) const { return population_.top(count); }
+  void immigrate(std::vector<Member> immigrants);
+
   const std::optional<Champion>& best() const noexcept { return best_; }
   const Population& population() const noexcept { return population_; }
   const EvolutionConfig& config() const noexcept { return config_; }

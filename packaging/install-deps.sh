@@ -7,10 +7,12 @@
 # The dashboard (web/dashboard/) is bundled with node and npm: Debian's nodejs and npm
 # unless both commands are there already (a node from elsewhere, with its own npm, is
 # kept); its tests (tests/dashboard/) drive Debian's chromium.
+# Open MPI (libopenmpi-dev, openmpi-bin) is optional to the build (docs/cluster.md) and
+# installed so that `make test` runs the tests over ranks (tests/cli/cluster_test.cpp).
 set -eu
 PACKAGES="g++ cmake ninja-build pkg-config libode-dev libeigen3-dev libboost-dev \
 nlohmann-json3-dev libsqlite3-dev sqlite3 libgtest-dev libgmock-dev libbenchmark-dev \
-systemd wrk curl chromium"
+systemd wrk curl chromium libopenmpi-dev openmpi-bin"
 if [ "${1:-}" = fuzz ]; then
   PACKAGES="$PACKAGES clang libclang-rt-14-dev"
 fi

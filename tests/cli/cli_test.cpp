@@ -94,7 +94,7 @@ TEST(Cli, EvolveWritesItsFilesAndTheBestGenomeReplays) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.err.find("tournament "), std::string::npos) << "a progress line";
   const std::string stats = read(dir / "run/stats.csv");
-  EXPECT_EQ(stats.rfind("tournament,best_fitness,tournament_best_fitness,mean_length,best_distance_m\n", 0), 0u);
+  EXPECT_EQ(stats.rfind("tournament,best_fitness,tournament_best_fitness,mean_length,best_distance_m,evaluations\n", 0), 0u);
   EXPECT_EQ(std::count(stats.begin(), stats.end(), '\n'), 21);
   const auto config = nlohmann::json::parse(read(dir / "run/config.json"));
   EXPECT_EQ(config["evolution"]["population_size"], 16);

@@ -377,5 +377,49 @@ TEST(SteadyStateTournament, ChildrenRecordTheirParentsHashes) {
   EXPECT_TRUE(bred_champion);
 }
 
+// The island model's migration (cli/evolve_islands.cpp): the best of one run take the
+// places of the worst of another, with their outcomes, and are never evaluated again.
+TEST(SteadyStateTournament, ImmigrantsReplaceTheWorstAndKeepTheirOutcomes) {
+  const RecordingEvaluator evaluator;
+  SteadyStateTournament from(small_config(24, 2), evaluator, 11, 1);
+  SteadyStateTournament to(small_config(24, 2), evaluator, 12, 1);
+  for (int i = 0; i < 8; ++i) {
+    from.step();
+    to.step();
+  }
+  const std::vector<Member> emigrants = from.emigrants(3);
+  ASSERT_EQ(emigrants.size(), 3u);
+  EXPECT_EQ(emigrants.front().genome, from.population().top(1).front().genome);
+  const std::vector<std::size_t> worst = to.population().worst(3);
+  ASSERT_EQ(worst.size(), 3u);
+  // the worst: evaluated ones, fitness ascending, no better than any other evaluated member
+  for (std::size_t i = 1; i < worst.size(); ++i)
+    EXPECT_LE(to.population()[worst[i - 1]].outcome->fitness, to.population()[worst[i]].outcome->fitness);
+  for (std::size_t slot = 0; slot < to.population().size(); ++slot) {
+    if (std::find(worst.begin(), worst.end(), slot) != worst.end() || !to.population()[slot].outcome) continue;
+    EXPECT_GE(to.population()[slot].outcome->fitness, to.population()[worst.back()].outcome->fitness);
+  }
+  to.immigrate(emigrants);
+  for (std::size_t i = 0; i < worst.size(); ++i) {
+    const Member& placed = to.population()[worst[i]];
+    EXPECT_EQ(placed.genome, emigrants[i].genome);
+    EXPECT_EQ(placed.outcome, emigrants[i].outcome);
+    EXPECT_EQ(placed.born_in_tournament, to.tournaments());
+  }
+  // the mean length is kept incrementally: it matches a recount
+  double total = 0;
+  for (const Member& member : to.population().members()) total += static_cast<double>(member.genome.size());
+  EXPECT_DOUBLE_EQ(to.population().mean_length(), total / 24.0);
+  // the immigrants are in the cache: running on evaluates none of them again
+  const std::size_t calls = evaluator.calls().size();
+  for (int i = 0; i < 20; ++i) to.step();
+  std::size_t again = 0;
+  for (std::size_t c = calls; c < evaluator.calls().size(); ++c) {
+    for (const Member& e : emigrants) again += evaluator.calls()[c] == e.genome ? 1 : 0;
+  }
+  EXPECT_EQ(again, 0u);
+  EXPECT_THROW(to.immigrate({Member{}}), std::invalid_argument);  // no outcome
+}
+
 }  // namespace
 }  // namespace regait::evolution
