@@ -13,6 +13,7 @@
 #include "cli/cli_args.hpp"
 #include "cli/commands.hpp"
 #include "cli/evolve_islands.hpp"
+#include "cluster/session.hpp"
 #include "cli/on_robot.hpp"
 #include "cli/run_recorder.hpp"
 #include "cli/stop_signal.hpp"
@@ -85,6 +86,9 @@ int cmd_evolve(int argc, char** argv) {
   const bool islands = args.has("islands");
   if (!islands && (args.has("migration-interval") || args.has("migrants")))
     throw UsageError("--migration-interval and --migrants need --islands");
+  if (!islands && cluster::launched_ranks() > 1)
+    throw UsageError("started by mpirun with " + std::to_string(cluster::launched_ranks()) +
+                     " ranks: give --islands (without it every rank would run the same evolution into the same files)");
   const bool on_robot = robot_requested(args, {"tournaments", "minutes"});
   if (islands && on_robot) throw UsageError("--islands evolves in simulation; give it without --on robot");
   const std::uint64_t max_trials = trials_limit(args);

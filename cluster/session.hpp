@@ -32,6 +32,9 @@ bool built_with_mpi() noexcept;
 // Whether an MPI launcher started this process (its environment names a rank: Open MPI's
 // OMPI_COMM_WORLD_SIZE, PMIx's PMIX_RANK, Slurm's PMI_SIZE).
 bool launched_by_mpi() noexcept;
+// The job's number of ranks as the launcher's environment gives it (OMPI_COMM_WORLD_SIZE,
+// PMI_SIZE), before MPI is initialised; 1 when not launched by MPI or not said.
+int launched_ranks() noexcept;
 
 // A wait ended by the stop predicate.
 class Interrupted : public std::runtime_error {

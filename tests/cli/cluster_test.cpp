@@ -87,6 +87,15 @@ TEST(Cluster, IslandOptionsNeedIslandsAndTheSimulator) {
   EXPECT_NE(r.out.find("--migration-interval"), std::string::npos);
 }
 
+// Under mpirun, a plain evolve would be N copies of one run writing the same files.
+TEST(Cluster, EvolveUnderMpirunWithoutIslandsIsRefused) {
+  const fs::path dir = scratch("no-islands");
+  const Result r = run_mpi("evolve --tournaments 4 --no-archive --out " + (dir / "run").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.err.find("started by mpirun with 2 ranks: give --islands"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "run"));
+}
+
 // Without mpirun, --islands is one island: the plain run, row for row.
 TEST(Cluster, OneIslandIsThePlainRun) {
   const fs::path dir = scratch("one-island");
