@@ -17,6 +17,7 @@
 #include "daemon/daemon_config.hpp"
 #include "daemon/detector.hpp"
 #include "daemon/odometry.hpp"
+#include "daemon/on_robot.hpp"
 #include "daemon/reload.hpp"
 #include "daemon/repertoire_file.hpp"
 #include "daemon/service_notify.hpp"
@@ -190,7 +191,15 @@ int cmd_daemon(int argc, char** argv) {
                              {"time_scale", fixed(config.loop.time_scale, 2)}, {"archive", archive.path()},
                              {"fallback", daemon::to_string(config.loop.fallback)},
                              {"genome", config.genome_path.empty() ? "-" : config.genome_path}});
+  // evolution continued on the robot between walks (recovery.on_robot; docs/daemon.md)
+  std::unique_ptr<daemon::OnRobotEvolution> on_robot;
+  if (config.on_robot.trials > 0) {
+    on_robot = std::make_unique<daemon::OnRobotEvolution>(hardware, sim, loop, supervisor, archive, model, evaluation,
+                                                          sim::load_run_config(config.evaluation).evolution,
+                                                          config.on_robot);
+  }
   daemon::ApiFacade api_facade(model, supervisor, loop, sim, archive);
+  if (on_robot) api_facade.set_on_robot(on_robot.get());
   if (bus) api_facade.set_bus(bus);
   if (odometry) api_facade.set_odometry(&*odometry);
   std::unique_ptr<web::ApiServer> api;
@@ -217,6 +226,7 @@ int cmd_daemon(int argc, char** argv) {
   supervisor.deploy_intact(start_genome);
   loop.start();
   supervisor.start();
+  if (on_robot) on_robot->start();
   std::optional<daemon::WatchdogFeeder> watchdog;
   if (const auto timeout = notifier.watchdog_timeout()) watchdog.emplace(notifier, *timeout / 2);
   if (notifier.enabled())
@@ -280,13 +290,17 @@ int cmd_daemon(int argc, char** argv) {
                             {"falls", sim ? std::to_string(truth.falls) : std::to_string(s.falls)},
                             {"bus_p50_us", bus ? fixed(bus_stats.p50_us, 0) : "-"},
                             {"bus_p99_us", bus ? fixed(bus_stats.p99_us, 0) : "-"},
-                            {"child", c.child_pid ? std::to_string(*c.child_pid) : "-"}});
+                            {"child", c.child_pid ? std::to_string(*c.child_pid) : "-"},
+                            {"on_robot", on_robot ? on_robot->status().state + ":" +
+                                                        std::to_string(on_robot->status().trials)
+                                                  : "-"}});
       notifier.status(daemon::service_status_line(s, c));
     }
   }
   notifier.stopping();
   log::info("daemon.stopping", {{"signal", stop_signal ? strsignal(stop_signal) : "run-for"}});
   if (api) api->stop();
+  if (on_robot) on_robot->stop();  // a trial under way ends within a tick; the loop has its HAL back
   supervisor.stop();
   loop.stop();
   if (bus) {

@@ -206,6 +206,14 @@ json ApiFacade::status() {
           {"last_deployment", last_deployment},
           {"odometry", odometry_ ? odometry_json(*odometry_) : json(nullptr)}};
   if (bus_) out["bus"] = bus_json(bus_->bus_stats(), *model_);
+  out["on_robot"] = nullptr;
+  if (on_robot_) {
+    const OnRobotStatus o = on_robot_->status();
+    out["on_robot"] = {{"state", o.state}, {"sessions", o.sessions}, {"trials", o.trials},
+                       {"baseline_m", optional_json(o.baseline_m)}, {"best_m", optional_json(o.best_m)},
+                       {"best_genome", o.best_genome.empty() ? json(nullptr) : json(o.best_genome)},
+                       {"deployed", o.deployed}, {"last_error", o.last_error}};
+  }
   return out;
 }
 

@@ -10,6 +10,7 @@
 
 #include "daemon/control_loop.hpp"
 #include "daemon/odometry.hpp"
+#include "daemon/on_robot.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/fault_injector.hpp"
 #include "hal/bus_stats.hpp"
@@ -49,6 +50,9 @@ class ApiFacade final : public web::DaemonFacade {
   // (live(): where the dashboard draws the torso) show (null: none); it must outlive the
   // facade. Set before the API serves.
   void set_odometry(const Odometry* odometry) noexcept { odometry_ = odometry; }
+  // Evolution on the robot (recovery.on_robot): its state in status() ("on_robot"; null
+  // when off). Must outlive the facade; set before the API serves.
+  void set_on_robot(const OnRobotEvolution* on_robot) noexcept { on_robot_ = on_robot; }
 
  private:
   double uptime_s() const;
@@ -64,6 +68,7 @@ class ApiFacade final : public web::DaemonFacade {
   nlohmann::json model_json_;  // model(), built once
   storage::Archive& archive_;
   const Odometry* odometry_ = nullptr;
+  const OnRobotEvolution* on_robot_ = nullptr;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 
   std::mutex rate_mutex_;

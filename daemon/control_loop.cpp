@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
+#include <thread>
 
 #include "base/log.hpp"
 
@@ -71,6 +72,24 @@ void ControlLoop::deploy(std::shared_ptr<const DeployedController> controller) {
   }
   free_retired();
 }
+
+bool ControlLoop::lend(std::chrono::milliseconds timeout) {
+  if (!thread_.joinable()) return false;
+  lend_requested_.store(true, std::memory_order_release);
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (!lent_.load(std::memory_order_acquire)) {
+    if (std::chrono::steady_clock::now() >= end || stop_.load(std::memory_order_relaxed)) {
+      lend_requested_.store(false, std::memory_order_release);
+      // it may have stopped at the last moment: wait for it to tick again
+      while (lent_.load(std::memory_order_acquire) && thread_.joinable()) std::this_thread::yield();
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  return true;
+}
+
+void ControlLoop::give_back() { lend_requested_.store(false, std::memory_order_release); }
 
 std::shared_ptr<const DeployedController> ControlLoop::deployed() const {
   std::lock_guard lock(publish_mutex_);
@@ -234,6 +253,20 @@ void ControlLoop::run() noexcept {
   const auto period_ns = static_cast<std::int64_t>(1e9 / (config_.rate_hz * (paced ? config_.time_scale : 1.0)));
   std::int64_t next = now_ns();
   while (!stop_.load(std::memory_order_relaxed)) {
+    if (lend_requested_.load(std::memory_order_acquire)) {
+      // the HAL is lent (lend()): tick nothing until it comes back
+      const LoopMode before = mode_.load(std::memory_order_relaxed);
+      mode_.store(LoopMode::trials, std::memory_order_relaxed);
+      lent_.store(true, std::memory_order_release);
+      const timespec pause{0, 1'000'000};
+      while (lend_requested_.load(std::memory_order_acquire) && !stop_.load(std::memory_order_relaxed)) {
+        clock_nanosleep(CLOCK_MONOTONIC, 0, &pause, nullptr);
+      }
+      mode_.store(before, std::memory_order_relaxed);
+      lent_.store(false, std::memory_order_release);
+      next = now_ns();  // a fresh schedule: the time lent is no deadline missed
+      continue;
+    }
     const std::int64_t begin = now_ns();
     tick();
     const std::int64_t end = now_ns();

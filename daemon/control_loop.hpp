@@ -13,6 +13,7 @@
 
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -63,6 +64,15 @@ class ControlLoop {
   void start();
   // Ends the loop in the fallback pose, deactivates the hardware, joins. Idempotent.
   void stop();
+
+  // Any thread: lends the HAL to another thread (trials on the robot, daemon/on_robot.hpp).
+  // The loop finishes its tick and then ticks nothing, leaving the HAL active and as last
+  // commanded, until give_back(); its mode reads `trials`. Returns true once the loop has
+  // stopped ticking, false if it did not within `timeout` (or does not run: then nothing
+  // is lent). On give_back() the loop starts a fresh schedule (no deadline misses for the
+  // time lent) and takes up whatever was deployed meanwhile.
+  bool lend(std::chrono::milliseconds timeout);
+  void give_back();
 
   // Any thread: the loop runs `controller` from its next tick on (null: the fallback).
   void deploy(std::shared_ptr<const DeployedController> controller);
@@ -140,6 +150,8 @@ class ControlLoop {
   std::string realtime_note_;  // written before the loop starts ticking; guarded by publish_mutex_
   std::string hal_error_;      // guarded by publish_mutex_, copied off the tick
   std::atomic<bool> stop_{false};
+  std::atomic<bool> lend_requested_{false};  // lend(): stop ticking after this tick
+  std::atomic<bool> lent_{false};            // the loop has stopped ticking for the borrower
   std::thread thread_;
 };
 

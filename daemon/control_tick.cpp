@@ -27,6 +27,7 @@ const char* to_string(LoopMode mode) noexcept {
     case LoopMode::fallen: return "fallen";
     case LoopMode::hal_error: return "hal_error";
     case LoopMode::stopped: return "stopped";
+    case LoopMode::trials: return "trials";
   }
   return "?";
 }

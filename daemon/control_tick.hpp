@@ -93,7 +93,8 @@ class ObserverChain final : public FrameObserver {
   int count_ = 0;
 };
 
-enum class LoopMode { starting, running, fallback, fallen, hal_error, stopped };
+// trials: the loop has lent the HAL to trials on the robot (ControlLoop::lend) and ticks nothing.
+enum class LoopMode { starting, running, fallback, fallen, hal_error, stopped, trials };
 const char* to_string(LoopMode mode) noexcept;
 
 // What one tick did, for the caller's counters.

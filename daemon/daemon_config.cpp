@@ -250,7 +250,7 @@ DaemonConfig daemon_config_from_json(const json& d) {
     const json& r = d["recovery"];
     only_keys(r, "recovery", {"budget_minutes", "margin", "threads", "population", "seed", "max_restarts",
                               "restart_backoff_s", "hang_timeout_s", "work_dir", "nice", "repertoire",
-                              "repertoire_max_param_distance", "seed_variants", "repertoire_file"});
+                              "repertoire_max_param_distance", "seed_variants", "repertoire_file", "on_robot"});
     RecoveryConfig& rc = c.recovery;
     rc.budget_minutes = number(r, "budget_minutes", "recovery.budget_minutes", rc.budget_minutes, 0.001, 1e6);
     rc.margin = number(r, "margin", "recovery.margin", rc.margin, 0, 1e6);
@@ -269,6 +269,30 @@ DaemonConfig daemon_config_from_json(const json& d) {
                                               rc.repertoire_max_param_distance, 0, 100);
     rc.seed_variants = number(r, "seed_variants", "recovery.seed_variants", rc.seed_variants, 0, 1);
     rc.repertoire_file = text(r, "repertoire_file", "recovery.repertoire_file", rc.repertoire_file);
+    if (r.contains("on_robot")) {
+      const json& o = r["on_robot"];
+      if (!o.is_object()) fail("recovery.on_robot", "expected an object");
+      only_keys(o, "recovery.on_robot", {"trials", "after_s", "every_s", "walk_s", "population", "margin_m", "seed",
+                                         "rest_above_c", "rest_until_c"});
+      OnRobotConfig& oc = c.on_robot;
+      oc.trials = integer(o, "trials", "recovery.on_robot.trials", oc.trials, 0, 1'000'000);
+      oc.after_s = number(o, "after_s", "recovery.on_robot.after_s", oc.after_s, 0, 1e7);
+      oc.every_s = number(o, "every_s", "recovery.on_robot.every_s", oc.every_s, 0, 1e7);
+      oc.walk_s = number(o, "walk_s", "recovery.on_robot.walk_s", oc.walk_s, 0.1, 3600);
+      oc.population = integer(o, "population", "recovery.on_robot.population", oc.population, 8, 100'000);
+      oc.margin_m = number(o, "margin_m", "recovery.on_robot.margin_m", oc.margin_m, 0, 100);
+      oc.seed = static_cast<std::uint64_t>(
+          integer(o, "seed", "recovery.on_robot.seed", static_cast<int>(oc.seed), 0, 1 << 30));
+      if (o.contains("rest_above_c"))
+        oc.rest_above_c = number(o, "rest_above_c", "recovery.on_robot.rest_above_c", 0, -50, 200);
+      if (o.contains("rest_until_c"))
+        oc.rest_until_c = number(o, "rest_until_c", "recovery.on_robot.rest_until_c", 0, -50, 200);
+      try {
+        validate(oc);
+      } catch (const std::invalid_argument& e) {
+        throw DaemonConfigError(std::string("daemon config: ") + e.what());
+      }
+    }
   }
   if (d.contains("detector")) c.detector = detector_from_json(d["detector"], c.detector);
   if (d.contains("api")) c.api = api_config_from_json(d["api"]);
@@ -335,7 +359,13 @@ json to_json(const DaemonConfig& c) {
             {"nice", c.recovery.child_nice}, {"work_dir", c.recovery.work_dir},
             {"repertoire", c.recovery.repertoire},
             {"repertoire_max_param_distance", c.recovery.repertoire_max_param_distance},
-            {"seed_variants", c.recovery.seed_variants}, {"repertoire_file", c.recovery.repertoire_file}}},
+            {"seed_variants", c.recovery.seed_variants}, {"repertoire_file", c.recovery.repertoire_file},
+            {"on_robot",
+             {{"trials", c.on_robot.trials}, {"after_s", c.on_robot.after_s}, {"every_s", c.on_robot.every_s},
+              {"walk_s", c.on_robot.walk_s}, {"population", c.on_robot.population},
+              {"margin_m", c.on_robot.margin_m}, {"seed", c.on_robot.seed},
+              {"rest_above_c", c.on_robot.rest_above_c ? json(*c.on_robot.rest_above_c) : json(nullptr)},
+              {"rest_until_c", c.on_robot.rest_until_c ? json(*c.on_robot.rest_until_c) : json(nullptr)}}}}},
           {"detector", detector_to_json(c.detector)},
           {"api",
            {{"enabled", c.api.enabled}, {"bind_address", c.api.bind_address}, {"port", c.api.port},

@@ -9,6 +9,7 @@
 
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
+#include "daemon/on_robot.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/dynamixel/dynamixel_hal.hpp"
 #include "hal/sim_hal.hpp"
@@ -37,6 +38,7 @@ struct DaemonConfig {
   std::string genome_path;         // genome: the starting genome ("" = models/genomes/start.genome)
   std::string evaluation = "default";  // evaluation preset or run-config file for checks and children
   RecoveryConfig recovery;         // recovery.*
+  OnRobotConfig on_robot;          // recovery.on_robot.*: evolution continued on the robot
   DetectorConfig detector;         // detector.*
   web::ApiConfig api;              // api.*: the REST API and /metrics (docs/api.md)
   std::string log_level = "info";

@@ -146,6 +146,9 @@ WatchdogFeeder::WatchdogFeeder(ServiceNotifier& notifier, std::chrono::microseco
     : notifier_(notifier), period_(period) {}
 
 bool WatchdogFeeder::healthy(std::uint64_t ticks_at_last_ping, const LoopStatus& loop) noexcept {
+  // trials on the robot (recovery.on_robot) tick the HAL from their own thread while the
+  // loop has lent it: their own deadlines (a stand-up, a rest) bound them
+  if (loop.mode == LoopMode::trials) return true;
   return loop.ticks > ticks_at_last_ping &&
          (loop.mode == LoopMode::running || loop.mode == LoopMode::fallback || loop.mode == LoopMode::fallen);
 }

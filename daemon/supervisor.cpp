@@ -431,16 +431,17 @@ bool Supervisor::clear_injected_event(std::int64_t event_id) {
 }
 
 Supervisor::ManualDeployment Supervisor::deploy_by_hand(const evolution::Genome& genome,
-                                                         std::chrono::milliseconds timeout) {
+                                                         std::chrono::milliseconds timeout,
+                                                         const std::string& reason) {
   if (!running_thread_) throw std::runtime_error("the supervisor is not running");
   auto done = std::make_shared<std::promise<ManualDeployment>>();
   std::future<ManualDeployment> result = done->get_future();
   {
     std::lock_guard lock(requests_mutex_);
-    requests_.push_back([this, genome, done] {
+    requests_.push_back([this, genome, done, reason] {
       try {
         const evolution::Outcome outcome = evaluate(genome, condition_);
-        deploy(genome, outcome, "by hand (api)");
+        deploy(genome, outcome, reason);
         {
           std::lock_guard counters_lock(mutex_);
           ++counters_.manual_deployments;

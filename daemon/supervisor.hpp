@@ -126,7 +126,8 @@ class Supervisor {
     std::string condition;        // the body condition it was evaluated on
     evolution::Outcome outcome;   // on that condition
   };
-  ManualDeployment deploy_by_hand(const evolution::Genome& genome, std::chrono::milliseconds timeout);
+  ManualDeployment deploy_by_hand(const evolution::Genome& genome, std::chrono::milliseconds timeout,
+                                  const std::string& reason = "by hand (api)");
 
   SupervisorCounters counters() const;
   // The robot's own odometry (may be null: then only falls are measured on the robot).

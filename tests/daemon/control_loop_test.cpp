@@ -157,6 +157,34 @@ TEST(ControlLoop, TorqueOffFallback) {
   for (const auto& c : b->written) EXPECT_FALSE(c.torque_enabled);
 }
 
+// Trials on the robot (daemon/on_robot.hpp) borrow the HAL between two ticks: the loop
+// ticks nothing while it is lent, says so, and ticks on once it is given back.
+TEST(ControlLoop, LendsItsHalBetweenTicksAndTicksOnWhenItComesBack) {
+  auto backend = std::make_unique<CheckingBackend>();
+  CheckingBackend* b = backend.get();
+  hal::HardwareComponent hw(std::move(backend));
+  daemon::LoopConfig config;
+  config.time_scale = 0;
+  config.realtime = false;
+  daemon::ControlLoop loop(hw, nullptr, config, stand_pose());
+  EXPECT_FALSE(loop.lend(100ms));  // not running: nothing to lend
+  loop.start();
+  ASSERT_TRUE(wait_until([&] { return b->writes >= 50; }, 30s, 0ms));
+  ASSERT_TRUE(loop.lend(5s));
+  EXPECT_EQ(loop.status().mode, daemon::LoopMode::trials);
+  const std::uint64_t ticks = loop.status().ticks;
+  const std::uint64_t writes = b->writes;
+  std::this_thread::sleep_for(100ms);
+  EXPECT_EQ(loop.status().ticks, ticks);
+  EXPECT_EQ(b->writes, writes);  // the borrower has the HAL to itself
+  EXPECT_EQ(hw.state(), hal::State::active);
+  loop.give_back();
+  ASSERT_TRUE(wait_until([&] { return b->writes >= writes + 50; }, 30s, 0ms));
+  EXPECT_NE(loop.status().mode, daemon::LoopMode::trials);
+  EXPECT_GT(loop.status().ticks, ticks);
+  loop.stop();
+}
+
 TEST(ControlLoop, PacedAtItsRateAndSaysWhetherItIsRealTime) {
   auto backend = std::make_unique<hal_test::FailingBackend>();
   hal::HardwareComponent hw(std::move(backend));
