@@ -474,7 +474,8 @@ class ConditionRun {
                                        {"seeds", std::to_string(files.size())},
                                        {"nearest", std::to_string(job_.seeds.size() - 1)},
                                        {"partial", partial_ ? "yes" : "no"}, {"seed", std::to_string(job_.seed)}});
-    child_ = std::make_unique<daemon::ChildProcess>(args, 0);
+    // under mpirun the child is no rank of the job: it does not inherit the launcher's variables
+    child_ = std::make_unique<daemon::ChildProcess>(args, 0, std::vector<std::string>{"OMPI_", "PMIX_", "PMI_"});
   }
 
   const ConditionJob& job() const noexcept { return job_; }

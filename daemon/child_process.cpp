@@ -12,11 +12,12 @@
 #include <chrono>
 #include <cstring>
 #include <stdexcept>
+#include <string_view>
 #include <thread>
 
 namespace regait::daemon {
 
-ChildProcess::ChildProcess(const std::vector<std::string>& argv, int nice) {
+ChildProcess::ChildProcess(const std::vector<std::string>& argv, int nice, const std::vector<std::string>& drop_env) {
   int out[2], err[2];
   if (::pipe2(out, O_CLOEXEC) != 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
   if (::pipe2(err, O_CLOEXEC) != 0) {
@@ -26,6 +27,15 @@ ChildProcess::ChildProcess(const std::vector<std::string>& argv, int nice) {
   std::vector<char*> args;
   for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
+  // the child's environment, made before the fork (after it only async-signal-safe calls)
+  std::vector<char*> env;
+  for (char** e = environ; *e; ++e) {
+    const std::string_view entry(*e);
+    bool dropped = false;
+    for (const auto& prefix : drop_env) dropped = dropped || entry.rfind(prefix, 0) == 0;
+    if (!dropped) env.push_back(*e);
+  }
+  env.push_back(nullptr);
   const pid_t parent = ::getpid();
   pid_ = ::fork();
   if (pid_ < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
@@ -43,7 +53,7 @@ ChildProcess::ChildProcess(const std::vector<std::string>& argv, int nice) {
     ::prctl(PR_CAP_AMBIENT, PR_CAP_AMBIENT_CLEAR_ALL, 0, 0, 0);
     ::dup2(out[1], STDOUT_FILENO);
     ::dup2(err[1], STDERR_FILENO);
-    ::execv(args[0], args.data());
+    ::execve(args[0], args.data(), env.data());
     ::_exit(127);
   }
   ::close(out[1]);

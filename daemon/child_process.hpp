@@ -13,8 +13,10 @@ namespace regait::daemon {
 class ChildProcess {
  public:
   // fork + exec of argv[0] (a path) with `nice` added to its niceness, in its own process
-  // group, killed with SIGTERM if this process dies. Throws std::runtime_error.
-  ChildProcess(const std::vector<std::string>& argv, int nice);
+  // group, killed with SIGTERM if this process dies; its environment is this process's
+  // without the variables whose names start with one of `drop_env` (an MPI rank's
+  // children are no ranks: "OMPI_", "PMIX_", "PMI_"). Throws std::runtime_error.
+  ChildProcess(const std::vector<std::string>& argv, int nice, const std::vector<std::string>& drop_env = {});
   ~ChildProcess();  // kills (SIGKILL) and reaps a child still running
   ChildProcess(const ChildProcess&) = delete;
   ChildProcess& operator=(const ChildProcess&) = delete;
