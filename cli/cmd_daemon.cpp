@@ -200,6 +200,7 @@ int cmd_daemon(int argc, char** argv) {
   }
   daemon::ApiFacade api_facade(model, supervisor, loop, sim, archive);
   if (on_robot) api_facade.set_on_robot(on_robot.get());
+  if (on_robot && odometry) on_robot->set_odometry(&*odometry);
   if (bus) api_facade.set_bus(bus);
   if (odometry) api_facade.set_odometry(&*odometry);
   std::unique_ptr<web::ApiServer> api;

@@ -145,6 +145,7 @@ void OnRobotEvolution::session() {
     trial.rest_until_c = config_.rest_until_c;
     RobotTrials trials(hardware_, model_, trial, truth_);
     trials.set_stop([this] { return stop_.load(); });
+    trials.also_observe(odometry_);
     const auto on_trial = [&](const std::string& hash, const TrialReport& report) {
       {
         std::lock_guard lock(mutex_);

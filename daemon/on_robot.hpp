@@ -76,6 +76,9 @@ class OnRobotEvolution {
   OnRobotEvolution(const OnRobotEvolution&) = delete;
   OnRobotEvolution& operator=(const OnRobotEvolution&) = delete;
 
+  // The daemon's odometry (may be null): it sees the trials' frames too, so that its
+  // estimate follows the robot through a session. Before start().
+  void set_odometry(Odometry* odometry) noexcept { odometry_ = odometry; }
   void start();  // nothing if config.trials is 0
   void stop();   // ends a trial under way within a tick, gives the HAL back, joins
 
@@ -99,6 +102,7 @@ class OnRobotEvolution {
   sim::EvaluationConfig evaluation_;
   evolution::EvolutionConfig evolution_;
   OnRobotConfig config_;
+  Odometry* odometry_ = nullptr;
 
   mutable std::mutex mutex_;
   OnRobotStatus status_;

@@ -93,7 +93,7 @@ RobotTrials::RobotTrials(hal::HardwareComponent& hardware, std::shared_ptr<const
 TickReport RobotTrials::tick(bool torque_off) {
   if (stop_ && stop_()) {
     tick_.set_controller(nullptr);
-    tick_.run(hardware_, &odometry_);  // the stand pose commanded, the robot left standing
+    tick_.run(hardware_, &observers_);  // the stand pose commanded, the robot left standing
     throw TrialsStopped("trials: stopped");
   }
   if (config_.time_scale > 0) {
@@ -104,7 +104,7 @@ TickReport RobotTrials::tick(bool torque_off) {
     next_tick_ns_ += period_ns;
   }
   last_ = torque_off ? &limp_tick_ : &tick_;
-  const TickReport report = last_->run(hardware_, &odometry_);
+  const TickReport report = last_->run(hardware_, &observers_);
   if (report.hal_error)
     throw std::runtime_error("trials: the HAL (" + hardware_.backend().name() + ") failed: " + hardware_.last_error());
   // each servo's temperature readings smoothed over a second: single readings are noisy

@@ -96,6 +96,9 @@ class RobotTrials {
   // Asked before every tick: true ends the trial at once (TrialsStopped), Ctrl-C's way to
   // stop a command between ticks rather than after minutes of walks and rests.
   void set_stop(std::function<bool()> stop) { stop_ = std::move(stop); }
+  // `observer` (must outlive the trials) sees every frame the trials read too: the
+  // daemon's own odometry, which keeps track of the robot while its loop lends the HAL.
+  void also_observe(FrameObserver* observer) { observers_.add(observer); }
 
   const TrialConfig& config() const noexcept { return config_; }
   double rest_above_c() const noexcept { return rest_above_c_; }
@@ -123,6 +126,7 @@ class RobotTrials {
   ControlTick limp_tick_;                    // its fallback is the torque off: a rest that a stand would not allow
   ControlTick* last_ = &tick_;               // the one that ticked last
   Odometry odometry_;
+  ObserverChain observers_{&odometry_};
   std::uint64_t ticks_ = 0;
   std::uint64_t trials_ = 0;
   double rest_s_ = 0;

@@ -49,6 +49,16 @@ TEST(OnRobotDaemon, TrialsBetweenWalksDeployWhatTheRobotMeasuredBest) {
   // the loop ticks on: summaries after the session, the loop running again
   const int summaries = daemon.count("event=summary ");
   ASSERT_TRUE(daemon_test::wait_until([&] { return daemon.count("event=summary ") >= summaries + 2; }, 30s));
+  // the daemon's own odometry saw the trials' frames too: it still agrees with the SimHal
+  {
+    const std::string now = daemon.log();
+    const std::string last = now.substr(now.rfind("event=summary "));
+    std::smatch d;
+    ASSERT_TRUE(std::regex_search(last, d, std::regex("walked_m=(\\S+) estimated_m=(\\S+)"))) << last;
+    const double walked = std::stod(d[1]), estimated = std::stod(d[2]);
+    EXPECT_GT(walked, 1.0) << last;
+    EXPECT_NEAR(estimated, walked, 0.2 * walked) << last;
+  }
   ASSERT_TRUE(std::regex_search(log, m, std::regex("event=api\\.listening address=\\S+ port=([0-9]+)"))) << log;
   const auto status = api_test::request(std::stoi(m[1]), api_test::http::verb::get, "/api/status", "", "");
   ASSERT_EQ(status.status, 200) << status.body;
