@@ -31,6 +31,7 @@
 #include "cluster/wire.hpp"
 #include "daemon/child_process.hpp"
 #include "daemon/recovery_policy.hpp"
+#include "daemon/repertoire.hpp"
 #include "daemon/repertoire_file.hpp"
 #include "evolution/genome.hpp"
 #include "evolution/mirror_image.hpp"
@@ -234,14 +235,6 @@ std::vector<evolution::Outcome> evaluate_on_each(const models::RobotModel& model
 
 std::string describe(const evolution::Outcome& o) {
   return fixed(o.distance_m, 3) + " m, " + (o.fell || o.diverged ? "falls" : "no fall");
-}
-
-storage::GenomeRecord record_of(const evolution::Genome& genome) {
-  storage::GenomeRecord r;
-  r.hash = evolution::content_hash(genome);
-  r.text = evolution::to_text(genome);
-  r.length = static_cast<int>(genome.size());
-  return r;
 }
 
 // Conditions marked done: a finished run of kind evolve whose configuration is
@@ -708,7 +701,7 @@ int build_at_root(const ArgParser& args, cluster::Session* session, ChildSetup s
       rows.push_back({model_hash, model->name, conditions[i], reference_hash, sim::sim_version(),
                       daemon::to_numbers(reference_outcomes[i])});
     }
-    const storage::GenomeRecord reference_record = record_of(reference);
+    const storage::GenomeRecord reference_record = daemon::genome_record(reference);
     archive.write_condition_evaluations(std::span(&reference_record, 1), rows);
   }
 
@@ -763,7 +756,7 @@ int build_at_root(const ArgParser& args, cluster::Session* session, ChildSetup s
     std::vector<storage::ConditionEvaluation> rows;
     std::set<std::string> evaluated_hashes = {reference_hash};
     const auto evaluate = [&](const evolution::Genome& genome, const evolution::Outcome* known) {
-      genomes.push_back(record_of(genome));
+      genomes.push_back(daemon::genome_record(genome));
       const evolution::Outcome o = known ? *known : evaluator.evaluate(genome);
       rows.push_back({model_hash, model->name, condition, genomes.back().hash, sim::sim_version(),
                       daemon::to_numbers(o)});
@@ -1044,7 +1037,7 @@ int repertoire_add(int argc, char** argv) {
   for (std::size_t j = 0; j < jobs.size(); ++j) {
     auto [it, first] = hash_of.try_emplace(jobs[j].genome);
     if (first) {
-      genomes.push_back(record_of(*jobs[j].genome));
+      genomes.push_back(daemon::genome_record(*jobs[j].genome));
       it->second = genomes.back().hash;
     }
     rows.push_back({model_hash, model->name, jobs[j].condition, it->second, sim::sim_version(),

@@ -59,19 +59,6 @@ RunRecorder::~RunRecorder() {
   }
 }
 
-storage::GenomeRecord RunRecorder::record_of(
-    const evolution::Genome& genome, const std::optional<evolution::Parents>& parents) const {
-  storage::GenomeRecord record;
-  record.hash = evolution::content_hash(genome);
-  record.text = evolution::to_text(genome);
-  record.length = static_cast<int>(genome.size());
-  if (parents) {
-    record.parent1 = parents->first;
-    record.parent2 = parents->second;
-  }
-  return record;
-}
-
 void RunRecorder::queue(storage::GenomeRecord record, const evolution::Outcome& outcome) {
   record.origin_run = run_id_;
   writer_->add_evaluation(std::move(record), body_condition_, evaluated_by_, daemon::to_numbers(outcome));
@@ -79,7 +66,7 @@ void RunRecorder::queue(storage::GenomeRecord record, const evolution::Outcome& 
 
 void RunRecorder::record_best(const evolution::Champion& champion) {
   const ScopeTimer timer(spent_);
-  queue(record_of(champion.genome, champion.parents), champion.outcome);
+  queue(daemon::genome_record(champion.genome, champion.parents), champion.outcome);
 }
 
 void RunRecorder::record_genome(storage::GenomeRecord record, const evolution::Outcome& outcome) {
@@ -121,7 +108,7 @@ void RunRecorder::finish(const std::vector<evolution::Member>& top, const std::o
                          bool stopped) {
   {
     const ScopeTimer timer(spent_);
-    for (const evolution::Member& member : top) queue(record_of(member.genome, member.parents), *member.outcome);
+    for (const evolution::Member& member : top) queue(daemon::genome_record(member.genome, member.parents), *member.outcome);
   }
   end(stopped, best_hash);
 }

@@ -76,8 +76,6 @@ class RunRecorder {
   void end(bool stopped, const std::optional<std::string>& best_hash);
 
  private:
-  storage::GenomeRecord record_of(const evolution::Genome& genome,
-                                  const std::optional<evolution::Parents>& parents) const;
   // Queues `record` (origin_run set here) with its outcome on the run's body condition;
   // the callers time it.
   void queue(storage::GenomeRecord record, const evolution::Outcome& outcome);

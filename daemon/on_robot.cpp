@@ -213,16 +213,8 @@ void OnRobotEvolution::archive_trials(const evolution::Genome& baseline, const e
   std::vector<storage::ConditionEvaluation> rows;
   const auto add = [&](const evolution::Genome& genome, const evolution::Outcome& outcome,
                        const std::optional<evolution::Parents>& parents) {
-    storage::GenomeRecord record;
-    record.hash = evolution::content_hash(genome);
-    record.text = evolution::to_text(genome);
-    record.length = static_cast<int>(genome.size());
-    if (parents) {
-      record.parent1 = parents->first;
-      record.parent2 = parents->second;
-    }
-    rows.push_back({model_hash, model_->name, "", record.hash, evaluated_by, to_numbers(outcome)});
-    genomes.push_back(std::move(record));
+    genomes.push_back(genome_record(genome, parents));
+    rows.push_back({model_hash, model_->name, "", genomes.back().hash, evaluated_by, to_numbers(outcome)});
   };
   add(baseline, baseline_outcome, std::nullopt);
   for (const evolution::Member& member : population.members())

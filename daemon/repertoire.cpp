@@ -12,6 +12,18 @@ storage::EvaluationNumbers to_numbers(const evolution::Outcome& o) noexcept {
           o.energy_j, o.diverged};
 }
 
+storage::GenomeRecord genome_record(const evolution::Genome& genome, const std::optional<evolution::Parents>& parents) {
+  storage::GenomeRecord record;
+  record.hash = evolution::content_hash(genome);
+  record.text = evolution::to_text(genome);
+  record.length = static_cast<int>(genome.size());
+  if (parents) {
+    record.parent1 = parents->first;
+    record.parent2 = parents->second;
+  }
+  return record;
+}
+
 evolution::Outcome to_outcome(const storage::EvaluationNumbers& n) noexcept {
   return {n.fitness, n.distance_m, n.lateral_m, n.heading_deg, n.survived_ticks, n.fell, n.steps, n.slip_m,
           n.energy_j, n.diverged};

@@ -21,6 +21,7 @@
 #include "daemon/recovery_policy.hpp"
 #include "evolution/evaluator.hpp"
 #include "evolution/genome.hpp"
+#include "evolution/population.hpp"
 #include "models/fault_set.hpp"
 #include "storage/archive.hpp"
 #include "storage/fault_key.hpp"
@@ -29,6 +30,9 @@ namespace regait::daemon {
 
 // evolution::Outcome <-> the archive's numbers, field for field.
 storage::EvaluationNumbers to_numbers(const evolution::Outcome& outcome) noexcept;
+// A genome as the archive stores it (hash, text, length, the parents' hashes if known).
+storage::GenomeRecord genome_record(const evolution::Genome& genome,
+                                    const std::optional<evolution::Parents>& parents = std::nullopt);
 evolution::Outcome to_outcome(const storage::EvaluationNumbers& numbers) noexcept;
 
 struct RepertoireEntry {

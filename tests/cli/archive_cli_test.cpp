@@ -192,14 +192,15 @@ TEST_F(ArchiveCli, StatsCsvHasOneRowPerTournamentMatchingStatsCsv) {
   ASSERT_EQ(lines.size(), 21u) << r.out;
   EXPECT_EQ(lines[0],
             "tournament,best_fitness,tournament_best_fitness,mean_length,best_distance_m,evaluations");
-  // the same numbers as the run's stats.csv, whose tournaments count from 1
+  // the same numbers as the run's stats.csv (its evaluations column too), whose
+  // tournaments count from 1
   const std::vector<std::string> file = lines_of(read(*dir_ / "run/stats.csv"));
   ASSERT_EQ(file.size(), 21u);
   for (std::size_t i = 1; i < lines.size(); ++i) {
     EXPECT_EQ(lines[i].substr(0, lines[i].find(',')), std::to_string(i - 1));
     const std::string numbers = lines[i].substr(lines[i].find(',') + 1);
     const std::string expected = file[i].substr(file[i].find(',') + 1);
-    EXPECT_EQ(numbers.rfind(expected + ",", 0), 0u) << numbers << " vs " << expected;
+    EXPECT_EQ(numbers, expected);
   }
   const Result table = regait("archive stats " + run + on_archive());
   ASSERT_EQ(table.status, 0) << table.err;
