@@ -23,7 +23,9 @@ using json = nlohmann::json;
 
 // mpirun with two ranks on this machine (however many cores it has), as root too.
 std::string mpirun(int ranks = 2) {
-  std::string command = std::string(REGAIT_MPIEXEC) + " -np " + std::to_string(ranks) + " --oversubscribe";
+  // no cross-memory attach between the ranks: containers often forbid the ptrace it needs
+  std::string command = std::string(REGAIT_MPIEXEC) + " -np " + std::to_string(ranks) +
+                        " --oversubscribe --mca btl_vader_single_copy_mechanism none";
   if (::geteuid() == 0) command += " --allow-run-as-root";
   return command + " " + REGAIT_BINARY + " ";
 }
