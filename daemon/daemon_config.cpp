@@ -283,9 +283,10 @@ DaemonConfig daemon_config_from_json(const json& d) {
       oc.margin_m = number(o, "margin_m", "recovery.on_robot.margin_m", oc.margin_m, 0, 100);
       oc.seed = static_cast<std::uint64_t>(
           integer(o, "seed", "recovery.on_robot.seed", static_cast<int>(oc.seed), 0, 1 << 30));
-      if (o.contains("rest_above_c"))
+      // null (as to_json writes an unset one): from the model's servos
+      if (o.contains("rest_above_c") && !o["rest_above_c"].is_null())
         oc.rest_above_c = number(o, "rest_above_c", "recovery.on_robot.rest_above_c", 0, -50, 200);
-      if (o.contains("rest_until_c"))
+      if (o.contains("rest_until_c") && !o["rest_until_c"].is_null())
         oc.rest_until_c = number(o, "rest_until_c", "recovery.on_robot.rest_until_c", 0, -50, 200);
       try {
         validate(oc);

@@ -48,7 +48,9 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
     "hal": {"backend": "sim", "model": "m.json", "sim_model": "real.json", "reset_after_fall_s": 3.0},
     "archive": "a.db", "genome": "g.genome", "evaluation": "paper",
     "recovery": {"budget_minutes": 2.0, "margin": 0.1, "threads": 2, "population": 64, "seed": 9,
-                 "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "repertoire": false, "repertoire_max_param_distance": 0.3, "seed_variants": 0.25, "repertoire_file": "r.json", "nice": 10},
+                 "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "repertoire": false, "repertoire_max_param_distance": 0.3, "seed_variants": 0.25, "repertoire_file": "r.json", "nice": 10,
+                 "on_robot": {"trials": 12, "after_s": 30.0, "every_s": 600.0, "walk_s": 10.0, "population": 16,
+                              "margin_m": 0.05, "seed": 3, "rest_above_c": 45.0, "rest_until_c": 38.0}},
     "detector": {"window_ticks": 100, "confirm_evaluations": 4, "clear_evaluations": 30,
                  "tracking_error_units": 5.0, "frozen_ticks": 70, "noise_factor": 6.0,
                  "detect_offset": false, "tilt_window_ticks": 500, "tilt_min_stance_ticks": 60,
@@ -68,6 +70,11 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
 TEST(DaemonConfig, BadValuesAreRefusedNamingTheField) {
   EXPECT_EQ(refusal(R"({"rate_hz": 0})"), "daemon config: rate_hz: expected a number in 1..2000, got 0");
   EXPECT_EQ(refusal(R"({"rate": 1})"), "daemon config: rate: unknown key");
+  EXPECT_EQ(refusal(R"({"recovery": {"on_robot": {"population": 3}}})"),
+            "daemon config: recovery.on_robot.population: expected an integer in 8..100000, got 3");
+  EXPECT_EQ(refusal(R"({"recovery": {"on_robot": {"rest_above_c": 40, "rest_until_c": 41}}})"),
+            "daemon config: recovery.on_robot.rest_until_c: expected below rest_above_c");
+  EXPECT_EQ(refusal(R"({"recovery": {"on_robot": {"trial": 3}}})"), "daemon config: recovery.on_robot.trial: unknown key");
   EXPECT_EQ(refusal(R"({"detector": {"offset_tilt_rad": 2}})"),
             "daemon config: detector.offset_tilt_rad: expected a number in 0.001..1, got 2");
   EXPECT_EQ(refusal(R"({"detector": {"detect_offset": 1}})"),
