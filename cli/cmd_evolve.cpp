@@ -136,7 +136,12 @@ int cmd_evolve(int argc, char** argv) {
     island_run.threads = static_cast<int>(
         args.get_int("threads", std::max(1, hardware / std::max(1, session.local_size())), 1, 256));
     try {
-      return evolve_islands(session, island_run);
+      bool interrupted = false;
+      const int status = evolve_islands(session, island_run, interrupted);
+      // a rank stopped on its own (a signal to it alone, not through mpirun): the others
+      // would wait for it at the next round, so the job ends here
+      if (interrupted && session.size() > 1) session.abort(1);
+      return status;
     } catch (const std::exception& e) {
       // the other ranks would wait for this one in the next round: end the job
       std::cerr << "regait evolve: rank " << session.rank() << " of " << session.size() << " on "

@@ -597,12 +597,18 @@ int repertoire_build(int argc, char** argv) {
       if (args.has("dry-run")) return 0;
       setup.exe = self_exe();
       setup.seed_variants = evolve_takes_seed_variants(setup.exe);
-      return build_worker(*session, setup);
+      const int status = build_worker(*session, setup);
+      // stopped by a signal to this rank alone: rank 0 would wait for its condition
+      if (status != 0) session->abort(status);
+      return status;
     }
-    return build_at_root(args, session.get(), setup, base_seed, archive_path);
+    const int status = build_at_root(args, session.get(), setup, base_seed, archive_path);
+    if (distributed && stop_signal()) session->abort(status);  // the ranks still building end with it
+    return status;
   } catch (const cluster::Interrupted&) {
     std::cerr << "repertoire: stopped by " << (stop_signal() == SIGINT ? "SIGINT" : "SIGTERM")
               << " (under mpirun: the job was stopped or another rank ended); the same command continues\n";
+    if (distributed) session->abort(1);
     return 1;
   } catch (const std::exception& e) {
     if (!distributed) throw;

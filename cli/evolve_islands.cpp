@@ -243,7 +243,8 @@ std::uint64_t island_seed(std::uint64_t seed, int rank) noexcept {
   return z ^ (z >> 31);
 }
 
-int evolve_islands(cluster::Session& session, const IslandRun& run) {
+int evolve_islands(cluster::Session& session, const IslandRun& run, bool& interrupted) {
+  interrupted = false;
   const int islands = session.size();
   const int rank = session.rank();
   const bool root = rank == 0;
@@ -356,6 +357,7 @@ int evolve_islands(cluster::Session& session, const IslandRun& run) {
   } catch (const cluster::Interrupted& e) {
     // Ctrl-C or SIGTERM (mpirun sends it to every rank when one dies or it is stopped,
     // and kills them ~2 s later): rank 0 keeps what the rounds brought it
+    interrupted = true;
     if (!root) return 0;
     log::warn("evolve.interrupted", {{"signal", stop_signal() == SIGINT ? "SIGINT" : "SIGTERM"},
                                      {"rank", std::to_string(rank)}, {"why", e.what()}});
@@ -364,10 +366,10 @@ int evolve_islands(cluster::Session& session, const IslandRun& run) {
   if (!root) return 0;
   if (!run.quiet) progress();
 
-  const bool interrupted = stop_reason == "interrupted";
   const auto& best = merger->best();
   if (archive) {
-    archive->finish(final_top, best ? std::optional(evolution::content_hash(best->genome)) : std::nullopt, interrupted);
+    archive->finish(final_top, best ? std::optional(evolution::content_hash(best->genome)) : std::nullopt,
+                    stop_reason == "interrupted");
   }
   const double elapsed = seconds_since(start);
   nlohmann::json summary = {{"stopped_by", stop_reason},

@@ -51,8 +51,10 @@ inline bool walks(const evolution::Outcome& outcome, double distance_m) noexcept
 std::uint64_t island_seed(std::uint64_t seed, int rank) noexcept;
 
 // Runs this rank's island to the end; returns the exit status (rank 0's says how the
-// run went; the others' 0). Throws what a plain run would (bad seeds, an unwritable
+// run went; the others' 0). `interrupted` says whether a signal ended this rank's part
+// early: the other ranks may then wait for it, and the caller ends the job (rank 0 has
+// written what it had by then). Throws what a plain run would (bad seeds, an unwritable
 // directory: the caller ends the job).
-int evolve_islands(cluster::Session& session, const IslandRun& run);
+int evolve_islands(cluster::Session& session, const IslandRun& run, bool& interrupted);
 
 }  // namespace regait::cli

@@ -196,6 +196,31 @@ TEST(Cluster, AKilledRankEndsTheJobWithAMessageAndTheArchiveStaysIntact) {
   for (const json& run : json::parse(r.out)) EXPECT_NE(run["status"], "finished") << run.dump();
 }
 
+// SIGTERM to one rank alone (not through mpirun): the others would wait for it at the next
+// round; the job ends instead, and rank 0's archive is intact.
+TEST(Cluster, ASignalToOneRankAloneEndsTheJob) {
+  const fs::path dir = scratch("one-rank-signal");
+  isolate_default_archive();
+  test_support::ChildGuard job({words_of(mpirun() + "evolve --islands --config " + small_config(dir).string() +
+                                         " --minutes 2 --migration-interval 5 --threads 1 --archive " +
+                                         (dir / "a.db").string() + " --out " + (dir / "run").string()),
+                                {}, test_support::Output::pipe(), test_support::Output::pipe()});
+  ASSERT_TRUE(test_support::wait_until(
+      [&] {
+        job.try_reap();
+        return fs::exists(dir / "run/stats.csv") && lines(dir / "run/stats.csv") > 30;
+      },
+      90s, 100ms))
+      << job.err();
+  const auto rank1 = rank_pid(job.pid(), 1);
+  ASSERT_TRUE(rank1);
+  ASSERT_EQ(::kill(*rank1, SIGTERM), 0);
+  const auto status = job.wait(60s);
+  ASSERT_TRUE(status) << "the job hangs\n" << job.err();
+  EXPECT_NE(test_support::exit_code(*status), 0);
+  EXPECT_EQ(integrity(dir / "a.db"), "ok");
+}
+
 constexpr const char* kThree = "knee_l:limp\nankle_roll_r:weak@0.3\nhip_roll_l:offset@20\n";
 
 std::string tiny_build(const fs::path& dir, const std::string& minutes) {
