@@ -78,6 +78,24 @@ std::string integrity(const fs::path& db) {
   return regait::storage::Archive(db.string(), options).check(true);
 }
 
+// A two-minute island run under mpirun, archiving in DIR/a.db, writing DIR/run.
+test_support::Spawn long_island_run(const fs::path& dir) {
+  return {words_of(mpirun() + "evolve --islands --config " + small_config(dir).string() +
+                   " --minutes 2 --migration-interval 5 --threads 1 --archive " + (dir / "a.db").string() +
+                   " --out " + (dir / "run").string()),
+          {}, test_support::Output::pipe(), test_support::Output::pipe()};
+}
+
+// Rounds have reached rank 0: its merged stats.csv has more than 30 rows (at most 90 s).
+bool rounds_reached(test_support::ChildGuard& job, const fs::path& dir) {
+  return test_support::wait_until(
+      [&] {
+        job.try_reap();
+        return fs::exists(dir / "run/stats.csv") && lines(dir / "run/stats.csv") > 30;
+      },
+      90s, 100ms);
+}
+
 TEST(Cluster, IslandOptionsNeedIslandsAndTheSimulator) {
   Result r = cli_test::regait("evolve --migrants 3 --tournaments 1 --no-archive");
   EXPECT_EQ(r.status, 2);
@@ -169,18 +187,8 @@ TEST(Cluster, TwoIslandsAreDeterministicMergedAndArchivedByRankZero) {
 TEST(Cluster, AKilledRankEndsTheJobWithAMessageAndTheArchiveStaysIntact) {
   const fs::path dir = scratch("killed-rank");
   isolate_default_archive();
-  std::vector<std::string> argv = words_of(mpirun() + "evolve --islands --config " + small_config(dir).string() +
-                                           " --minutes 2 --migration-interval 5 --threads 1 --archive " +
-                                           (dir / "a.db").string() + " --out " + (dir / "run").string());
-  test_support::ChildGuard job({argv, {}, test_support::Output::pipe(), test_support::Output::pipe()});
-  // rounds have reached rank 0
-  ASSERT_TRUE(test_support::wait_until(
-      [&] {
-        job.try_reap();
-        return fs::exists(dir / "run/stats.csv") && lines(dir / "run/stats.csv") > 30;
-      },
-      90s, 100ms))
-      << job.err();
+  test_support::ChildGuard job(long_island_run(dir));
+  ASSERT_TRUE(rounds_reached(job, dir)) << job.err();
   const auto victim = rank_pid(job.pid(), 1);
   ASSERT_TRUE(victim) << "no rank 1 among mpirun's children";
   ASSERT_EQ(::kill(*victim, SIGKILL), 0);
@@ -201,17 +209,8 @@ TEST(Cluster, AKilledRankEndsTheJobWithAMessageAndTheArchiveStaysIntact) {
 TEST(Cluster, ASignalToOneRankAloneEndsTheJob) {
   const fs::path dir = scratch("one-rank-signal");
   isolate_default_archive();
-  test_support::ChildGuard job({words_of(mpirun() + "evolve --islands --config " + small_config(dir).string() +
-                                         " --minutes 2 --migration-interval 5 --threads 1 --archive " +
-                                         (dir / "a.db").string() + " --out " + (dir / "run").string()),
-                                {}, test_support::Output::pipe(), test_support::Output::pipe()});
-  ASSERT_TRUE(test_support::wait_until(
-      [&] {
-        job.try_reap();
-        return fs::exists(dir / "run/stats.csv") && lines(dir / "run/stats.csv") > 30;
-      },
-      90s, 100ms))
-      << job.err();
+  test_support::ChildGuard job(long_island_run(dir));
+  ASSERT_TRUE(rounds_reached(job, dir)) << job.err();
   const auto rank1 = rank_pid(job.pid(), 1);
   ASSERT_TRUE(rank1);
   ASSERT_EQ(::kill(*rank1, SIGTERM), 0);
