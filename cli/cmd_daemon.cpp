@@ -233,6 +233,12 @@ int cmd_daemon(int argc, char** argv) {
   if (notifier.enabled())
     log::info("service.notify", {{"socket", notifier.socket_name()},
                                  {"watchdog_s", watchdog ? fixed(notifier.watchdog_timeout()->count() / 1e6, 3) : "-"}});
+  // the session's state and trials walked, for the summary line ("-" when off)
+  const auto on_robot_summary = [&]() -> std::string {
+    if (!on_robot) return "-";
+    const daemon::OnRobotStatus o = on_robot->status();
+    return o.state + ":" + std::to_string(o.trials);
+  };
   const auto service_status = [&] { return daemon::service_status_line(loop.status(), supervisor.counters()); };
 
   const auto started = Clock::now();
@@ -292,9 +298,7 @@ int cmd_daemon(int argc, char** argv) {
                             {"bus_p50_us", bus ? fixed(bus_stats.p50_us, 0) : "-"},
                             {"bus_p99_us", bus ? fixed(bus_stats.p99_us, 0) : "-"},
                             {"child", c.child_pid ? std::to_string(*c.child_pid) : "-"},
-                            {"on_robot", on_robot ? on_robot->status().state + ":" +
-                                                        std::to_string(on_robot->status().trials)
-                                                  : "-"}});
+                            {"on_robot", on_robot_summary()}});
       notifier.status(daemon::service_status_line(s, c));
     }
   }
