@@ -96,10 +96,21 @@ function sampleCanvas() {
 
   if (check === "load") {
     await until("the timeline drawn", () => page.evaluate(() => document.querySelectorAll("#timeline li").length > 0), 20000);
-    // frames per second received, over three seconds
-    const f0 = await frames(), t0 = Date.now();
+    // frames received per second, over three seconds or more: counted against the
+    // daemon's publication stamps (frame.t) from the first frame to the last, so that
+    // what is measured is the channel's delivery to the page, not the latency of these
+    // page.evaluate calls on a loaded machine; a frame the server dropped for a slow
+    // reader lowers it. The same against the page's own clock, for the record.
+    const sample = () => page.evaluate(() => {
+      const s = window.regaitDashboard.stream;
+      return { frames: s.frames, published: s.lastPublished };
+    });
+    const s0 = await sample(), t0 = Date.now();
     await new Promise((r) => setTimeout(r, 3000));
-    result.fps = ((await frames()) - f0) / ((Date.now() - t0) / 1000);
+    const s1 = await sample();
+    result.fps = (s1.frames - s0.frames) / (s1.published - s0.published);
+    result.fps_page_clock = (s1.frames - s0.frames) / ((Date.now() - t0) / 1000);
+    result.published_span_s = s1.published - s0.published;
     result.title = await page.title();
     // the walked distance before the page opened, from /api/odometry
     result.history_points = Number(await page.evaluate(() => document.getElementById("distance-plot").dataset.historyPoints || 0));

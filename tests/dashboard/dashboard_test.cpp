@@ -142,10 +142,13 @@ TEST_F(Dashboard, LoadsWithoutConsoleErrors) {
   // the daemon walked 5 s before the page opened: its walked-distance plot starts from then
   // (a sample every 0.25 s)
   EXPECT_GE(r["history_points"].get<int>(), 10) << r.dump(1);
-  // the push channel publishes 30 frames a second; measured on the shared 2-core machine
-  // with a build beside it (docs/api.md, "Push channel")
-  EXPECT_GE(r["fps"].get<double>(), 20.0) << r.dump(1);
-  std::cout << "[dashboard] frames per second received: " << r["fps"] << "\n";
+  // live at 25 frames a second or more (the figure): the push channel publishes 30;
+  // the page counts what it receives against the frames' publication stamps, over three
+  // seconds (docs/api.md, "Push channel")
+  EXPECT_GE(r["published_span_s"].get<double>(), 2.0) << r.dump(1);
+  EXPECT_GE(r["fps"].get<double>(), 25.0) << r.dump(1);
+  std::cout << "[dashboard] frames per second received: " << r["fps"] << " (" << r["fps_page_clock"]
+            << " by the page's clock)\n";
 }
 
 TEST_F(Dashboard, CanvasShowsTheRobotWalking) {

@@ -13,6 +13,7 @@ export class LiveStream {
     this.source = null;
     this.backoffMs = 1000;
     this.frames = 0;
+    this.lastPublished = null;
     this.rateFrames = 0;
     this.rateSince = performance.now();
     this.fps = 0;
@@ -37,6 +38,9 @@ export class LiveStream {
       }
       ++this.frames;
       ++this.rateFrames;
+      // the daemon's clock at publication: frames per second of it are the channel's
+      // rate as delivered, whatever the page's own event loop lags
+      if (typeof frame.t === "number") this.lastPublished = frame.t;
       const now = performance.now();
       if (now - this.rateSince >= 1000) {
         this.fps = (this.rateFrames * 1000) / (now - this.rateSince);
