@@ -184,6 +184,9 @@ int cmd_evolve_gait(int argc, char** argv) {
   if (robot) robot->trials().set_stop([&] { return stop_signal() != 0 || out_of_time(); });
   const evolution::Outcome start_outcome = evaluator.evaluate(start);
   const evolution::Outcome start_endurance = endurance.ticks > 0 ? endurance_test.evaluate(start) : start_outcome;
+  // archived like every candidate: best.gait and the run's best may be the start table
+  // (a run stopped before its first generation ends)
+  if (archive) archive->record_genome(record_of(start), start_outcome);
   if (!start_outcome.fell && !start_endurance.fell) keep({start, start_outcome, 0}, start_endurance, "the start table");
   if (robot) robot->set_phase("evolution");
   evolving = true;

@@ -149,6 +149,22 @@ TEST(Cli, EvolveIsBitIdenticalForOneAndTwoThreads) {
   EXPECT_NE(read(dir / "one/stats.csv"), read(dir / "other/stats.csv"));
 }
 
+// A run whose budget ends before its first generation keeps the start table as best.gait
+// and as the run's best, which the archive must hold (it once ended "genome '...' is not
+// archived", exit 2, when the README tour's 3-s run met a loaded machine).
+TEST(Cli, EvolveGaitStoppedBeforeItsFirstGenerationArchivesTheStartTableAsItsBest) {
+  const fs::path dir = scratch("evolve-gait-at-once");
+  const std::string archive = (dir / "a.db").string();
+  const Result r = regait("evolve-gait --minutes 0.0001 --ticks 250 --endurance-ticks 250 --quiet --out " +
+                          (dir / "run").string() + " --archive " + archive);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto summary = nlohmann::json::parse(read(dir / "run/summary.json"));
+  EXPECT_EQ(summary["stopped_by"], "minutes");
+  EXPECT_EQ(summary["generations"], 0);
+  const Result show = regait("archive show " + summary["best"]["hash"].get<std::string>().substr(0, 12) + " --archive " + archive);
+  EXPECT_EQ(show.status, 0) << show.err;
+}
+
 // The paper's section 2: the evolution strategy over gait tables, from the hand-made gait.
 TEST(Cli, EvolveGaitWritesItsFilesArchivesTheTablesAndTheBestReplays) {
   const fs::path dir = scratch("evolve-gait");
