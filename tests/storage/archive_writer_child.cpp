@@ -5,7 +5,10 @@
 //                                          triples, k = 1, 2, 3, 4, 1, ..., until killed
 //                                          (exit 3 if not killed within a minute)
 //   archive_writer_child evolve DB N ROWS  an evolution run of N tournaments through a
-//                                          BatchWriter of ROWS rows, then 'finished'
+//                                          BatchWriter of ROWS rows, then 'finished';
+//                                          half way it flushes, prints "half" and waits
+//                                          (at most a minute) for the file DB.go, so a
+//                                          reader can look at a run being written
 //
 // Prints "run <id>" once the run is recorded (crash mode: then "writing" once the first
 // transaction is committed). Exit 0 when done, 2 on any error (so a
@@ -14,8 +17,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <random>
 #include <string>
+#include <thread>
 
 #include "storage/archive.hpp"
 #include "storage/batch_writer.hpp"
@@ -73,6 +78,15 @@ int evolve(const std::string& path, long long tournaments, std::size_t rows) {
   BatchWriter writer(archive, {rows, std::chrono::milliseconds(20)});
   double best = 0.0;
   for (long long t = 0; t < tournaments; ++t) {
+    if (t == tournaments / 2) {
+      writer.flush();
+      std::printf("half\n");
+      std::fflush(stdout);
+      const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(1);
+      while (!std::filesystem::exists(path + ".go") && std::chrono::steady_clock::now() < give_up) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+    }
     best = std::max(best, std::uniform_real_distribution<double>(0.0, 10.0)(random));
     writer.add_evaluation(genome_for(run, t), condition, "sim", numbers_of(best, best / 10));
     writer.add_stats(run, {t, best, best, 3.0, best / 10, 4 * (t + 1)});

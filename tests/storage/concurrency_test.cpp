@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
+#include <fstream>
 
 #include "storage/archive.hpp"
 #include "storage_test_util.hpp"
@@ -34,9 +35,16 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
   Archive reader(path);
   EXPECT_EQ(reader.crashed_runs_marked(), 0);  // live writers' runs are left alone
   const std::int64_t condition = reader.find_body_condition("model", "")->id;
-  ArchiveCounts last;
+  // Both writers wait half way (their runs flushed, not ended) until the reader has seen
+  // them so: a snapshot of runs being written, whatever the machine's load
+  ASSERT_EQ(first.read_line(60s).value_or(""), "half") << first.err();
+  ASSERT_EQ(second.read_line(60s).value_or(""), "half") << second.err();
+  ArchiveCounts last = reader.counts();
+  EXPECT_EQ(last.evaluations, 2 * (kTournaments / 2));
+  EXPECT_EQ(last.run_stats, 2 * (kTournaments / 2));
+  std::ofstream(path + ".go").put('\n');
   double last_best = -1.0;
-  int snapshots = 0, partial_snapshots = 0;  // partial: taken while the writers wrote
+  int snapshots = 0;
   // the writers take a few seconds (2 s on a loaded machine), minutes under ThreadSanitizer:
   // a bound for the loop, beyond the test's TIMEOUT in a plain build
   const auto deadline = test_support::Clock::now() + 300s;
@@ -59,7 +67,6 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
     }
     last = now;
     ++snapshots;
-    partial_snapshots += now.evaluations > 0 && now.evaluations < 2 * kTournaments;
     const bool first_running = first.running();
     const bool second_running = second.running();
     if (!first_running && !second_running) break;
@@ -78,9 +85,7 @@ TEST(Concurrency, TwoWritersAndAReaderNeverSeeBusyOrTornSnapshots) {
   const ArchiveCounts end = reader.counts();
   EXPECT_EQ(end.evaluations, 2 * kTournaments);
   EXPECT_EQ(end.run_stats, 2 * kTournaments);
-  // The reader saw the writers at work (how often depends on the machine: under
-  // ThreadSanitizer a snapshot took as long as the writers' whole runs).
-  EXPECT_GE(partial_snapshots, 1) << snapshots << " snapshots";
+  EXPECT_GE(snapshots, 1);
   EXPECT_EQ(reader.check(), "ok");
 }
 
