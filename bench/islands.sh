@@ -14,6 +14,9 @@
 #
 #   BUILD=build  PAIRS=3  TOURNAMENTS=250 (per rank)  SEEDS="1 2 3"  CAP=30000
 #   POPULATION=800  WALK_M=0.5  RUNS=runs/islands
+#   ISLAND_ARGS="--migration-interval 200 --migrants 2"   more flags for the island runs
+#   ONE=0   walker mode: the island runs only (one population's counts do not depend on
+#           the island flags, and the same seed gives the same count on any machine)
 #
 # Needs mpirun (openmpi-bin) and a regait built with MPI.
 set -euo pipefail
@@ -61,11 +64,15 @@ first_walker() {  # the evaluations column of the first row whose best walks WAL
   awk -F, -v m="$WALK_M" 'NR > 1 && $5 >= m { print $6; found = 1; exit } END { if (!found) print "-" }' "$1"
 }
 printf '%-5s %22s %22s\n' seed "one population: evals" "2 islands: evals"
+read -r -a island_args <<< "${ISLAND_ARGS:-}"
 for s in $SEEDS; do
-  "$REGAIT" evolve --threads 2 --population "$POPULATION" --until-distance "$WALK_M" --tournaments "$CAP" \
-    --seed "$s" --no-archive --quiet --out "$RUNS/walker-one-$s" 2>/dev/null
+  one="-"
+  if [[ "${ONE:-1}" != 0 ]]; then
+    "$REGAIT" evolve --threads 2 --population "$POPULATION" --until-distance "$WALK_M" --tournaments "$CAP" \
+      --seed "$s" --no-archive --quiet --out "$RUNS/walker-one-$s" 2>/dev/null
+    one=$(first_walker "$RUNS/walker-one-$s/stats.csv")
+  fi
   "${MPIRUN[@]}" "$REGAIT" evolve --islands --threads 1 --population "$POPULATION" --until-distance "$WALK_M" \
-    --tournaments "$CAP" --seed "$s" --no-archive --quiet --out "$RUNS/walker-two-$s" 2>/dev/null
-  printf '%-5s %22s %22s\n' "$s" "$(first_walker "$RUNS/walker-one-$s/stats.csv")" \
-    "$(first_walker "$RUNS/walker-two-$s/stats.csv")"
+    --tournaments "$CAP" --seed "$s" "${island_args[@]}" --no-archive --quiet --out "$RUNS/walker-two-$s" 2>/dev/null
+  printf '%-5s %22s %22s\n' "$s" "$one" "$(first_walker "$RUNS/walker-two-$s/stats.csv")"
 done
