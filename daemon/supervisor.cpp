@@ -110,8 +110,15 @@ std::vector<evolution::Genome> Supervisor::archived_candidates(const models::Fau
   const auto add = [&](const evolution::Genome& g) {
     if (hashes.insert(evolution::content_hash(g)).second) out.push_back(g);
   };
+  // The intact body takes the genomes archived for it alone. A damaged body near it (a
+  // weak joint) may hold a specialist that walks farther intact, but the repertoire's
+  // answers are built around the walker it was built for (its lock angles, its gait's
+  // loads): running the specialist leaves the faults it meets without an answer
+  // (docs/decisions.md, "The intact body's genome").
+  const bool exact_only = faults.empty();
   const auto best_near = [&](const models::FaultSet& condition, const auto& take) {
     for (const storage::NearCondition& near : archive_.nearest_body_conditions(model_hash_, condition.to_string(), 3)) {
+      if (exact_only && !near.exact) continue;
       for (const storage::RankedGenome& r : archive_.best({near.condition.id, storage::RankBy::fitness, limit, std::string(sim::sim_version())})) {
         try {
           take(evolution::parse_genome(r.genome.text));

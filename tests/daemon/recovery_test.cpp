@@ -199,6 +199,42 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
 // at 98-101 (tests/daemon/data/knee_l_locked_walker.genome, 0.896 m at 98), archived on
 // knee_l:locked@98 alone. With knee_r locked at 100 the shipped walker falls; the supervisor
 // takes the archived walker's mirror image (0.84 m on that body) among its candidates.
+// A genome's outcome on `faults` (a canonical string, "" the intact body), archived.
+evolution::Outcome archive_outcome(storage::Archive& archive, const std::shared_ptr<const models::RobotModel>& model,
+                     const sim::EvaluationConfig& evaluation, const evolution::Genome& genome,
+                     const std::string& faults) {
+  const auto body = std::make_shared<const models::RobotModel>(models::apply(*model, models::FaultSet::parse(faults)));
+  const evolution::Outcome o = sim::SimEvaluator(body, evaluation).evaluate(genome);
+  storage::GenomeRecord g;
+  g.hash = evolution::content_hash(genome);
+  g.text = evolution::to_text(genome);
+  g.length = static_cast<int>(genome.size());
+  storage::ConditionEvaluation e{models::intact_content_hash(*model), model->name, faults, g.hash,
+                                 std::string(sim::sim_version()), daemon::to_numbers(o)};
+  archive.write_condition_evaluations(std::span(&g, 1), std::span(&e, 1));
+  return o;
+}
+
+// The intact body's genome comes from what the archive holds for the intact body: a
+// walker archived only for a damaged body near it (a repertoire's specialist for a weak
+// hip) is not run on the intact robot, however far it walks there.
+TEST(Recovery, TheIntactBodyRunsWhatIsArchivedForItNotANearbyConditionsSpecialist) {
+  const fs::path dir = scratch("intact-choice");
+  Machinery m(dir);
+  auto& [model, archive, sim, hw, detector, loop] = m;
+  const sim::EvaluationConfig evaluation = sim::run_preset("default").evaluation;
+  const evolution::Genome& walker = daemon_test::walker().genome;      // 0.96 m intact
+  const evolution::Genome& edge = daemon_test::edge_walker().genome;  // 0.52 m intact
+  archive_outcome(archive, model, evaluation, walker, "hip_pitch_l:weak@0.9");
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, m.recovery(dir));
+  supervisor.deploy_intact(edge);
+  EXPECT_EQ(supervisor.counters().running_genome, evolution::content_hash(edge));
+  archive_outcome(archive, model, evaluation, walker, "");
+  supervisor.deploy_intact(edge);
+  EXPECT_EQ(supervisor.counters().running_genome, evolution::content_hash(walker)) << "archived for the intact body";
+  EXPECT_EQ(archive.check(), "ok");
+}
+
 TEST(Recovery, TheOtherSidesArchivedWalkerIsTriedInItsMirrorImage) {
   const fs::path dir = scratch("mirror");
   daemon::DetectorConfig detect;
@@ -211,19 +247,7 @@ TEST(Recovery, TheOtherSidesArchivedWalkerIsTriedInItsMirrorImage) {
       evolution::load_genome_file(REGAIT_SOURCE_DIR "/tests/daemon/data/knee_l_locked_walker.genome");
   const auto image = evolution::mirror_image(walker, sim::joint_layout(*model));
   ASSERT_TRUE(image);
-  {
-    const models::FaultSet left = models::FaultSet::parse("knee_l:locked@98");
-    const auto body = std::make_shared<const models::RobotModel>(models::apply(*model, left));
-    const evolution::Outcome o = sim::SimEvaluator(body, evaluation).evaluate(walker);
-    ASSERT_FALSE(o.fell);
-    storage::GenomeRecord g;
-    g.hash = evolution::content_hash(walker);
-    g.text = evolution::to_text(walker);
-    g.length = static_cast<int>(walker.size());
-    storage::ConditionEvaluation e{models::intact_content_hash(*model), model->name, left.to_string(), g.hash,
-                                   std::string(sim::sim_version()), daemon::to_numbers(o)};
-    archive.write_condition_evaluations(std::span(&g, 1), std::span(&e, 1));
-  }
+  ASSERT_FALSE(archive_outcome(archive, model, evaluation, walker, "knee_l:locked@98").fell);
   daemon::RecoveryConfig rc = m.recovery(dir);
   rc.budget_minutes = 0.1;
   rc.population = 16;
