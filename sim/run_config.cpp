@@ -65,10 +65,14 @@ RunConfig load_run_config(const std::string& name_or_path) {
   }
   std::stringstream text;
   text << in.rdbuf();
+  json document;
   try {
-    return run_config_from_json(json::parse(text.str()));
-  } catch (const json::parse_error& e) {
+    document = json::parse(text.str());
+  } catch (const json::exception& e) {  // parse_error, or out_of_range 406: a number like 1e999
     throw ConfigError(name_or_path + ": invalid JSON: " + e.what());
+  }
+  try {
+    return run_config_from_json(document);
   } catch (const ConfigError& e) {
     throw ConfigError(name_or_path + ": " + e.what());
   }

@@ -144,7 +144,7 @@ ImportFile read_import_file(const std::string& archive_path, const std::string& 
   json document;
   try {
     document = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, or out_of_range 406 (1e999)
     throw std::runtime_error(std::string("not JSON: ") + e.what());
   }
   const Reader r("");

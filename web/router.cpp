@@ -137,8 +137,10 @@ json parse_body(const Request& request) {
   if (request.body().empty()) throw ApiError(400, "malformed_json", "the request needs a JSON body");
   try {
     return json::parse(request.body());
-  } catch (const json::parse_error& e) {
-    // e.g. "[json.exception.parse_error.101] parse error at line 1, column 9: ..."
+  } catch (const json::exception& e) {
+    // e.g. "[json.exception.parse_error.101] parse error at line 1, column 9: ...", or a
+    // number no double holds ("[json.exception.out_of_range.406] number overflow parsing
+    // '1e999'"): the client's JSON either way (found by fuzz/router_fuzz.cpp: it was a 500)
     throw ApiError(400, "malformed_json", std::string("request body: ") + e.what());
   }
 }

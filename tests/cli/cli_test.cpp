@@ -66,6 +66,11 @@ TEST(Cli, BadFlagsAndBadFilesExitTwoWithAMessage) {
   r = regait("evolve --config " + (dir / "typo.json").string());
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("evaluation.tiks"), std::string::npos) << r.err;
+  // a number no double holds is the file's invalid JSON, named (out_of_range 406, not parse_error)
+  std::ofstream(dir / "huge.json") << R"({"evaluation": {"ticks": 1e999}})";
+  r = regait("evolve --config " + (dir / "huge.json").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find((dir / "huge.json").string() + ": invalid JSON"), std::string::npos) << r.err;
   r = regait("frobnicate");
   EXPECT_EQ(r.status, 2);
 }

@@ -134,6 +134,7 @@ TEST_F(ArchiveJsonTest, AMalformedFileIsRefusedWithItsReasonAndNothingIsImported
   };
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"not json {", "not JSON"},
+      {replaced("\"fitness\": 3.25", "\"fitness\": 1e999"), "not JSON"},  // out_of_range 406, not parse_error
       {"[1, 2]", "expected a JSON object"},
       {replaced("\"regait-genome\"", "\"something\""), "format"},
       {replaced("\"format_version\": 1", "\"format_version\": 2"), "format_version"},

@@ -2,7 +2,8 @@
 // fuzz/router_fuzz.cpp found. Bytes that are not UTF-8 in a request (the path, a decoded
 // %ff, a value the facade quotes back in its error) made nlohmann's dump throw
 // type_error 316 from inside Router::handle's catch; it escaped the HTTP thread and one
-// unauthenticated GET terminated the daemon.
+// unauthenticated GET terminated the daemon. A number too large for a double in a JSON
+// body was answered 500.
 #include <gtest/gtest.h>
 
 #pragma GCC diagnostic push
@@ -62,6 +63,23 @@ TEST(Router, TheFuzzersCrashingInputIsAnswered404) {
   const json b = body_of(r);  // valid JSON, valid UTF-8
   EXPECT_EQ(b["error"], "not_found");
   EXPECT_EQ(b["message"], "no route /\xef\xbf\xbd" "api/controller") << "the byte is sent as U+FFFD";
+}
+
+// fuzz/router_fuzz.cpp's second find (build-fuzz/crashes/router-crash-8d49c510…, after
+// 2.8 million executions): a JSON body holding a number no double holds made nlohmann
+// throw out_of_range 406, not parse_error, and the router answered 500 internal.
+TEST(Router, ANumberTooLargeForADoubleIsMalformedJson400) {
+  Fixture f;
+  for (const std::string& body : {std::string("\n\n26172E8394ebcdef"), std::string(R"({"joint": "knee_l", "kind": "weak", "param": 1e999})")}) {
+    const std::string raw = "POST /api/faults HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer " + std::string(kToken) +
+                            "\r\nContent-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) +
+                            "\r\n\r\n" + body;
+    const auto r = f.handle(raw);
+    EXPECT_EQ(r.result_int(), 400) << body;
+    const json b = body_of(r);
+    EXPECT_EQ(b["error"], "malformed_json") << b.dump();
+    EXPECT_NE(b["message"].get<std::string>().find("number overflow"), std::string::npos) << b.dump();
+  }
 }
 
 TEST(Router, BytesThatAreNotUtf8InDecodedValuesAndFacadeMessagesAreReplaced) {
