@@ -21,11 +21,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
 
 #include "cli/cli_args.hpp"
+#include "daemon/offset_probe.hpp"
 #include "daemon/recovery_policy.hpp"
 #include "daemon/supervisor.hpp"
 #include "hal/sim_hal.hpp"
@@ -50,6 +52,7 @@ struct Row {
   double intact_m = 0, before_m = 0, at60_m = 0, after_m = 0;
   bool before_fell = false, at60_fell = false, after_fell = false;
   std::string at60_hash;     // the genome running 60 s of wall time after the injection
+  std::map<std::string, int> at60_calibration, calibration;  // the HAL's corrections then, and at the end
   double sim_walked_m = 0;   // the SimHal's ground truth, from the injection to the end
   double estimated_m = 0;    // the daemon's odometry over the same time
   int reverts = 0;           // swaps undone after the robot walked them
@@ -171,6 +174,7 @@ int main(int argc, char** argv) try {
       rc.work_dir = (dir / "recovery").string();
       daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, rc);
       supervisor.set_odometry(&odometry);
+      supervisor.set_hardware(&hw, sim, &odometry);
       supervisor.deploy_intact(genome);
       loop.start();
       supervisor.start();
@@ -200,8 +204,10 @@ int main(int argc, char** argv) try {
         }
         if (row.first_deploy_s < 0 && c.deployments > deployments_before)
           row.first_deploy_s = std::chrono::duration<double>(Clock::now() - injected_at).count();
-        if (row.at60_hash.empty() && std::chrono::duration<double>(Clock::now() - injected_at).count() >= 60)
+        if (row.at60_hash.empty() && std::chrono::duration<double>(Clock::now() - injected_at).count() >= 60) {
           row.at60_hash = c.running_genome;
+          row.at60_calibration = c.calibration;
+        }
         if (!diagnosed && robot_s() - inject_robot_s > detect_timeout) break;
         // the recovery ends when its budget is spent; a new diagnosis ends one and starts
         // the next a moment later: done when none has run for 2 s
@@ -215,7 +221,11 @@ int main(int argc, char** argv) try {
       }
       const auto counters = supervisor.counters();
       row.deployments = counters.deployments - deployments_before;
-      if (row.at60_hash.empty()) row.at60_hash = counters.running_genome;  // ended before 60 s
+      row.calibration = counters.calibration;
+      if (row.at60_hash.empty()) {  // ended before 60 s
+        row.at60_hash = counters.running_genome;
+        row.at60_calibration = counters.calibration;
+      }
       row.sim_walked_m = sim->truth().forward_m - walked_at_injection;
       row.estimated_m = odometry.forward_m() - estimated_at_injection;
       row.reverts = counters.reverts;
@@ -243,15 +253,17 @@ int main(int argc, char** argv) try {
           row.latency_ticks = static_cast<long long>(ev.value("frame_sequence", 0ull)) - static_cast<long long>(inject_tick);
         }
       }
-      // every genome judged on the injected (true) body
+      // every genome judged on the injected (true) body, through the HAL's corrections then
       row.intact_m = supervisor.evaluate(genome, {}).distance_m;
       const evolution::Outcome before = supervisor.evaluate(genome, injected);
-      const auto on_truth = [&](const std::string& hash) {
-        if (hash.empty() || hash == evolution::content_hash(genome)) return before;
-        return supervisor.evaluate(evolution::parse_genome(archive.genome(hash).text), injected);
+      const auto on_truth = [&](const std::string& hash, const std::map<std::string, int>& calibration) {
+        const models::FaultSet body = daemon::corrected_body(injected, calibration);
+        if ((hash.empty() || hash == evolution::content_hash(genome)) && calibration.empty()) return before;
+        const evolution::Genome g = hash.empty() ? genome : evolution::parse_genome(archive.genome(hash).text);
+        return supervisor.evaluate(g, body);
       };
-      const evolution::Outcome at60 = on_truth(row.at60_hash);
-      const evolution::Outcome after = on_truth(counters.running_genome);
+      const evolution::Outcome at60 = on_truth(row.at60_hash, row.at60_calibration);
+      const evolution::Outcome after = on_truth(counters.running_genome, row.calibration);
       row.before_m = before.distance_m;
       row.before_fell = before.fell;
       row.at60_m = at60.distance_m;
@@ -278,6 +290,8 @@ int main(int argc, char** argv) try {
                                 {"after_m", row.after_m},
                                 {"after_fell", row.after_fell},
                                 {"oracle_m", nullptr},
+                                {"calibration_at60", daemon::to_string(row.at60_calibration)},
+                                {"calibration", daemon::to_string(row.calibration)},
                                 {"sim_walked_m", row.sim_walked_m},
                                 {"estimated_m", row.estimated_m},
                                 {"reverts", row.reverts},

@@ -183,6 +183,7 @@ int cmd_daemon(int argc, char** argv) {
   daemon::ControlLoop loop(hardware, &observers, config.loop, sim::start_pose(*model));
   daemon::Supervisor supervisor(model, archive, loop, detector, sim, evaluation, config.recovery);
   if (odometry) supervisor.set_odometry(&*odometry);  // a swap's progress measured on the robot
+  supervisor.set_hardware(&hardware, sim, odometry ? &*odometry : nullptr);  // the offset probe after a fall
 
   log::info("daemon.start", {{"pid", std::to_string(::getpid())}, {"model", model->name},
                              {"hal", config.hal_backend},

@@ -9,6 +9,7 @@ add_library(regait_daemon
   odometry.cpp
   twin_walk.cpp
   robot_trials.cpp
+  offset_probe.cpp
   on_robot.cpp
   tilt_profile.cpp
   child_process.cpp

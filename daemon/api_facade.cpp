@@ -203,6 +203,8 @@ json ApiFacade::status() {
           {"deployments", c.deployments},
           {"repertoire", {{"conditions", c.repertoire_entries}, {"deployments", c.repertoire_deployments},
                           {"reverts", c.reverts}}},
+          {"calibration", c.calibration},
+          {"offset_probe", {{"probes", c.probes}, {"calibrations", c.calibrations}}},
           {"last_deployment", last_deployment},
           {"odometry", odometry_ ? odometry_json(*odometry_) : json(nullptr)}};
   if (bus_) out["bus"] = bus_json(bus_->bus_stats(), *model_);
@@ -458,6 +460,9 @@ web::MetricsSnapshot ApiFacade::metrics() {
   m.improvements_verified = static_cast<std::uint64_t>(c.verified);
   m.deployments = static_cast<std::uint64_t>(c.deployments);
   m.manual_deployments = static_cast<std::uint64_t>(c.manual_deployments);
+  m.offset_probes = static_cast<std::uint64_t>(c.probes);
+  m.calibrations = static_cast<std::uint64_t>(c.calibrations);
+  m.calibration_units.assign(c.calibration.begin(), c.calibration.end());
   if (bus_) {
     const hal::BusStats b = bus_->bus_stats();
     m.bus = true;

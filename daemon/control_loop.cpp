@@ -75,6 +75,8 @@ void ControlLoop::deploy(std::shared_ptr<const DeployedController> controller) {
 
 bool ControlLoop::lend(std::chrono::milliseconds timeout) {
   if (!thread_.joinable()) return false;
+  bool free = false;
+  if (!borrowed_.compare_exchange_strong(free, true, std::memory_order_acq_rel)) return false;  // lent to another
   lend_requested_.store(true, std::memory_order_release);
   const auto end = std::chrono::steady_clock::now() + timeout;
   while (!lent_.load(std::memory_order_acquire)) {
@@ -82,6 +84,7 @@ bool ControlLoop::lend(std::chrono::milliseconds timeout) {
       lend_requested_.store(false, std::memory_order_release);
       // it may have stopped at the last moment: wait for it to tick again
       while (lent_.load(std::memory_order_acquire) && thread_.joinable()) std::this_thread::yield();
+      borrowed_.store(false, std::memory_order_release);
       return false;
     }
     std::this_thread::sleep_for(std::chrono::microseconds(200));
@@ -89,7 +92,11 @@ bool ControlLoop::lend(std::chrono::milliseconds timeout) {
   return true;
 }
 
-void ControlLoop::give_back() { lend_requested_.store(false, std::memory_order_release); }
+void ControlLoop::give_back() {
+  if (!borrowed_.load(std::memory_order_acquire)) return;
+  lend_requested_.store(false, std::memory_order_release);
+  borrowed_.store(false, std::memory_order_release);
+}
 
 std::shared_ptr<const DeployedController> ControlLoop::deployed() const {
   std::lock_guard lock(publish_mutex_);

@@ -70,7 +70,8 @@ class ControlLoop {
   // commanded, until give_back(); its mode reads `trials`. Returns true once the loop has
   // stopped ticking, false if it did not within `timeout` (or does not run: then nothing
   // is lent). On give_back() the loop starts a fresh schedule (no deadline misses for the
-  // time lent) and takes up whatever was deployed meanwhile.
+  // time lent) and takes up whatever was deployed meanwhile. One borrower at a time: lend()
+  // while the HAL is lent returns false at once.
   bool lend(std::chrono::milliseconds timeout);
   void give_back();
 
@@ -152,6 +153,7 @@ class ControlLoop {
   std::atomic<bool> stop_{false};
   std::atomic<bool> lend_requested_{false};  // lend(): stop ticking after this tick
   std::atomic<bool> lent_{false};            // the loop has stopped ticking for the borrower
+  std::atomic<bool> borrowed_{false};        // a borrower holds the HAL (from lend() to give_back())
   std::thread thread_;
 };
 

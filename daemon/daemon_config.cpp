@@ -250,7 +250,8 @@ DaemonConfig daemon_config_from_json(const json& d) {
     const json& r = d["recovery"];
     only_keys(r, "recovery", {"budget_minutes", "margin", "threads", "population", "seed", "max_restarts",
                               "restart_backoff_s", "hang_timeout_s", "work_dir", "nice", "repertoire",
-                              "repertoire_max_param_distance", "seed_variants", "repertoire_file", "on_robot"});
+                              "repertoire_max_param_distance", "seed_variants", "repertoire_file", "on_robot",
+                              "offset_probe", "max_probes"});
     RecoveryConfig& rc = c.recovery;
     rc.budget_minutes = number(r, "budget_minutes", "recovery.budget_minutes", rc.budget_minutes, 0.001, 1e6);
     rc.margin = number(r, "margin", "recovery.margin", rc.margin, 0, 1e6);
@@ -269,6 +270,8 @@ DaemonConfig daemon_config_from_json(const json& d) {
                                               rc.repertoire_max_param_distance, 0, 100);
     rc.seed_variants = number(r, "seed_variants", "recovery.seed_variants", rc.seed_variants, 0, 1);
     rc.repertoire_file = text(r, "repertoire_file", "recovery.repertoire_file", rc.repertoire_file);
+    rc.offset_probe = boolean(r, "offset_probe", "recovery.offset_probe", rc.offset_probe);
+    rc.max_probes = integer(r, "max_probes", "recovery.max_probes", rc.max_probes, 0, 1000);
     if (r.contains("on_robot")) {
       const json& o = r["on_robot"];
       if (!o.is_object()) fail("recovery.on_robot", "expected an object");
@@ -361,6 +364,7 @@ json to_json(const DaemonConfig& c) {
             {"repertoire", c.recovery.repertoire},
             {"repertoire_max_param_distance", c.recovery.repertoire_max_param_distance},
             {"seed_variants", c.recovery.seed_variants}, {"repertoire_file", c.recovery.repertoire_file},
+            {"offset_probe", c.recovery.offset_probe}, {"max_probes", c.recovery.max_probes},
             {"on_robot",
              {{"trials", c.on_robot.trials}, {"after_s", c.on_robot.after_s}, {"every_s", c.on_robot.every_s},
               {"walk_s", c.on_robot.walk_s}, {"population", c.on_robot.population},

@@ -229,6 +229,19 @@ TrialReport RobotTrials::run(evolution::Controller& controller, int walk_ticks) 
   return report;
 }
 
+bool RobotTrials::hold(int ticks, FrameObserver* observer) {
+  if (stop_ && stop_()) throw TrialsStopped("trials: stopped");
+  tick_.set_controller(nullptr);
+  wait_standing(false);
+  bool fell = false;
+  for (int t = 0; t < ticks && !fell; ++t) {
+    fell = tick().fell;
+    if (observer) observer->observe(frame(), last_->command());
+  }
+  if (fell) wait_standing(true);
+  return !fell;
+}
+
 evolution::Outcome RobotGaitEvaluator::evaluate(const evolution::GaitTable& table) const {
   evolution::GaitController controller(table);
   const TrialReport report = trials_.run(controller, walk_ticks_);

@@ -93,6 +93,12 @@ class RobotTrials {
   // cool the servos in max_rest_s, or a fallen robot is not stood up in time.
   TrialReport run(evolution::Controller& controller, int walk_ticks = 0);
 
+  // The stand pose held for `ticks` ticks once the robot stands (a fallen robot waited for,
+  // as before a walk); `observer` (may be null) sees each held tick's frame. False if the
+  // robot fell meanwhile (it is stood up again before this returns). Throws as run().
+  // The offset probe's stances (daemon/offset_probe.hpp).
+  bool hold(int ticks, FrameObserver* observer);
+
   // Asked before every tick: true ends the trial at once (TrialsStopped), Ctrl-C's way to
   // stop a command between ticks rather than after minutes of walks and rests.
   void set_stop(std::function<bool()> stop) { stop_ = std::move(stop); }

@@ -482,6 +482,19 @@ void Supervisor::clear_injected(const models::FaultSet& faults) {
   // supervisor thread returns to the intact body (a fault still there is found again).
   detector_.forget_all();
   forget_requested_ = true;
+  // ... and its servos calibrated as they were: a correction for an error that is gone
+  // would be an error of its own
+  std::lock_guard lock(requests_mutex_);
+  requests_.push_back([this] {  // calibrated_ is the supervisor thread's
+    if (!hardware_ || calibrated_.empty()) return;
+    for (const models::Fault& f : calibrated_) {
+      hardware_->set_correction(model_->joint_index(f.target), 0);
+      fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(f));
+      log::info("calibration.cleared", {{"fault", models::to_string(f)}, {"by", "operator"}});
+    }
+    calibrated_.clear();
+    publish_calibration();
+  });
 }
 
 SupervisorCounters Supervisor::counters() const {
@@ -504,6 +517,7 @@ void Supervisor::run() {
       update_record();
       check_trial();
       recalibrate_weak_by_progress();
+      probe_after_fall();
       log_overheating();
       poll_child();
     } catch (const std::exception& e) {
@@ -515,6 +529,119 @@ void Supervisor::run() {
   // Requests left are dropped: their waiters get a broken promise, not a late deployment.
   std::lock_guard lock(requests_mutex_);
   requests_.clear();
+}
+
+// 5. The offset probe: a fall is what a calibration error does to the walker (16 of the
+// 20 offsets of matrix M), and the robot down is the moment to measure its stance: the
+// stand-up puts it in the stand pose, before the loop starts the gait again. The loop lends
+// its HAL while the robot is down; the probe waits for it to stand (RobotTrials::hold).
+void Supervisor::probe_after_fall() {
+  if (!hardware_ || !config_.offset_probe) return;
+  const LoopStatus s = loop_.status();
+  if (s.falls <= probe_falls_seen_) return;
+  probe_falls_seen_ = s.falls;
+  // up and walking again: its stance is the gait's, not the stand pose's
+  if (s.mode != LoopMode::fallen || probes_this_condition_ >= config_.max_probes) return;
+  ++probes_this_condition_;
+  if (!loop_.lend(std::chrono::seconds(2))) {
+    log::warn("probe.skipped", {{"why", "the control loop did not lend its HAL"}});
+    return;
+  }
+  struct GiveBack {
+    ControlLoop& loop;
+    ~GiveBack() { loop.give_back(); }
+  } give_back{loop_};
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.probes;
+  }
+  const OffsetProbeConfig probe;
+  ProbeResult result;
+  std::uint64_t sequence = 0;
+  try {
+    TrialConfig trial;
+    trial.time_scale = loop_.config().time_scale;
+    trial.settle_ticks = probe.settle_ticks;
+    trial.stand_up_timeout_s = 15;  // a robot that cannot stand on this body: the loop takes it back
+    RobotTrials trials(*hardware_, model_, trial, truth_);
+    trials.set_stop([this] { return stop_.load(); });
+    trials.also_observe(probe_observer_);
+    if (!stance_predictor_) stance_predictor_ = std::make_unique<StancePredictor>(model_, probe);
+    result = probe_offsets(trials, *hardware_, *stance_predictor_, probe);
+    sequence = trials.frame().sequence;
+  } catch (const TrialsStopped&) {
+    return;
+  } catch (const std::exception& e) {
+    log::warn("probe.failed", {{"error", e.what()}});
+    return;
+  }
+  log::info("probe.done", {{"stance_distance", fixed(result.distance_before, 3)},
+                           {"found", result.found ? model_->joints[result.found->joint].name + ":offset@" +
+                                                        std::to_string(result.found->units)
+                                                  : "-"},
+                           {"robot_s", fixed(result.robot_s, 1)}, {"tried", result.summary(*model_)}});
+  if (result.found) take_calibration(result, sequence);
+}
+
+// A calibration error corrected: a diagnosis of its own (fault_events, open while the
+// correction stands), and the body the diagnoses described is not the robot's any more:
+// every other diagnosis is dropped (the detector starts afresh, and finds what is still
+// there), and the robot is back on the intact body's genome.
+void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame_sequence) {
+  const OffsetHypothesis& h = *result.found;
+  models::Fault fault;
+  fault.target = model_->joints[h.joint].name;
+  fault.kind = models::FaultKind::offset;
+  fault.params = {static_cast<double>(hardware_->correction(h.joint))};
+  std::erase_if(calibrated_, [&](const models::Fault& f) { return f.target == fault.target; });
+  if (fault_log_.is_open(FaultLog::Source::detected, FaultLog::key_of(fault)))
+    fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(fault));
+  json tried = json::array();
+  for (const ProbeTry& t : result.tried)
+    tried.push_back({{"joint", model_->joints[t.hypothesis.joint].name}, {"units", t.hypothesis.units},
+                     {"predicted", t.predicted}, {"corrected", t.corrected}, {"fell", t.fell}});
+  const json evidence = {{"frame_sequence", frame_sequence}, {"by", "offset probe"},
+                         {"stance_distance", result.distance_before}, {"tried", tried}};
+  fault_log_.open(FaultLog::Source::detected, fault, 1.0, evidence.dump());
+  calibrated_.push_back(fault);
+  log::info("calibration", {{"fault", models::to_string(fault)},
+                            {"correction", "commands " + std::to_string(-h.units) + " units, readings " +
+                                               std::to_string(h.units)}});
+  for (const models::Fault& f : diagnosed_) {
+    if (fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(f))) {
+      std::lock_guard lock(mutex_);
+      ++counters_.clearings;
+    }
+    log::info("fault.cleared", {{"fault", models::to_string(f)}, {"by", "calibration"}});
+  }
+  diagnosed_.clear();
+  detector_.forget_all();
+  // the gait starts again from a stance the error left (the feet where it put them): its
+  // first seconds are not the gait's tilt on this body, and they are not judged
+  if (const auto running = loop_.deployed()) detector_.expect_tilt(tilt_profile(*running));
+  detector_.gait_changed();
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.calibrations;
+    ++counters_.diagnoses;
+  }
+  publish_calibration();
+  robot_records_.clear();  // measured on the body before the correction
+  if (!condition_.empty()) {
+    on_condition_changed(models::FaultSet());
+  } else {
+    probes_this_condition_ = 0;
+    begin_record();
+  }
+}
+
+void Supervisor::publish_calibration() {
+  std::map<std::string, int> calibration;
+  if (hardware_)
+    for (int j = 0; j < hal::kJointCount; ++j)
+      if (const int units = hardware_->correction(j); units != 0) calibration[model_->joints[j].name] = units;
+  std::lock_guard lock(mutex_);
+  counters_.calibration = std::move(calibration);
 }
 
 void Supervisor::log_overheating() {
@@ -772,6 +899,7 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition, const s
     recalibrations_ = 0;
   }
   progress_from_s_ = progress_from_m_ = 0;
+  probes_this_condition_ = 0;
   condition_ = condition;
   trial_.reset();
   rejected_.clear();

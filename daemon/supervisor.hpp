@@ -13,7 +13,11 @@
 //      fall before distance, never a stander for a walker; a `deployments` row);
 //   4. the robot itself: each swap on trial (kept or reverted by what the odometry
 //      measured), what it showed of each genome kept for the rest of the recovery, and a
-//      weak factor its progress contradicts chosen again (a new condition).
+//      weak factor its progress contradicts chosen again (a new condition);
+//   5. after a fall, while the robot is down: the offset probe (daemon/offset_probe.hpp)
+//      on the HAL the loop lends, once it stands again; a calibration error it finds is
+//      corrected in the HAL, recorded as a diagnosis, and the body is the intact one
+//      again (every other diagnosis starts afresh).
 // The child, its line protocol and its restarts are daemon/evolution_child.hpp.
 // A child that crashes or hangs is logged and restarted with back-off; a condition that
 // clears returns to the best genome for the intact body. Diagnoses, clearings and
@@ -41,6 +45,7 @@
 #include "daemon/detector.hpp"
 #include "daemon/evolution_child.hpp"
 #include "daemon/fault_log.hpp"
+#include "daemon/offset_probe.hpp"
 #include "daemon/odometry.hpp"
 #include "daemon/recovery_policy.hpp"
 #include "daemon/repertoire.hpp"
@@ -72,6 +77,10 @@ struct RecoveryConfig {
   // The child's warm start (evolution.seed_variants): share of its initial population made
   // of variants of the seeds (the running genome, the nearest conditions' best).
   double seed_variants = 0.0;
+  // The offset probe after a fall (needs the HAL: Supervisor::set_hardware); at most
+  // max_probes per body condition.
+  bool offset_probe = true;
+  int max_probes = 2;
   std::string regait_binary;      // the program to run as `regait evolve`
   std::string work_dir;           // child output directories, seed genomes, config
 };
@@ -90,6 +99,9 @@ struct SupervisorCounters {
   int reverts = 0;          // swaps the robot walked worse than predicted and than before: undone
   int repertoire_deployments = 0;  // repertoire genomes deployed on a diagnosis, before any simulation
   int repertoire_entries = 0;      // body conditions the repertoire holds a genome for
+  int probes = 0;                  // offset probes run
+  int calibrations = 0;            // calibration errors they found and corrected
+  std::map<std::string, int> calibration;  // the HAL's corrections: joint -> units it reaches command + (none: {})
   std::string condition;    // the body condition being recovered ("" intact)
   std::string running_genome;
   double running_fitness = 0;   // on that condition
@@ -133,6 +145,15 @@ class Supervisor {
   // The robot's own odometry (may be null: then only falls are measured on the robot).
   // Before start(); it must outlive the supervisor.
   void set_odometry(const Odometry* odometry) noexcept { odometry_ = odometry; }
+  // The HAL for the offset probe after a fall (may be null: no probe), `truth` the SimHal
+  // behind it (may be null: for the log's ground truth only), `odometry` an observer of the
+  // probe's frames (may be null: the daemon's odometry, which follows the robot meanwhile).
+  // Before start(); all must outlive the supervisor.
+  void set_hardware(hal::HardwareComponent* hardware, const hal::SimHal* truth, FrameObserver* odometry) noexcept {
+    hardware_ = hardware;
+    truth_ = truth;
+    probe_observer_ = odometry;
+  }
   // Any thread (SIGHUP reload): `next` is used from the next recovery on; a recovery
   // under way keeps the settings it started with. work_dir and regait_binary are kept.
   void set_recovery_config(const RecoveryConfig& next);
@@ -169,6 +190,9 @@ class Supervisor {
   void update_record();
   void check_trial();
   void log_overheating();  // a servo's thermal shutdown and its end, as the detector saw them
+  void probe_after_fall();  // 5. above
+  void take_calibration(const ProbeResult& result, std::uint64_t frame_sequence);
+  void publish_calibration();
   RobotRecord running_record() const;
   // The deployment rules (recovery_policy.hpp) with this supervisor's margin.
   RecoveryPolicyConfig policy() const;
@@ -228,6 +252,13 @@ class Supervisor {
   const Odometry* odometry_ = nullptr;
   Repertoire repertoire_;
   std::unique_ptr<EvolutionChild> child_;  // the recovery's evolution (none: no recovery runs)
+  hal::HardwareComponent* hardware_ = nullptr;  // set_hardware
+  const hal::SimHal* truth_ = nullptr;
+  FrameObserver* probe_observer_ = nullptr;
+  std::unique_ptr<StancePredictor> stance_predictor_;  // built at the first probe
+  std::uint64_t probe_falls_seen_ = 0;    // the loop's fall count the last probe decision saw
+  int probes_this_condition_ = 0;
+  std::vector<models::Fault> calibrated_;  // the calibration errors corrected (their fault_events rows open)
   BoundedCache<TiltProfile> tilt_profiles_{256};  // genome hash | body -> its gait's
 
   std::mutex requests_mutex_;  // requests_: work other threads hand to the supervisor thread

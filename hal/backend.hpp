@@ -11,6 +11,8 @@
 // must be fast, never throw, never block on other threads.
 #pragma once
 
+#include <array>
+#include <atomic>
 #include <memory>
 #include <string>
 
@@ -71,6 +73,15 @@ class HardwareComponent final {
   Status read(Frame& frame) noexcept;
   Status write(const Command& command) noexcept;
 
+  // A calibration correction per joint, in servo units: the daemon's answer to a servo
+  // that reaches command + `units` (a calibration error, daemon/offset_probe.hpp). From the
+  // next tick on, write() sends command - units (clamped to 0..255) and read() reports
+  // the position + units, so everything above the boundary sees the servo as calibrated.
+  // Any thread (atomic per joint; a tick may see a change on one joint before another).
+  void set_correction(int joint, int units) noexcept;
+  int correction(int joint) const noexcept;
+  std::array<int, kJointCount> corrections() const noexcept;
+
  private:
   template <typename F>
   bool lifecycle(const char* what, F&& call);
@@ -78,6 +89,9 @@ class HardwareComponent final {
   State state_ = State::unconfigured;
   std::string last_error_;
   const char* tick_error_ = nullptr;  // set on the tick (no allocation), copied later
+  // behind a pointer: the component stays movable
+  std::unique_ptr<std::array<std::atomic<int>, kJointCount>> correction_ =
+      std::make_unique<std::array<std::atomic<int>, kJointCount>>();
 };
 
 }  // namespace regait::hal

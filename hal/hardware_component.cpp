@@ -1,3 +1,5 @@
+#include <algorithm>
+#include <cstdint>
 #include <exception>
 #include <utility>
 
@@ -84,6 +86,8 @@ bool HardwareComponent::recover() {
 Status HardwareComponent::read(Frame& frame) noexcept {
   if (state_ != State::active) return Status::error;
   const Status s = backend_->read(frame);
+  for (int j = 0; j < kJointCount; ++j)
+    frame.joints[j].position_units += (*correction_)[j].load(std::memory_order_relaxed);
   if (s == Status::error) {
     state_ = State::error;
     tick_error_ = "read returned error";
@@ -95,7 +99,11 @@ Status HardwareComponent::read(Frame& frame) noexcept {
 
 Status HardwareComponent::write(const Command& command) noexcept {
   if (state_ != State::active) return Status::error;
-  const Status s = backend_->write(command);
+  Command corrected = command;
+  for (int j = 0; j < kJointCount; ++j)
+    corrected.targets[j] = static_cast<std::uint8_t>(
+        std::clamp(static_cast<int>(command.targets[j]) - (*correction_)[j].load(std::memory_order_relaxed), 0, 255));
+  const Status s = backend_->write(corrected);
   if (s == Status::error) {
     state_ = State::error;
     tick_error_ = "write returned error";
@@ -103,6 +111,20 @@ Status HardwareComponent::write(const Command& command) noexcept {
     state_ = State::inactive;
   }
   return s;
+}
+
+void HardwareComponent::set_correction(int joint, int units) noexcept {
+  if (joint >= 0 && joint < kJointCount) (*correction_)[joint].store(units, std::memory_order_relaxed);
+}
+
+int HardwareComponent::correction(int joint) const noexcept {
+  return joint >= 0 && joint < kJointCount ? (*correction_)[joint].load(std::memory_order_relaxed) : 0;
+}
+
+std::array<int, kJointCount> HardwareComponent::corrections() const noexcept {
+  std::array<int, kJointCount> out{};
+  for (int j = 0; j < kJointCount; ++j) out[j] = (*correction_)[j].load(std::memory_order_relaxed);
+  return out;
 }
 
 }  // namespace regait::hal

@@ -57,6 +57,9 @@ struct MetricsSnapshot {
   std::uint64_t improvements_verified = 0;
   std::uint64_t deployments = 0;
   std::uint64_t manual_deployments = 0;
+  std::uint64_t offset_probes = 0;   // stances measured after falls (daemon/offset_probe.hpp)
+  std::uint64_t calibrations = 0;    // calibration errors they found and corrected in the HAL
+  std::vector<std::pair<std::string, int>> calibration_units;  // (joint, units corrected); corrected joints only
   // A servo bus (hal.backend "dynamixel"; docs/hardware.md): per-tick bus time, µs.
   bool bus = false;
   std::vector<double> bus_bucket_bounds_us;

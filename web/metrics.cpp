@@ -125,6 +125,14 @@ std::string render_metrics(const MetricsSnapshot& m, const std::map<int, std::ui
         static_cast<double>(m.deployments));
   e.one("regait_manual_deployments_total", "counter", "Genomes deployed by hand through the API.",
         static_cast<double>(m.manual_deployments));
+  e.one("regait_offset_probes_total", "counter", "Stances measured after a fall, for calibration errors.",
+        static_cast<double>(m.offset_probes));
+  e.one("regait_calibrations_total", "counter", "Calibration errors the probe found and corrected in the HAL.",
+        static_cast<double>(m.calibrations));
+  e.family("regait_calibration_units", "gauge",
+           "The HAL's correction of a servo that reaches its command + units (corrected joints only).");
+  for (const auto& [joint, units] : m.calibration_units)
+    e.sample("regait_calibration_units", units, "joint=\"" + label_value(joint) + "\"");
   if (m.odometry) {
     e.one("regait_odometry_forward_meters", "gauge",
           "Forward distance walked along the start heading, estimated from the robot's own sensors.",

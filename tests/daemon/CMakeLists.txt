@@ -27,6 +27,7 @@ regait_add_test(daemon/bus_daemon LIBS regait_daemon TIMEOUT 180)  # 25 s measur
 target_compile_definitions(test_daemon_bus_daemon PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
 add_dependencies(test_daemon_bus_daemon regait)
 regait_add_test(daemon/robot_trials LIBS regait_daemon TIMEOUT 180)
+regait_add_test(daemon/offset_probe LIBS regait_daemon TIMEOUT 180)
 # recovery.on_robot through the binary: a session of trials at time scale 0, /api/status
 regait_add_test(daemon/on_robot LIBS regait_daemon Boost::headers nlohmann_json::nlohmann_json Threads::Threads TIMEOUT 240)
 target_compile_definitions(test_daemon_on_robot PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")

@@ -158,7 +158,8 @@ TEST(ControlLoop, TorqueOffFallback) {
 }
 
 // Trials on the robot (daemon/on_robot.hpp) borrow the HAL between two ticks: the loop
-// ticks nothing while it is lent, says so, and ticks on once it is given back.
+// ticks nothing while it is lent, says so, lends it to one borrower at a time, and ticks on
+// once it is given back.
 TEST(ControlLoop, LendsItsHalBetweenTicksAndTicksOnWhenItComesBack) {
   auto backend = std::make_unique<CheckingBackend>();
   CheckingBackend* b = backend.get();
@@ -172,6 +173,7 @@ TEST(ControlLoop, LendsItsHalBetweenTicksAndTicksOnWhenItComesBack) {
   ASSERT_TRUE(wait_until([&] { return b->writes >= 50; }, 30s, 0ms));
   ASSERT_TRUE(loop.lend(5s));
   EXPECT_EQ(loop.status().mode, daemon::LoopMode::trials);
+  EXPECT_FALSE(loop.lend(100ms)) << "one borrower at a time";
   const std::uint64_t ticks = loop.status().ticks;
   const std::uint64_t writes = b->writes;
   std::this_thread::sleep_for(100ms);
@@ -182,6 +184,8 @@ TEST(ControlLoop, LendsItsHalBetweenTicksAndTicksOnWhenItComesBack) {
   ASSERT_TRUE(wait_until([&] { return b->writes >= writes + 50; }, 30s, 0ms));
   EXPECT_NE(loop.status().mode, daemon::LoopMode::trials);
   EXPECT_GT(loop.status().ticks, ticks);
+  ASSERT_TRUE(loop.lend(5s)) << "given back: lent again";
+  loop.give_back();
   loop.stop();
 }
 

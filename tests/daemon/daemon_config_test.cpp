@@ -49,6 +49,7 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
     "archive": "a.db", "genome": "g.genome", "evaluation": "paper",
     "recovery": {"budget_minutes": 2.0, "margin": 0.1, "threads": 2, "population": 64, "seed": 9,
                  "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "repertoire": false, "repertoire_max_param_distance": 0.3, "seed_variants": 0.25, "repertoire_file": "r.json", "nice": 10,
+                 "offset_probe": false, "max_probes": 5,
                  "on_robot": {"trials": 12, "after_s": 30.0, "every_s": 600.0, "walk_s": 10.0, "population": 16,
                               "margin_m": 0.05, "seed": 3, "rest_above_c": 45.0, "rest_until_c": 38.0}},
     "detector": {"window_ticks": 100, "confirm_evaluations": 4, "clear_evaluations": 30,

@@ -11,10 +11,12 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <thread>
 
 #include <nlohmann/json.hpp>
 
+#include "daemon/api_facade.hpp"
 #include "daemon/odometry.hpp"
 #include "daemon/repertoire.hpp"
 #include "daemon/supervisor.hpp"
@@ -26,6 +28,7 @@
 #include "tests/common/deadline.hpp"
 #include "tests/daemon/daemon_process.hpp"
 #include "tests/daemon/walk_harness.hpp"
+#include "web/metrics.hpp"
 
 namespace {
 
@@ -277,6 +280,69 @@ TEST(Recovery, TheOtherSidesArchivedWalkerIsTriedInItsMirrorImage) {
 // limit) is coarse; the supervisor calibrates it by simulating the running controller at
 // each factor and matching the servo's mean load. Measured with the walker: hip_pitch_r
 // at 0.5 was estimated 0.8, knee_l at 0.3 0.2 or 0.3; calibrated, both within 0.1.
+// A calibration error of 20 units on the left knee makes the walker fall; while the robot
+// is down the supervisor measures its stance (daemon/offset_probe.hpp), corrects the servo
+// in the HAL, records what it found as a diagnosis, and the walker walks on. The operator's
+// clearing of the fault (the servo repaired) takes the correction back.
+TEST(Recovery, AnOffsetServoIsFoundAfterTheFallCorrectedInTheHalAndTheWalkerWalksOn) {
+  const fs::path dir = scratch("offset-probe");
+  Machinery m(dir);
+  auto& [model, archive, sim, hw, detector, loop] = m;
+  daemon::RecoveryConfig rc = m.recovery(dir);
+  rc.budget_minutes = 0.2;
+  rc.population = 32;
+  rc.child_nice = daemon_test::own_nice();
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
+  supervisor.set_hardware(&hw, sim, nullptr);
+  supervisor.deploy_intact(daemon_test::walker().genome);
+  loop.start();
+  supervisor.start();
+  const auto ticks = [&] { return loop.status().ticks; };
+  ASSERT_TRUE(wait_until([&] { return ticks() > 125 * 5; }, 30s));
+
+  const int knee = model->joint_index("knee_l");
+  supervisor.inject(models::FaultSet::parse("knee_l:offset@20"));
+  ASSERT_TRUE(test_support::wait_until_within([&] { return supervisor.counters().calibrations > 0; }, ticks,
+                                              ticks() + 125 * 60, 120s))
+      << "no calibration within 60 robot seconds (falls: " << loop.status().falls
+      << ", probes: " << supervisor.counters().probes << ")";
+  const auto c = supervisor.counters();
+  EXPECT_EQ(c.calibration, (std::map<std::string, int>{{"knee_l", 20}}));
+  EXPECT_EQ(hw.correction(knee), 20);
+  bool recorded = false;
+  for (const auto& e : archive.fault_events())
+    if (e.source == "detected" && e.joint_or_sensor == "knee_l" && e.kind == "offset" && !e.cleared_at)
+      recorded = nlohmann::json::parse(e.params_json).at(0).get<double>() == 20 && e.evidence_json &&
+                 e.evidence_json->find("offset probe") != std::string::npos;
+  EXPECT_TRUE(recorded) << "the finding is a diagnosis in fault_events";
+  daemon::ApiFacade api(model, supervisor, loop, sim, archive);  // what /api/status and /metrics say
+  const nlohmann::json status = api.status();
+  EXPECT_EQ(status["calibration"], nlohmann::json({{"knee_l", 20}})) << status.dump();
+  EXPECT_GE(status["offset_probe"]["probes"].get<int>(), 1);
+  EXPECT_EQ(status["offset_probe"]["calibrations"], 1);
+  const std::string metrics = web::render_metrics(api.metrics(), {});
+  EXPECT_NE(metrics.find("regait_calibration_units{joint=\"knee_l\"} 20"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("regait_calibrations_total 1"), std::string::npos);
+
+  // corrected, the robot walks on: the SimHal's ground truth over 20 robot seconds, once it
+  // runs the walker again (from the stand pose, after the probe)
+  ASSERT_TRUE(wait_until([&] { return loop.status().mode == daemon::LoopMode::running; }, 30s));
+  const double from_m = sim->truth().forward_m;
+  const auto from_ticks = ticks();
+  ASSERT_TRUE(test_support::wait_until_within([&] { return ticks() >= from_ticks + 125 * 20; }, ticks,
+                                              from_ticks + 125 * 20, 60s));
+  EXPECT_GT(sim->truth().forward_m - from_m, 0.5) << "the walker walks on the corrected knee";
+  EXPECT_EQ(supervisor.counters().running_genome, daemon_test::walker().hash);
+
+  supervisor.clear_injected(models::FaultSet::parse("knee_l:offset@20"));
+  EXPECT_TRUE(wait_until([&] { return supervisor.counters().calibration.empty() && hw.correction(knee) == 0; }, 10s))
+      << "the servo repaired: no correction";
+  EXPECT_EQ(api.status()["calibration"], nlohmann::json::object());
+  supervisor.stop();
+  loop.stop();
+  EXPECT_EQ(archive.check(), "ok");
+}
+
 class WeakCalibration : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {

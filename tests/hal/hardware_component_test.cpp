@@ -88,4 +88,36 @@ TEST(HardwareComponent, FailingAndThrowingLifecycleCallsGoToError) {
   }
 }
 
+// A calibration correction shifts what is sent and what is read, never outside the
+// servo's range (the correction of a servo reaching command + units: daemon/offset_probe.hpp).
+TEST(HardwareComponent, ACorrectionShiftsCommandsAndReadingsWithinTheServoRange) {
+  auto [c, b] = component();
+  c.set_correction(0, 40);
+  c.set_correction(1, -40);
+  c.set_correction(2, 3);
+  c.set_correction(kJointCount, 5);  // no such joint: ignored
+  EXPECT_EQ(c.correction(kJointCount), 0);
+  EXPECT_EQ(c.corrections()[1], -40);
+  ASSERT_TRUE(c.configure() && c.activate());
+  Command cmd;
+  cmd.targets.fill(128);
+  cmd.targets[0] = 10;
+  cmd.targets[1] = 250;
+  Frame f;
+  ASSERT_EQ(c.read(f), Status::ok);
+  ASSERT_EQ(c.write(cmd), Status::ok);
+  EXPECT_EQ(f.joints[0].position_units, 168);  // the backend reads 128
+  EXPECT_EQ(f.joints[1].position_units, 88);
+  EXPECT_EQ(f.joints[2].position_units, 131);
+  EXPECT_EQ(f.joints[3].position_units, 128);
+  ASSERT_EQ(b->written.size(), 1u);
+  EXPECT_EQ(b->written[0].targets[0], 0) << "10 - 40, clamped";
+  EXPECT_EQ(b->written[0].targets[1], 255) << "250 + 40, clamped";
+  EXPECT_EQ(b->written[0].targets[2], 125);
+  EXPECT_EQ(b->written[0].targets[3], 128);
+  c.set_correction(2, 0);
+  ASSERT_EQ(c.write(cmd), Status::ok);
+  EXPECT_EQ(b->written[1].targets[2], 128) << "taken back";
+}
+
 }  // namespace

@@ -105,4 +105,31 @@ TEST(SimHal, AStoodUpRobotKeepsItsServosHeat) {
   EXPECT_GT(f.joints[hip].temperature_c, heated - 2) << "stood up, still warm";
 }
 
+// The HAL's calibration correction (HardwareComponent::set_correction) on a servo that
+// reaches command + 20: the robot stands as the intact one does, frame for frame.
+TEST(SimHal, ACorrectionCancelsAServosCalibrationError) {
+  const int knee = elvina()->joint_index("knee_l");
+  const auto stand_for = [&](const char* faults, int correction) {
+    auto hal = std::make_unique<SimHal>(elvina());
+    if (*faults) hal->inject(models::FaultSet::parse(faults));
+    HardwareComponent c(std::move(hal));
+    c.set_correction(knee, correction);
+    EXPECT_EQ(c.correction(knee), correction);
+    EXPECT_TRUE(c.configure() && c.activate());
+    Frame f;
+    const Command cmd = stand(*elvina());
+    for (int t = 0; t < 250; ++t) c.read(f), c.write(cmd);
+    return f;
+  };
+  const Frame intact = stand_for("", 0);
+  const Frame off = stand_for("knee_l:offset@20", 0);
+  const Frame corrected = stand_for("knee_l:offset@20", 20);
+  EXPECT_GT(std::abs(off.imu.orientation[1] - intact.imu.orientation[1]), 0.005) << "the offset tilts the robot";
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(corrected.imu.orientation[a], intact.imu.orientation[a], 1e-9) << a;
+  for (int j = 0; j < kJointCount; ++j) {
+    EXPECT_NEAR(corrected.joints[j].position_units, intact.joints[j].position_units, 1e-6) << j;
+    EXPECT_NEAR(corrected.joints[j].load, intact.joints[j].load, 1e-6) << j;
+  }
+}
+
 }  // namespace

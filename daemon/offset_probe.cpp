@@ -1,0 +1,236 @@
+#include "daemon/offset_probe.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <utility>
+
+#include "base/log.hpp"
+#include "hal/sim_hal.hpp"
+#include "sim/evaluation.hpp"
+
+namespace regait::daemon {
+
+double distance(const StandingSignature& a, const StandingSignature& b) noexcept {
+  double sum = 0;
+  for (int i = 0; i < kSignatureSize; ++i) sum += (a[i] - b[i]) * (a[i] - b[i]);
+  return std::sqrt(sum);
+}
+
+void SignatureMeter::observe(const hal::Frame& frame, const hal::Command&) noexcept {
+  sum_[0] += frame.imu.orientation[0];
+  sum_[1] += frame.imu.orientation[1];
+  for (int j = 0; j < hal::kJointCount; ++j) sum_[2 + j] += frame.joints[j].load;
+  for (int f = 0; f < frame.foot_count && f < hal::kMaxFeet; ++f)
+    sum_[2 + hal::kJointCount + f] += frame.foot_contact[static_cast<std::size_t>(f)] ? 1.0 : 0.0;
+  ++frames_;
+}
+
+void SignatureMeter::reset() noexcept {
+  sum_ = {};
+  frames_ = 0;
+}
+
+StandingSignature SignatureMeter::signature() const noexcept {
+  StandingSignature mean{};
+  if (frames_ == 0) return mean;
+  for (int i = 0; i < kSignatureSize; ++i) mean[i] = sum_[i] / frames_;
+  return mean;
+}
+
+void validate(const OffsetProbeConfig& c) {
+  const auto fail = [](const std::string& what) { throw std::invalid_argument("offset probe: " + what); };
+  if (c.settle_ticks < 1) fail("settle_ticks must be at least 1");
+  if (c.measure_ticks < 1) fail("measure_ticks must be at least 1");
+  if (c.max_units < 1 || c.max_units > 64) fail("max_units must be 1..64");
+  if (c.coarse_step < 1 || c.coarse_step > c.max_units) fail("coarse_step must be 1..max_units");
+  if (c.refined < 0) fail("refined must be at least 0");
+  if (c.trials < 1) fail("trials must be at least 1");
+  if (!(c.match_distance > 0)) fail("match_distance must be positive");
+  if (!(c.accept_ratio > 0 && c.accept_ratio < 1)) fail("accept_ratio must be between 0 and 1");
+  if (!(c.intact_distance > 0)) fail("intact_distance must be positive");
+}
+
+StancePredictor::StancePredictor(std::shared_ptr<const models::RobotModel> model, OffsetProbeConfig config)
+    : model_(std::move(model)), config_(config) {
+  validate(config_);
+}
+
+StandingSignature StancePredictor::simulate(const models::FaultSet& faults, const OffsetHypothesis* corrected) const {
+  hal::SimHalOptions options;
+  options.reset_after_fall_s = 0;  // a fallen prediction stays fallen: far from any stance
+  auto sim = std::make_unique<hal::SimHal>(model_, options);
+  if (!faults.empty()) sim->inject(faults);
+  hal::HardwareComponent hardware(std::move(sim));
+  if (!hardware.configure() || !hardware.activate())
+    throw std::runtime_error("offset probe: the simulated HAL did not start: " + hardware.last_error());
+  LoopConfig loop;
+  loop.rate_hz = model_->world.control_hz;
+  ControlTick tick(loop, sim::start_pose(*model_));  // no controller: the stand pose, as the probe holds it
+  SignatureMeter meter;
+  const auto stance = [&] {
+    meter.reset();
+    for (int t = 0; t < config_.settle_ticks; ++t) tick.run(hardware, nullptr);
+    for (int t = 0; t < config_.measure_ticks; ++t) tick.run(hardware, &meter);
+  };
+  stance();
+  if (corrected) {
+    // the probe's path: the stance first, then the correction while standing
+    hardware.set_correction(corrected->joint, corrected->units);
+    stance();
+  }
+  return meter.signature();
+}
+
+models::FaultSet StancePredictor::body(const OffsetHypothesis& h) const {
+  models::Fault fault;
+  fault.target = model_->joints.at(static_cast<std::size_t>(h.joint)).name;
+  fault.kind = models::FaultKind::offset;
+  fault.params = {static_cast<double>(h.units)};
+  return models::FaultSet({fault});
+}
+
+const StandingSignature& StancePredictor::intact() {
+  if (!intact_) intact_ = simulate(models::FaultSet(), nullptr);
+  return *intact_;
+}
+
+const StandingSignature& StancePredictor::predict(const OffsetHypothesis& h) {
+  const auto key = std::make_pair(h.joint, h.units);
+  if (auto it = cache_.find(key); it != cache_.end()) return it->second;
+  return cache_.emplace(key, simulate(body(h), nullptr)).first->second;
+}
+
+const StandingSignature& StancePredictor::predict_corrected(const OffsetHypothesis& h) {
+  const auto key = std::make_pair(h.joint, h.units);
+  if (auto it = corrected_cache_.find(key); it != corrected_cache_.end()) return it->second;
+  return corrected_cache_.emplace(key, simulate(body(h), &h)).first->second;
+}
+
+std::vector<OffsetHypothesis> StancePredictor::rank(const StandingSignature& measured) {
+  const auto nearest_first = [&](std::vector<OffsetHypothesis>& hypotheses) {
+    std::vector<std::pair<double, std::size_t>> order;
+    for (std::size_t i = 0; i < hypotheses.size(); ++i) order.emplace_back(distance(predict(hypotheses[i]), measured), i);
+    std::sort(order.begin(), order.end());
+    std::vector<OffsetHypothesis> sorted;
+    for (const auto& [d, i] : order) sorted.push_back(hypotheses[i]);
+    hypotheses = std::move(sorted);
+  };
+  const int joints = static_cast<int>(model_->joints.size());
+  std::vector<OffsetHypothesis> coarse;
+  for (int j = 0; j < joints; ++j)
+    for (int u = -config_.max_units; u <= config_.max_units; u += config_.coarse_step)
+      if (u != 0) coarse.push_back({j, u});
+  nearest_first(coarse);
+  // every unit around the nearest coarse ones, and those again in one ranking
+  std::vector<OffsetHypothesis> all;
+  const auto add = [&](OffsetHypothesis h) {
+    if (h.units == 0 || std::abs(h.units) > config_.max_units) return;
+    for (const OffsetHypothesis& o : all)
+      if (o.joint == h.joint && o.units == h.units) return;
+    all.push_back(h);
+  };
+  const int refined = std::min(config_.refined, static_cast<int>(coarse.size()));
+  for (int i = 0; i < refined; ++i)
+    for (int du = 1 - config_.coarse_step; du < config_.coarse_step; ++du) add({coarse[i].joint, coarse[i].units + du});
+  for (const OffsetHypothesis& h : coarse) add(h);
+  nearest_first(all);
+  return all;
+}
+
+std::string ProbeResult::summary(const models::RobotModel& model) const {
+  std::string s;
+  for (const ProbeTry& t : tried) {
+    if (!s.empty()) s += ", ";
+    s += model.joints.at(static_cast<std::size_t>(t.hypothesis.joint)).name + (t.hypothesis.units > 0 ? "+" : "") +
+         std::to_string(t.hypothesis.units) + " (predicted " + log::fixed(t.predicted, 3) + ", change " +
+         log::fixed(t.change, 3) + ", corrected " +
+         log::fixed(t.corrected, 3) + ", from intact " + log::fixed(t.from_intact, 3) + (t.fell ? ", fell" : "") + ")";
+  }
+  return s;
+}
+
+models::FaultSet corrected_body(const models::FaultSet& body, const std::map<std::string, int>& corrections) {
+  std::vector<models::Fault> faults = body.faults();
+  for (const auto& [joint, units] : corrections) {
+    if (units == 0) continue;
+    auto it = std::find_if(faults.begin(), faults.end(), [&](const models::Fault& f) {
+      return f.target == joint && f.kind == models::FaultKind::offset;
+    });
+    if (it == faults.end()) {
+      models::Fault f;
+      f.target = joint;
+      f.kind = models::FaultKind::offset;
+      f.params = {0.0};
+      it = faults.insert(faults.end(), f);
+    }
+    it->params[0] -= units;
+    if (it->params[0] == 0) faults.erase(it);
+  }
+  return models::FaultSet(std::move(faults));
+}
+
+std::string to_string(const std::map<std::string, int>& corrections) {
+  std::string s;
+  for (const auto& [joint, units] : corrections) {
+    if (!s.empty()) s += " ";
+    s += joint + ":" + (units > 0 ? "+" : "") + std::to_string(units);
+  }
+  return s;
+}
+
+ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware, StancePredictor& predictor,
+                          const OffsetProbeConfig& config) {
+  validate(config);
+  ProbeResult result;
+  const std::array<int, hal::kJointCount> base = hardware.corrections();
+  const double start_s = trials.robot_seconds();
+  // every correction tried is taken back on every way out, but the one kept
+  struct Restore {
+    hal::HardwareComponent& hardware;
+    const std::array<int, hal::kJointCount>& base;
+    ~Restore() {
+      for (int j = 0; j < hal::kJointCount; ++j) hardware.set_correction(j, base[j]);
+    }
+  };
+  SignatureMeter meter;
+  const auto stance = [&](bool& fell) {
+    meter.reset();
+    fell = !trials.hold(config.measure_ticks, &meter);
+    return meter.signature();
+  };
+  {
+    const Restore restore{hardware, base};
+    bool fell = false;
+    result.measured = stance(fell);
+    const StandingSignature& intact = predictor.intact();
+    result.distance_before = distance(result.measured, intact);
+    if (!fell && result.distance_before > config.intact_distance) {
+      const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured);
+      for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
+        const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];
+        ProbeTry t;
+        t.hypothesis = h;
+        t.predicted = distance(predictor.predict(h), result.measured);
+        // ranked: the rest are farther still
+        if (t.predicted > config.match_distance || t.predicted > 0.5 * result.distance_before) break;
+        t.change = distance(predictor.predict(h), predictor.predict_corrected(h));
+        hardware.set_correction(h.joint, base[h.joint] + h.units);
+        const StandingSignature now = stance(t.fell);
+        t.corrected = distance(now, predictor.predict_corrected(h));
+        t.from_intact = distance(now, intact);
+        hardware.set_correction(h.joint, base[h.joint]);
+        result.tried.push_back(t);
+        if (!t.fell && t.corrected <= config.accept_ratio * t.change) {
+          result.found = h;
+          break;
+        }
+      }
+    }
+  }
+  if (result.found) hardware.set_correction(result.found->joint, base[result.found->joint] + result.found->units);
+  result.robot_s = trials.robot_seconds() - start_s;
+  return result;
+}
+
+}  // namespace regait::daemon
