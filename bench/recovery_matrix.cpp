@@ -22,6 +22,7 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
@@ -56,9 +57,41 @@ struct Row {
   double sim_walked_m = 0;   // the SimHal's ground truth, from the injection to the end
   double estimated_m = 0;    // the daemon's odometry over the same time
   int reverts = 0;           // swaps undone after the robot walked them
+  std::string genome;        // the genome running at the end
+  // that genome walking 60 s on a SimHal with the true body, through the HAL's corrections
+  // (noise, heat): the ground truth, the daemon's odometry, a fall (unset: could not stand)
+  std::optional<double> walk60_m, walk60_estimated_m;
+  bool walk60_fell = false;
   bool worse_than_before = false;
   std::uint64_t deadline_misses = 0;
 };
+
+// Issue 12's criterion 4: `genome` walks 60 s on a fresh SimHal with the true body, the
+// HAL corrected as the daemon's was, measured by the SimHal's ground truth and by the
+// robot's own odometry (RobotTrials: a fall ends the walk). Unset if the robot cannot stand.
+void walk_60s(Row& row, const std::shared_ptr<const models::RobotModel>& model, const sim::EvaluationConfig& evaluation,
+              const evolution::Genome& genome, const models::FaultSet& body) {
+  try {
+    auto backend = std::make_unique<hal::SimHal>(model);
+    hal::SimHal* sim = backend.get();
+    if (!body.empty()) sim->inject(body);
+    hal::HardwareComponent hw(std::move(backend));
+    for (const auto& [joint, units] : row.calibration) hw.set_correction(model->joint_index(joint), units);
+    daemon::TrialConfig trial;
+    trial.time_scale = 0;
+    trial.walk_ticks = static_cast<int>(60 * model->world.control_hz);
+    trial.stand_up_timeout_s = 10;
+    daemon::RobotTrials trials(hw, model, trial, sim);
+    const daemon::DeployedController deployed(genome, evaluation, sim::joint_layout(*model));
+    evolution::VrmController controller(deployed.program, deployed.settings, deployed.mirror);
+    const daemon::TrialReport report = trials.run(controller);
+    row.walk60_m = report.truth_forward_m;
+    row.walk60_estimated_m = report.outcome.distance_m;
+    row.walk60_fell = report.outcome.fell;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "recovery_matrix: %s: the 60-s walk: %s\n", row.fault.c_str(), e.what());
+  }
+}
 
 std::vector<std::string> split(const std::string& s, char sep) {
   std::vector<std::string> out;
@@ -264,6 +297,10 @@ int main(int argc, char** argv) try {
       };
       const evolution::Outcome at60 = on_truth(row.at60_hash, row.at60_calibration);
       const evolution::Outcome after = on_truth(counters.running_genome, row.calibration);
+      row.genome = counters.running_genome.empty() ? evolution::content_hash(genome) : counters.running_genome;
+      walk_60s(row, model, evaluation,
+               counters.running_genome.empty() ? genome : evolution::parse_genome(archive.genome(row.genome).text),
+               injected);
       row.before_m = before.distance_m;
       row.before_fell = before.fell;
       row.at60_m = at60.distance_m;
@@ -292,6 +329,12 @@ int main(int argc, char** argv) try {
                                 {"oracle_m", nullptr},
                                 {"calibration_at60", daemon::to_string(row.at60_calibration)},
                                 {"calibration", daemon::to_string(row.calibration)},
+                                {"genome_at60", row.at60_hash},
+                                {"genome", row.genome},
+                                {"walk60_m", row.walk60_m ? nlohmann::json(*row.walk60_m) : nlohmann::json(nullptr)},
+                                {"walk60_fell", row.walk60_fell},
+                                {"walk60_estimated_m",
+                                 row.walk60_estimated_m ? nlohmann::json(*row.walk60_estimated_m) : nlohmann::json(nullptr)},
                                 {"sim_walked_m", row.sim_walked_m},
                                 {"estimated_m", row.estimated_m},
                                 {"reverts", row.reverts},
@@ -318,18 +361,27 @@ int main(int argc, char** argv) try {
       return v.size() % 2 ? v[v.size() / 2] : (v[v.size() / 2 - 1] + v[v.size() / 2]) / 2;
     };
     std::vector<double> at60, after;
-    int worse = 0;
+    int worse = 0, walks_on = 0, estimate_within = 0;
     for (const Row& r : rows) {
       const double intact = std::max(std::abs(r.intact_m), 1e-9);
       at60.push_back(r.at60_m / intact);
       after.push_back(r.after_m / intact);
       worse += r.worse_than_before;
+      // criterion 4: 60 s without a fall, at least 2.5 times the 20-s distance, the
+      // odometry within 20 % of the SimHal's (of genomes that walk: after_m > 0.1 m)
+      if (r.walk60_m && r.after_m > 0.1) {
+        walks_on += !r.walk60_fell && *r.walk60_m >= 2.5 * r.after_m;
+        estimate_within += std::abs(*r.walk60_estimated_m - *r.walk60_m) <= 0.2 * std::abs(*r.walk60_m);
+      }
     }
     std::printf("%s\n", nlohmann::json{{"summary", true},
                                         {"faults", rows.size()},
                                         {"median_at60_fraction", median(at60)},
                                         {"median_after_fraction", median(after)},
-                                        {"worse_than_before", worse}}
+                                        {"worse_than_before", worse},
+                                        {"walkers", std::count_if(rows.begin(), rows.end(), [](const Row& r) { return r.after_m > 0.1; })},
+                                        {"walk60_walks_on", walks_on},
+                                        {"walk60_estimate_within_20pct", estimate_within}}
                              .dump()
                              .c_str());
     if (remove_work) fs::remove_all(work);
