@@ -49,6 +49,7 @@ void validate(const OffsetProbeConfig& c) {
   if (!(c.match_distance > 0)) fail("match_distance must be positive");
   if (!(c.accept_ratio > 0 && c.accept_ratio < 1)) fail("accept_ratio must be between 0 and 1");
   if (!(c.intact_distance > 0)) fail("intact_distance must be positive");
+  if (c.stand_ticks < c.settle_ticks) fail("stand_ticks must be at least settle_ticks");
 }
 
 StancePredictor::StancePredictor(std::shared_ptr<const models::RobotModel> model, OffsetProbeConfig config)
@@ -56,7 +57,8 @@ StancePredictor::StancePredictor(std::shared_ptr<const models::RobotModel> model
   validate(config_);
 }
 
-StandingSignature StancePredictor::simulate(const models::FaultSet& faults, const OffsetHypothesis* corrected) const {
+StandingSignature StancePredictor::simulate(const models::FaultSet& faults, const OffsetHypothesis* corrected,
+                                            bool after) const {
   hal::SimHalOptions options;
   options.reset_after_fall_s = 0;  // a fallen prediction stays fallen: far from any stance
   auto sim = std::make_unique<hal::SimHal>(model_, options);
@@ -73,8 +75,9 @@ StandingSignature StancePredictor::simulate(const models::FaultSet& faults, cons
     for (int t = 0; t < config_.settle_ticks; ++t) tick.run(hardware, nullptr);
     for (int t = 0; t < config_.measure_ticks; ++t) tick.run(hardware, &meter);
   };
+  if (corrected && !after) hardware.set_correction(corrected->joint, corrected->units);
   stance();
-  if (corrected) {
+  if (corrected && after) {
     // the probe's path: the stance first, then the correction while standing
     hardware.set_correction(corrected->joint, corrected->units);
     stance();
@@ -105,6 +108,12 @@ const StandingSignature& StancePredictor::predict_corrected(const OffsetHypothes
   const auto key = std::make_pair(h.joint, h.units);
   if (auto it = corrected_cache_.find(key); it != corrected_cache_.end()) return it->second;
   return corrected_cache_.emplace(key, simulate(body(h), &h)).first->second;
+}
+
+const StandingSignature& StancePredictor::predict_placed(const OffsetHypothesis& h) {
+  const auto key = std::make_pair(h.joint, h.units);
+  if (auto it = placed_cache_.find(key); it != placed_cache_.end()) return it->second;
+  return placed_cache_.emplace(key, simulate(body(h), &h, false)).first->second;
 }
 
 std::vector<OffsetHypothesis> StancePredictor::rank(const StandingSignature& measured) {
@@ -194,34 +203,74 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
     }
   };
   SignatureMeter meter;
-  const auto stance = [&](bool& fell) {
+  const auto stance = [&](bool& fell, bool settled = false) {
     meter.reset();
-    fell = !trials.hold(config.measure_ticks, &meter);
+    fell = !trials.hold(config.measure_ticks, &meter, settled);
     return meter.signature();
   };
   {
     const Restore restore{hardware, base};
-    bool fell = false;
-    result.measured = stance(fell);
     const StandingSignature& intact = predictor.intact();
-    result.distance_before = distance(result.measured, intact);
-    if (!fell && result.distance_before > config.intact_distance) {
+    // a hypothesis is tried if its prediction is near what the robot shows, and explains
+    // most of that (the ranking: the rest are farther still)
+    const auto plausible = [&](ProbeTry& t) {
+      t.predicted = distance(predictor.predict(t.hypothesis), result.measured);
+      return t.predicted <= config.match_distance && t.predicted <= 0.5 * result.distance_before;
+    };
+    RobotTrials::Standing standing = trials.stand_within(config.stand_ticks);
+    bool fell = false;
+    if (standing == RobotTrials::Standing::stands) {
+      result.measured = stance(fell, true);
+      if (fell) standing = RobotTrials::Standing::falls_again;  // stood a second, and tipped over
+    }
+    if (standing == RobotTrials::Standing::stands) {
+      result.distance_before = distance(result.measured, intact);
+      result.explains_no_offset = true;
+      if (result.distance_before > config.intact_distance) {
+        const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured);
+        for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
+          const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];
+          ProbeTry t;
+          t.hypothesis = h;
+          if (!plausible(t)) break;
+          result.explains_no_offset = false;
+          t.change = distance(predictor.predict(h), predictor.predict_corrected(h));
+          hardware.set_correction(h.joint, base[h.joint] + h.units);
+          const StandingSignature now = stance(t.fell);
+          t.corrected = distance(now, predictor.predict_corrected(h));
+          t.from_intact = distance(now, intact);
+          hardware.set_correction(h.joint, base[h.joint]);
+          result.tried.push_back(t);
+          if (!t.fell && t.corrected <= config.accept_ratio * t.change) {
+            result.found = h;
+            break;
+          }
+        }
+      }
+    } else if (standing == RobotTrials::Standing::falls_again) {
+      // it cannot stand on this body: its signature is the robot as it lies (the way it
+      // tips), and a correction is kept if with it the robot stands as predicted
+      result.cannot_stand = true;
+      meter.reset();
+      trials.stand_within(config.measure_ticks, &meter);
+      result.measured = meter.signature();
+      result.distance_before = distance(result.measured, intact);
       const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured);
       for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
         const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];
         ProbeTry t;
         t.hypothesis = h;
-        t.predicted = distance(predictor.predict(h), result.measured);
-        // ranked: the rest are farther still
-        if (t.predicted > config.match_distance || t.predicted > 0.5 * result.distance_before) break;
-        t.change = distance(predictor.predict(h), predictor.predict_corrected(h));
+        if (!plausible(t)) break;
         hardware.set_correction(h.joint, base[h.joint] + h.units);
-        const StandingSignature now = stance(t.fell);
-        t.corrected = distance(now, predictor.predict_corrected(h));
-        t.from_intact = distance(now, intact);
+        t.fell = trials.stand_within(config.stand_ticks) != RobotTrials::Standing::stands;
+        if (!t.fell) {
+          const StandingSignature now = stance(t.fell, true);
+          t.corrected = distance(now, predictor.predict_placed(h));
+          t.from_intact = distance(now, intact);
+        }
         hardware.set_correction(h.joint, base[h.joint]);
         result.tried.push_back(t);
-        if (!t.fell && t.corrected <= config.accept_ratio * t.change) {
+        if (!t.fell && t.corrected <= config.match_distance) {
           result.found = h;
           break;
         }

@@ -19,6 +19,12 @@
 //      prediction of the same path (the hypothesis's stance, then corrected for it while
 //      standing), and the first that is within accept_ratio of the change the correction
 //      was predicted to make is kept. Every other correction is taken back.
+// A body on which the robot cannot stand at all (every stand-up falls again: an ankle
+// pitched 20 units off tips it over) has no stance to measure: its signature is then the
+// robot's as it lies after the fall (the direction it tips), matched against the
+// predictions as above, and a correction is kept if with it the robot stands at the next
+// stand-up, its stance within match_distance of the model's prediction of that body
+// corrected from the stand-up on.
 // A correction at the wrong joint of a chain can level the torso but not the chain's
 // strain, so the test in 3 is strict, and a body that is not an offset (a weak or locked
 // servo) finds no correction that passes it.
@@ -71,6 +77,7 @@ struct OffsetProbeConfig {
   double match_distance = 0.3;    // ... of those predicted this near the measured stance
   double accept_ratio = 0.4;      // corrected stance off its prediction by at most this share of the predicted change
   double intact_distance = 0.05;  // a stance this near the intact body's prediction: nothing to correct
+  int stand_ticks = 750;       // a robot not standing in this long (after a stand-up, falling again): cannot stand
 };
 
 // Throws std::invalid_argument naming the field.
@@ -92,19 +99,23 @@ class StancePredictor {
   // The stance on that body once corrected for it while standing, as the probe does it:
   // not the intact body's, for the feet stay where the error put them.
   const StandingSignature& predict_corrected(const OffsetHypothesis& hypothesis);
+  // ... and corrected from the start (placed in the error's pose, the correction on): the
+  // stance after a stand-up with the correction in place.
+  const StandingSignature& predict_placed(const OffsetHypothesis& hypothesis);
   // Every hypothesis (all joints, |u| <= max_units), nearest to `measured` first: the
   // coarse grid, then every unit around the `refined` nearest coarse ones.
   std::vector<OffsetHypothesis> rank(const StandingSignature& measured);
   int predictions() const noexcept { return static_cast<int>(cache_.size()); }
 
  private:
-  // The stand pose held on `faults`, and if `corrected`, held again with that correction.
-  StandingSignature simulate(const models::FaultSet& faults, const OffsetHypothesis* corrected) const;
+  // The stand pose held on `faults`; `corrected`: then held again with that correction
+  // (after: the first stance; else from the first tick).
+  StandingSignature simulate(const models::FaultSet& faults, const OffsetHypothesis* corrected, bool after = true) const;
   models::FaultSet body(const OffsetHypothesis& hypothesis) const;
   std::shared_ptr<const models::RobotModel> model_;
   OffsetProbeConfig config_;
   std::optional<StandingSignature> intact_;
-  std::map<std::pair<int, int>, StandingSignature> cache_, corrected_cache_;
+  std::map<std::pair<int, int>, StandingSignature> cache_, corrected_cache_, placed_cache_;
 };
 
 struct ProbeTry {
@@ -119,6 +130,10 @@ struct ProbeTry {
 struct ProbeResult {
   StandingSignature measured{};  // the stance before any correction
   double distance_before = 0;    // from the intact body's prediction
+  bool cannot_stand = false;     // every stand-up fell again: `measured` is the robot as it lay
+  // it stood, and no hypothesis explains its stance (or the stance is the intact body's):
+  // no calibration error within max_units
+  bool explains_no_offset = false;
   std::vector<ProbeTry> tried;
   std::optional<OffsetHypothesis> found;  // the correction kept (added to the HAL's)
   double robot_s = 0;            // robot time the probe took

@@ -95,9 +95,15 @@ class RobotTrials {
 
   // The stand pose held for `ticks` ticks once the robot stands (a fallen robot waited for,
   // as before a walk); `observer` (may be null) sees each held tick's frame. False if the
-  // robot fell meanwhile (it is stood up again before this returns). Throws as run().
+  // robot fell meanwhile (at once: it is not waited for). Throws as run().
   // The offset probe's stances (daemon/offset_probe.hpp).
-  bool hold(int ticks, FrameObserver* observer);
+  // `settled`: the robot has just stood for settle_ticks (stand_within): no wait first.
+  bool hold(int ticks, FrameObserver* observer, bool settled = false);
+  // The stand pose held until the robot has stood for settle_ticks, for at most `ticks`
+  // ticks; `observer` (may be null) sees every frame. Never throws for a robot that does
+  // not stand (the HAL's failures and the stop as run()).
+  enum class Standing { stands, down, falls_again };  // falls_again: was upright, and fell
+  Standing stand_within(int ticks, FrameObserver* observer = nullptr);
 
   // Asked before every tick: true ends the trial at once (TrialsStopped), Ctrl-C's way to
   // stop a command between ticks rather than after minutes of walks and rests.

@@ -580,7 +580,32 @@ void Supervisor::probe_after_fall() {
                                                         std::to_string(result.found->units)
                                                   : "-"},
                            {"robot_s", fixed(result.robot_s, 1)}, {"tried", result.summary(*model_)}});
-  if (result.found) take_calibration(result, sequence);
+  if (result.found) return take_calibration(result, sequence);
+  if (result.explains_no_offset) dismiss_offset_diagnoses();
+}
+
+// The robot stood after its stand-up and no calibration error explains its stance: the
+// detector's offset diagnoses (made walking, from the torso's tilt, on the leg chain's
+// ankle whichever joint it is, and by gaits that fall) are not the robot's. They are
+// dropped, and the body is what the other diagnoses say (bench: hip_pitch_l:weak@0.6,
+// diagnosed ankle_pitch_l:offset, recovered for an ankle the robot does not have).
+void Supervisor::dismiss_offset_diagnoses() {
+  bool dismissed = false;
+  for (const models::Fault& f : diagnosed_) {
+    if (f.kind != models::FaultKind::offset) continue;
+    if (fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(f))) {
+      std::lock_guard lock(mutex_);
+      ++counters_.clearings;
+    }
+    log::info("fault.cleared", {{"fault", models::to_string(f)}, {"by", "offset probe: no offset explains the stance"}});
+    dismissed = true;
+  }
+  if (!dismissed) return;
+  // (the detector keeps its verdicts: it does not diagnose them again, and their clearing
+  // later is one of a dismissed diagnosis)
+  std::erase_if(diagnosed_, [](const models::Fault& f) { return f.kind == models::FaultKind::offset; });
+  const models::FaultSet condition = condition_of_diagnoses();
+  if (condition.to_string() != condition_.to_string()) on_condition_changed(condition);
 }
 
 // A calibration error corrected: a diagnosis of its own (fault_events, open while the
@@ -604,9 +629,10 @@ void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame
                          {"stance_distance", result.distance_before}, {"tried", tried}};
   fault_log_.open(FaultLog::Source::detected, fault, 1.0, evidence.dump());
   calibrated_.push_back(fault);
+  const int units = hardware_->correction(h.joint);  // with any correction it was tried on top of
   log::info("calibration", {{"fault", models::to_string(fault)},
-                            {"correction", "commands " + std::to_string(-h.units) + " units, readings " +
-                                               std::to_string(h.units)}});
+                            {"correction", "commands " + std::to_string(-units) + " units, readings " +
+                                               (units > 0 ? "+" : "") + std::to_string(units)}});
   for (const models::Fault& f : diagnosed_) {
     if (fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(f))) {
       std::lock_guard lock(mutex_);
@@ -717,9 +743,15 @@ void Supervisor::on_detector_events() {
     changed = true;
   }
   if (!changed) return record_diagnoses();
-  // Several faults at once are one body condition. Of two that contradict each other
-  // (limp, then locked on one joint, before the limp verdict has cleared), the newer
-  // diagnosis is the detector's better view: it stays, the older one is left out.
+  const models::FaultSet condition = condition_of_diagnoses();
+  if (condition.to_string() == condition_.to_string()) return record_diagnoses();
+  on_condition_changed(condition, record_diagnoses);
+}
+
+// Several faults at once are one body condition. Of two that contradict each other (limp,
+// then locked on one joint, before the limp verdict has cleared), the newer diagnosis is
+// the detector's better view: it stays, the older one is left out.
+models::FaultSet Supervisor::condition_of_diagnoses() const {
   models::FaultSet condition;
   for (auto it = diagnosed_.rbegin(); it != diagnosed_.rend(); ++it) {
     const models::Fault& f = *it;
@@ -731,8 +763,7 @@ void Supervisor::on_detector_events() {
       log::warn("diagnosis.ignored", {{"fault", models::to_string(f)}, {"why", e.what()}});
     }
   }
-  if (condition.to_string() == condition_.to_string()) return record_diagnoses();
-  on_condition_changed(condition, record_diagnoses);
+  return condition;
 }
 
 namespace {

@@ -192,6 +192,8 @@ class Supervisor {
   void log_overheating();  // a servo's thermal shutdown and its end, as the detector saw them
   void probe_after_fall();  // 5. above
   void take_calibration(const ProbeResult& result, std::uint64_t frame_sequence);
+  void dismiss_offset_diagnoses();
+  models::FaultSet condition_of_diagnoses() const;
   void publish_calibration();
   RobotRecord running_record() const;
   // The deployment rules (recovery_policy.hpp) with this supervisor's margin.

@@ -51,6 +51,7 @@ TEST(OffsetProbe, FindsTheJointAndItsUnitsAndCorrectsTheHal) {
     SCOPED_TRACE(std::string(spec) + ": " + r.summary(*elvina()));
     EXPECT_GT(r.distance_before, probe_config().intact_distance);
     ASSERT_TRUE(r.found);
+    EXPECT_FALSE(r.explains_no_offset);
     EXPECT_EQ(elvina()->joints[r.found->joint].name, joint);
     EXPECT_EQ(r.found->units, units);
     EXPECT_LE(r.tried.size(), static_cast<std::size_t>(probe_config().trials));
@@ -72,12 +73,14 @@ TEST(OffsetProbe, AnIntactRobotIsLeftAloneAndAWeakServoKeepsNoCorrection) {
     EXPECT_LT(r.distance_before, probe_config().intact_distance);
     EXPECT_TRUE(r.tried.empty());
     EXPECT_FALSE(r.found);
+    EXPECT_TRUE(r.explains_no_offset);
   }
   {
     Robot robot("knee_l:weak@0.3;hip_pitch_r:locked");
     const daemon::ProbeResult r = robot.probe();
     SCOPED_TRACE(r.summary(*elvina()));
     EXPECT_FALSE(r.found);
+    EXPECT_TRUE(r.explains_no_offset) << "its stance is no offset's: the supervisor drops offset diagnoses";
     for (int k = 0; k < hal::kJointCount; ++k) EXPECT_EQ(robot.hardware.correction(k), 0) << "taken back: " << k;
   }
 }
