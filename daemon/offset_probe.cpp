@@ -11,6 +11,10 @@
 
 namespace regait::daemon {
 
+namespace {
+constexpr double kUprightTiltRad = 0.5;  // IMU tilt from vertical under this: upright (as RobotTrials::stand_within)
+}  // namespace
+
 double distance(const StandingSignature& a, const StandingSignature& b) noexcept {
   double sum = 0;
   for (int i = 0; i < kSignatureSize; ++i) sum += (a[i] - b[i]) * (a[i] - b[i]);
@@ -38,6 +42,15 @@ StandingSignature SignatureMeter::signature() const noexcept {
   return mean;
 }
 
+void TipMeter::observe(const hal::Frame& frame, const hal::Command& last_command) noexcept {
+  if (done() || !frame.imu.present) return;
+  const auto& o = frame.imu.orientation;
+  const bool upright = std::cos(o[0]) * std::cos(o[1]) > std::cos(kUprightTiltRad);
+  if (!upright) was_down_ = true;
+  if (upright && was_down_) recording_ = true;
+  if (recording_) meter_.observe(frame, last_command);
+}
+
 void validate(const OffsetProbeConfig& c) {
   const auto fail = [](const std::string& what) { throw std::invalid_argument("offset probe: " + what); };
   if (c.settle_ticks < 1) fail("settle_ticks must be at least 1");
@@ -50,6 +63,7 @@ void validate(const OffsetProbeConfig& c) {
   if (!(c.accept_ratio > 0 && c.accept_ratio < 1)) fail("accept_ratio must be between 0 and 1");
   if (!(c.intact_distance > 0)) fail("intact_distance must be positive");
   if (c.stand_ticks < c.settle_ticks) fail("stand_ticks must be at least settle_ticks");
+  if (c.tip_ticks < 1) fail("tip_ticks must be at least 1");
 }
 
 StancePredictor::StancePredictor(std::shared_ptr<const models::RobotModel> model, OffsetProbeConfig config)
@@ -85,7 +99,24 @@ StandingSignature StancePredictor::simulate(const models::FaultSet& faults, cons
   return meter.signature();
 }
 
+StandingSignature StancePredictor::simulate_tipping(const models::FaultSet& faults) const {
+  hal::SimHalOptions options;
+  options.reset_after_fall_s = 0;
+  auto sim = std::make_unique<hal::SimHal>(model_, options);
+  if (!faults.empty()) sim->inject(faults);
+  hal::HardwareComponent hardware(std::move(sim));
+  if (!hardware.configure() || !hardware.activate())
+    throw std::runtime_error("offset probe: the simulated HAL did not start: " + hardware.last_error());
+  LoopConfig loop;
+  loop.rate_hz = model_->world.control_hz;
+  ControlTick tick(loop, sim::start_pose(*model_));
+  SignatureMeter meter;
+  for (int t = 0; t < config_.tip_ticks; ++t) tick.run(hardware, &meter);
+  return meter.signature();
+}
+
 models::FaultSet StancePredictor::body(const OffsetHypothesis& h) const {
+  if (h.units == 0) return models::FaultSet();
   models::Fault fault;
   fault.target = model_->joints.at(static_cast<std::size_t>(h.joint)).name;
   fault.kind = models::FaultKind::offset;
@@ -116,10 +147,17 @@ const StandingSignature& StancePredictor::predict_placed(const OffsetHypothesis&
   return placed_cache_.emplace(key, simulate(body(h), &h, false)).first->second;
 }
 
-std::vector<OffsetHypothesis> StancePredictor::rank(const StandingSignature& measured) {
+const StandingSignature& StancePredictor::predict_tipping(const OffsetHypothesis& h) {
+  const auto key = std::make_pair(h.joint, h.units);
+  if (auto it = tipping_cache_.find(key); it != tipping_cache_.end()) return it->second;
+  return tipping_cache_.emplace(key, simulate_tipping(body(h))).first->second;
+}
+
+std::vector<OffsetHypothesis> StancePredictor::rank(const StandingSignature& measured, bool tipping) {
   const auto nearest_first = [&](std::vector<OffsetHypothesis>& hypotheses) {
     std::vector<std::pair<double, std::size_t>> order;
-    for (std::size_t i = 0; i < hypotheses.size(); ++i) order.emplace_back(distance(predict(hypotheses[i]), measured), i);
+    for (std::size_t i = 0; i < hypotheses.size(); ++i)
+      order.emplace_back(distance(tipping ? predict_tipping(hypotheses[i]) : predict(hypotheses[i]), measured), i);
     std::sort(order.begin(), order.end());
     std::vector<OffsetHypothesis> sorted;
     for (const auto& [d, i] : order) sorted.push_back(hypotheses[i]);
@@ -203,9 +241,10 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
     }
   };
   SignatureMeter meter;
-  const auto stance = [&](bool& fell, bool settled = false) {
+  // the stance of a robot that has just stood for settle_ticks (stand_within)
+  const auto stance = [&](bool& fell) {
     meter.reset();
-    fell = !trials.hold(config.measure_ticks, &meter, settled);
+    fell = !trials.hold(config.measure_ticks, &meter, true);
     return meter.signature();
   };
   {
@@ -220,7 +259,7 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
     RobotTrials::Standing standing = trials.stand_within(config.stand_ticks);
     bool fell = false;
     if (standing == RobotTrials::Standing::stands) {
-      result.measured = stance(fell, true);
+      result.measured = stance(fell);
       if (fell) standing = RobotTrials::Standing::falls_again;  // stood a second, and tipped over
     }
     if (standing == RobotTrials::Standing::stands) {
@@ -236,9 +275,12 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
           result.explains_no_offset = false;
           t.change = distance(predictor.predict(h), predictor.predict_corrected(h));
           hardware.set_correction(h.joint, base[h.joint] + h.units);
-          const StandingSignature now = stance(t.fell);
-          t.corrected = distance(now, predictor.predict_corrected(h));
-          t.from_intact = distance(now, intact);
+          t.fell = trials.stand_within(config.stand_ticks) != RobotTrials::Standing::stands;
+          if (!t.fell) {
+            const StandingSignature now = stance(t.fell);
+            t.corrected = distance(now, predictor.predict_corrected(h));
+            t.from_intact = distance(now, intact);
+          }
           hardware.set_correction(h.joint, base[h.joint]);
           result.tried.push_back(t);
           if (!t.fell && t.corrected <= config.accept_ratio * t.change) {
@@ -251,20 +293,22 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
       // it cannot stand on this body: its signature is the robot as it lies (the way it
       // tips), and a correction is kept if with it the robot stands as predicted
       result.cannot_stand = true;
-      meter.reset();
-      trials.stand_within(config.measure_ticks, &meter);
-      result.measured = meter.signature();
-      result.distance_before = distance(result.measured, intact);
-      const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured);
+      TipMeter tip(config.tip_ticks);
+      for (int waited = 0; !tip.done() && waited < config.stand_ticks; waited += config.tip_ticks)
+        trials.stand_within(config.tip_ticks, &tip);
+      result.measured = tip.signature();
+      result.distance_before = distance(result.measured, predictor.predict_tipping(OffsetHypothesis{0, 0}));
+      const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured, true);
       for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
         const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];
         ProbeTry t;
         t.hypothesis = h;
-        if (!plausible(t)) break;
+        t.predicted = distance(predictor.predict_tipping(h), result.measured);
+        if (t.predicted > config.match_distance || t.predicted > 0.5 * result.distance_before) break;
         hardware.set_correction(h.joint, base[h.joint] + h.units);
         t.fell = trials.stand_within(config.stand_ticks) != RobotTrials::Standing::stands;
         if (!t.fell) {
-          const StandingSignature now = stance(t.fell, true);
+          const StandingSignature now = stance(t.fell);
           t.corrected = distance(now, predictor.predict_placed(h));
           t.from_intact = distance(now, intact);
         }

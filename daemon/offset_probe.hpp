@@ -21,10 +21,10 @@
 //      was predicted to make is kept. Every other correction is taken back.
 // A body on which the robot cannot stand at all (every stand-up falls again: an ankle
 // pitched 20 units off tips it over) has no stance to measure: its signature is then the
-// robot's as it lies after the fall (the direction it tips), matched against the
-// predictions as above, and a correction is kept if with it the robot stands at the next
-// stand-up, its stance within match_distance of the model's prediction of that body
-// corrected from the stand-up on.
+// robot's first tip_ticks after a stand-up (the way it starts to tip), matched against the
+// model's prediction of the same for each hypothesis, and a correction is kept if with it
+// the robot stands at the next stand-up, its stance within match_distance of the model's
+// prediction of that body corrected from the stand-up on.
 // A correction at the wrong joint of a chain can level the torso but not the chain's
 // strain, so the test in 3 is strict, and a body that is not an offset (a weak or locked
 // servo) finds no correction that passes it.
@@ -67,6 +67,22 @@ class SignatureMeter final : public FrameObserver {
   int frames_ = 0;
 };
 
+// The mean signature of the first `ticks` frames after the robot comes upright (by the IMU,
+// from lying: a stand-up), the way it starts to tip on a body it cannot stand on.
+class TipMeter final : public FrameObserver {
+ public:
+  explicit TipMeter(int ticks) : ticks_(ticks) {}
+  void observe(const hal::Frame& frame, const hal::Command& last_command) noexcept override;
+  bool done() const noexcept { return meter_.frames() >= ticks_; }
+  StandingSignature signature() const noexcept { return meter_.signature(); }
+
+ private:
+  int ticks_;
+  bool was_down_ = false;
+  bool recording_ = false;
+  SignatureMeter meter_;
+};
+
 struct OffsetProbeConfig {
   int settle_ticks = 125;      // the stand pose held before a stance is measured (after each correction)
   int measure_ticks = 63;      // the stance's window
@@ -78,6 +94,7 @@ struct OffsetProbeConfig {
   double accept_ratio = 0.4;      // corrected stance off its prediction by at most this share of the predicted change
   double intact_distance = 0.05;  // a stance this near the intact body's prediction: nothing to correct
   int stand_ticks = 750;       // a robot not standing in this long (after a stand-up, falling again): cannot stand
+  int tip_ticks = 25;          // ... and its signature: its first ticks after a stand-up
 };
 
 // Throws std::invalid_argument naming the field.
@@ -85,7 +102,7 @@ void validate(const OffsetProbeConfig& config);
 
 struct OffsetHypothesis {
   int joint = -1;
-  int units = 0;  // the joint reaches command + units
+  int units = 0;  // the joint reaches command + units (0: the intact body)
 };
 
 // The model's stances, predicted by the SimHal (the robot's own HAL, simulated) holding the
@@ -102,20 +119,24 @@ class StancePredictor {
   // ... and corrected from the start (placed in the error's pose, the correction on): the
   // stance after a stand-up with the correction in place.
   const StandingSignature& predict_placed(const OffsetHypothesis& hypothesis);
+  // The first tip_ticks of that body placed in the stand pose (as a stand-up places it).
+  const StandingSignature& predict_tipping(const OffsetHypothesis& hypothesis);
   // Every hypothesis (all joints, |u| <= max_units), nearest to `measured` first: the
   // coarse grid, then every unit around the `refined` nearest coarse ones.
-  std::vector<OffsetHypothesis> rank(const StandingSignature& measured);
+  // `tipping`: by predict_tipping (a robot that cannot stand), else by predict.
+  std::vector<OffsetHypothesis> rank(const StandingSignature& measured, bool tipping = false);
   int predictions() const noexcept { return static_cast<int>(cache_.size()); }
 
  private:
   // The stand pose held on `faults`; `corrected`: then held again with that correction
   // (after: the first stance; else from the first tick).
   StandingSignature simulate(const models::FaultSet& faults, const OffsetHypothesis* corrected, bool after = true) const;
+  StandingSignature simulate_tipping(const models::FaultSet& faults) const;
   models::FaultSet body(const OffsetHypothesis& hypothesis) const;
   std::shared_ptr<const models::RobotModel> model_;
   OffsetProbeConfig config_;
   std::optional<StandingSignature> intact_;
-  std::map<std::pair<int, int>, StandingSignature> cache_, corrected_cache_, placed_cache_;
+  std::map<std::pair<int, int>, StandingSignature> cache_, corrected_cache_, placed_cache_, tipping_cache_;
 };
 
 struct ProbeTry {

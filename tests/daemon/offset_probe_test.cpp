@@ -1,6 +1,7 @@
 // The offset probe (daemon/offset_probe.hpp) on a real SimHal: a servo that reaches its
-// command + 20 is found by standing, named to the unit and corrected in the HAL, so the
-// walker walks again; an intact robot is left alone, and a body that is
+// command + 20 is found by standing (or, on a body the robot cannot stand on, by the way it
+// tips after a stand-up), named to the unit and corrected in the HAL, so the walker walks
+// again; an intact robot is left alone, and a body that is
 // not an offset (a weak servo) keeps no correction.
 #include "daemon/offset_probe.hpp"
 
@@ -45,11 +46,14 @@ struct Robot {
 TEST(OffsetProbe, FindsTheJointAndItsUnitsAndCorrectsTheHal) {
   for (const auto& [spec, joint, units] : {std::tuple{"knee_l:offset@20", "knee_l", 20},
                                            std::tuple{"hip_roll_r:offset@-20", "hip_roll_r", -20},
-                                           std::tuple{"ankle_pitch_l:offset@-13", "ankle_pitch_l", -13}}) {
+                                           std::tuple{"ankle_pitch_l:offset@-13", "ankle_pitch_l", -13},
+                                           // it cannot stand: every stand-up tips it over
+                                           std::tuple{"ankle_pitch_r:offset@20", "ankle_pitch_r", 20}}) {
     Robot robot(spec);
     const daemon::ProbeResult r = robot.probe();
     SCOPED_TRACE(std::string(spec) + ": " + r.summary(*elvina()));
     EXPECT_GT(r.distance_before, probe_config().intact_distance);
+    EXPECT_EQ(r.cannot_stand, std::string(spec) == "ankle_pitch_r:offset@20");
     ASSERT_TRUE(r.found);
     EXPECT_FALSE(r.explains_no_offset);
     EXPECT_EQ(elvina()->joints[r.found->joint].name, joint);
@@ -57,7 +61,7 @@ TEST(OffsetProbe, FindsTheJointAndItsUnitsAndCorrectsTheHal) {
     EXPECT_LE(r.tried.size(), static_cast<std::size_t>(probe_config().trials));
     const int j = elvina()->joint_index(joint);
     for (int k = 0; k < hal::kJointCount; ++k) EXPECT_EQ(robot.hardware.correction(k), k == j ? units : 0) << k;
-    // corrected, the walker walks on this body (on all three it falls uncorrected)
+    // corrected, the walker walks on this body (on all four it falls uncorrected)
     const daemon::TrialReport walked = robot.walk();
     EXPECT_FALSE(walked.outcome.fell);
     EXPECT_GT(*walked.truth_forward_m, 0.6);
