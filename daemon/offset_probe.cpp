@@ -71,39 +71,19 @@ StancePredictor::StancePredictor(std::shared_ptr<const models::RobotModel> model
   validate(config_);
 }
 
-StandingSignature StancePredictor::simulate(const models::FaultSet& faults, const OffsetHypothesis* corrected,
-                                            bool after) const {
+// The SimHal holding the stand pose on the hypothesis's body, as the probe holds it (no
+// controller: ControlTick's stand pose), along `path`.
+StandingSignature StancePredictor::simulate(const OffsetHypothesis& h, Path path) const {
   hal::SimHalOptions options;
   options.reset_after_fall_s = 0;  // a fallen prediction stays fallen: far from any stance
   auto sim = std::make_unique<hal::SimHal>(model_, options);
-  if (!faults.empty()) sim->inject(faults);
-  hal::HardwareComponent hardware(std::move(sim));
-  if (!hardware.configure() || !hardware.activate())
-    throw std::runtime_error("offset probe: the simulated HAL did not start: " + hardware.last_error());
-  LoopConfig loop;
-  loop.rate_hz = model_->world.control_hz;
-  ControlTick tick(loop, sim::start_pose(*model_));  // no controller: the stand pose, as the probe holds it
-  SignatureMeter meter;
-  const auto stance = [&] {
-    meter.reset();
-    for (int t = 0; t < config_.settle_ticks; ++t) tick.run(hardware, nullptr);
-    for (int t = 0; t < config_.measure_ticks; ++t) tick.run(hardware, &meter);
-  };
-  if (corrected && !after) hardware.set_correction(corrected->joint, corrected->units);
-  stance();
-  if (corrected && after) {
-    // the probe's path: the stance first, then the correction while standing
-    hardware.set_correction(corrected->joint, corrected->units);
-    stance();
+  if (h.units != 0) {
+    models::Fault fault;
+    fault.target = model_->joints.at(static_cast<std::size_t>(h.joint)).name;
+    fault.kind = models::FaultKind::offset;
+    fault.params = {static_cast<double>(h.units)};
+    sim->inject(models::FaultSet({fault}));
   }
-  return meter.signature();
-}
-
-StandingSignature StancePredictor::simulate_tipping(const models::FaultSet& faults) const {
-  hal::SimHalOptions options;
-  options.reset_after_fall_s = 0;
-  auto sim = std::make_unique<hal::SimHal>(model_, options);
-  if (!faults.empty()) sim->inject(faults);
   hal::HardwareComponent hardware(std::move(sim));
   if (!hardware.configure() || !hardware.activate())
     throw std::runtime_error("offset probe: the simulated HAL did not start: " + hardware.last_error());
@@ -111,46 +91,40 @@ StandingSignature StancePredictor::simulate_tipping(const models::FaultSet& faul
   loop.rate_hz = model_->world.control_hz;
   ControlTick tick(loop, sim::start_pose(*model_));
   SignatureMeter meter;
-  for (int t = 0; t < config_.tip_ticks; ++t) tick.run(hardware, &meter);
+  if (path == Path::tipping) {  // the first ticks after it is placed, as a stand-up places it
+    for (int t = 0; t < config_.tip_ticks; ++t) tick.run(hardware, &meter);
+    return meter.signature();
+  }
+  const auto stance = [&] {
+    meter.reset();
+    for (int t = 0; t < config_.settle_ticks; ++t) tick.run(hardware, nullptr);
+    for (int t = 0; t < config_.measure_ticks; ++t) tick.run(hardware, &meter);
+  };
+  if (path == Path::corrected_from_start) hardware.set_correction(h.joint, h.units);
+  stance();
+  if (path == Path::corrected_after) {  // the probe's path: the stance, then the correction while standing
+    hardware.set_correction(h.joint, h.units);
+    stance();
+  }
   return meter.signature();
 }
 
-models::FaultSet StancePredictor::body(const OffsetHypothesis& h) const {
-  if (h.units == 0) return models::FaultSet();
-  models::Fault fault;
-  fault.target = model_->joints.at(static_cast<std::size_t>(h.joint)).name;
-  fault.kind = models::FaultKind::offset;
-  fault.params = {static_cast<double>(h.units)};
-  return models::FaultSet({fault});
-}
-
-const StandingSignature& StancePredictor::intact() {
-  if (!intact_) intact_ = simulate(models::FaultSet(), nullptr);
-  return *intact_;
-}
-
-const StandingSignature& StancePredictor::predict(const OffsetHypothesis& h) {
-  const auto key = std::make_pair(h.joint, h.units);
+const StandingSignature& StancePredictor::predicted(const OffsetHypothesis& h, Path path) {
+  const auto key = std::make_tuple(static_cast<int>(path), h.joint, h.units);
   if (auto it = cache_.find(key); it != cache_.end()) return it->second;
-  return cache_.emplace(key, simulate(body(h), nullptr)).first->second;
+  return cache_.emplace(key, simulate(h, path)).first->second;
 }
 
+const StandingSignature& StancePredictor::intact() { return predicted({0, 0}, Path::stance); }
+const StandingSignature& StancePredictor::predict(const OffsetHypothesis& h) { return predicted(h, Path::stance); }
 const StandingSignature& StancePredictor::predict_corrected(const OffsetHypothesis& h) {
-  const auto key = std::make_pair(h.joint, h.units);
-  if (auto it = corrected_cache_.find(key); it != corrected_cache_.end()) return it->second;
-  return corrected_cache_.emplace(key, simulate(body(h), &h)).first->second;
+  return predicted(h, Path::corrected_after);
 }
-
 const StandingSignature& StancePredictor::predict_placed(const OffsetHypothesis& h) {
-  const auto key = std::make_pair(h.joint, h.units);
-  if (auto it = placed_cache_.find(key); it != placed_cache_.end()) return it->second;
-  return placed_cache_.emplace(key, simulate(body(h), &h, false)).first->second;
+  return predicted(h, Path::corrected_from_start);
 }
-
 const StandingSignature& StancePredictor::predict_tipping(const OffsetHypothesis& h) {
-  const auto key = std::make_pair(h.joint, h.units);
-  if (auto it = tipping_cache_.find(key); it != tipping_cache_.end()) return it->second;
-  return tipping_cache_.emplace(key, simulate_tipping(body(h))).first->second;
+  return predicted(h, Path::tipping);
 }
 
 std::vector<OffsetHypothesis> StancePredictor::rank(const StandingSignature& measured, bool tipping) {
@@ -250,11 +224,37 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
   {
     const Restore restore{hardware, base};
     const StandingSignature& intact = predictor.intact();
-    // a hypothesis is tried if its prediction is near what the robot shows, and explains
-    // most of that (the ranking: the rest are farther still)
-    const auto plausible = [&](ProbeTry& t) {
-      t.predicted = distance(predictor.predict(t.hypothesis), result.measured);
-      return t.predicted <= config.match_distance && t.predicted <= 0.5 * result.distance_before;
+    // Each hypothesis its prediction places near what the robot shows (and explaining most
+    // of that), nearest first, tried on the robot as a correction: kept if with it the robot
+    // stands as the model predicts. Standing: the stance after the correction made while
+    // standing, within accept_ratio of the change predicted; tipping (it cannot stand): the
+    // stance after a stand-up with the correction, within match_distance.
+    const auto try_corrections = [&](bool tipping) {
+      const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured, tipping);
+      for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
+        ProbeTry t;
+        t.hypothesis = ranked[static_cast<std::size_t>(i)];
+        const OffsetHypothesis& h = t.hypothesis;
+        t.predicted = distance(tipping ? predictor.predict_tipping(h) : predictor.predict(h), result.measured);
+        if (t.predicted > config.match_distance || t.predicted > 0.5 * result.distance_before) return;  // the rest are farther
+        result.explains_no_offset = false;
+        const StandingSignature& expected = tipping ? predictor.predict_placed(h) : predictor.predict_corrected(h);
+        t.change = tipping ? 0.0 : distance(predictor.predict(h), expected);
+        const double tolerance = tipping ? config.match_distance : config.accept_ratio * t.change;
+        hardware.set_correction(h.joint, base[h.joint] + h.units);
+        t.fell = trials.stand_within(config.stand_ticks) != RobotTrials::Standing::stands;
+        if (!t.fell) {
+          const StandingSignature now = stance(t.fell);
+          t.corrected = distance(now, expected);
+          t.from_intact = distance(now, intact);
+        }
+        hardware.set_correction(h.joint, base[h.joint]);
+        result.tried.push_back(t);
+        if (!t.fell && t.corrected <= tolerance) {
+          result.found = h;
+          return;
+        }
+      }
     };
     RobotTrials::Standing standing = trials.stand_within(config.stand_ticks);
     bool fell = false;
@@ -265,60 +265,16 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
     if (standing == RobotTrials::Standing::stands) {
       result.distance_before = distance(result.measured, intact);
       result.explains_no_offset = true;
-      if (result.distance_before > config.intact_distance) {
-        const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured);
-        for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
-          const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];
-          ProbeTry t;
-          t.hypothesis = h;
-          if (!plausible(t)) break;
-          result.explains_no_offset = false;
-          t.change = distance(predictor.predict(h), predictor.predict_corrected(h));
-          hardware.set_correction(h.joint, base[h.joint] + h.units);
-          t.fell = trials.stand_within(config.stand_ticks) != RobotTrials::Standing::stands;
-          if (!t.fell) {
-            const StandingSignature now = stance(t.fell);
-            t.corrected = distance(now, predictor.predict_corrected(h));
-            t.from_intact = distance(now, intact);
-          }
-          hardware.set_correction(h.joint, base[h.joint]);
-          result.tried.push_back(t);
-          if (!t.fell && t.corrected <= config.accept_ratio * t.change) {
-            result.found = h;
-            break;
-          }
-        }
-      }
+      if (result.distance_before > config.intact_distance) try_corrections(false);
     } else if (standing == RobotTrials::Standing::falls_again) {
-      // it cannot stand on this body: its signature is the robot as it lies (the way it
-      // tips), and a correction is kept if with it the robot stands as predicted
+      // it cannot stand on this body: its signature is its first ticks after a stand-up
       result.cannot_stand = true;
       TipMeter tip(config.tip_ticks);
       for (int waited = 0; !tip.done() && waited < config.stand_ticks; waited += config.tip_ticks)
         trials.stand_within(config.tip_ticks, &tip);
       result.measured = tip.signature();
       result.distance_before = distance(result.measured, predictor.predict_tipping(OffsetHypothesis{0, 0}));
-      const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured, true);
-      for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
-        const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];
-        ProbeTry t;
-        t.hypothesis = h;
-        t.predicted = distance(predictor.predict_tipping(h), result.measured);
-        if (t.predicted > config.match_distance || t.predicted > 0.5 * result.distance_before) break;
-        hardware.set_correction(h.joint, base[h.joint] + h.units);
-        t.fell = trials.stand_within(config.stand_ticks) != RobotTrials::Standing::stands;
-        if (!t.fell) {
-          const StandingSignature now = stance(t.fell);
-          t.corrected = distance(now, predictor.predict_placed(h));
-          t.from_intact = distance(now, intact);
-        }
-        hardware.set_correction(h.joint, base[h.joint]);
-        result.tried.push_back(t);
-        if (!t.fell && t.corrected <= config.match_distance) {
-          result.found = h;
-          break;
-        }
-      }
+      try_corrections(true);
     }
   }
   if (result.found) hardware.set_correction(result.found->joint, base[result.found->joint] + result.found->units);

@@ -37,6 +37,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "daemon/control_tick.hpp"
@@ -128,15 +129,12 @@ class StancePredictor {
   int predictions() const noexcept { return static_cast<int>(cache_.size()); }
 
  private:
-  // The stand pose held on `faults`; `corrected`: then held again with that correction
-  // (after: the first stance; else from the first tick).
-  StandingSignature simulate(const models::FaultSet& faults, const OffsetHypothesis* corrected, bool after = true) const;
-  StandingSignature simulate_tipping(const models::FaultSet& faults) const;
-  models::FaultSet body(const OffsetHypothesis& hypothesis) const;
+  enum class Path { stance, corrected_after, corrected_from_start, tipping };
+  StandingSignature simulate(const OffsetHypothesis& hypothesis, Path path) const;
+  const StandingSignature& predicted(const OffsetHypothesis& hypothesis, Path path);
   std::shared_ptr<const models::RobotModel> model_;
   OffsetProbeConfig config_;
-  std::optional<StandingSignature> intact_;
-  std::map<std::pair<int, int>, StandingSignature> cache_, corrected_cache_, placed_cache_, tipping_cache_;
+  std::map<std::tuple<int, int, int>, StandingSignature> cache_;  // (path, joint, units)
 };
 
 struct ProbeTry {
