@@ -27,6 +27,9 @@ namespace {
 constexpr double kTiltGaitMinDistanceM = 0.2;
 // s of robot time after a record begins in which a fall is the previous gait's.
 constexpr double kRecordSettleS = 3.0;
+// Frames an offset diagnosis is judged over, at most (the detector's tilt window and its
+// confirmations): one made this soon after a stance with no offset in it is not believed.
+constexpr std::uint64_t kOffsetWindowTicks = 625;
 }  // namespace
 
 namespace {
@@ -581,7 +584,10 @@ void Supervisor::probe_after_fall() {
                                                   : "-"},
                            {"robot_s", fixed(result.robot_s, 1)}, {"tried", result.summary(*model_)}});
   if (result.found) return take_calibration(result, sequence);
-  if (result.explains_no_offset) dismiss_offset_diagnoses();
+  if (result.explains_no_offset) {
+    offsets_refuted_until_ = sequence + kOffsetWindowTicks;
+    dismiss_offset_diagnoses();
+  }
 }
 
 // The robot stood after its stand-up and no calibration error explains its stance: the
@@ -722,6 +728,14 @@ void Supervisor::on_detector_events() {
       const std::optional<models::Fault> calibrated = calibrate_weak(fault, event.evidence);
       if (!calibrated) continue;  // dismissed: neither recorded nor recovered for (nor its clearing)
       fault = *calibrated;
+    }
+    // an offset judged on frames up to a stance the probe found no offset in (the tilt
+    // window reaches back kOffsetWindowTicks): dismissed as those the probe dropped
+    if (event.type == DetectorEvent::Type::diagnosed && fault.kind == models::FaultKind::offset &&
+        event.frame_sequence <= offsets_refuted_until_) {
+      log::info("diagnosis.dismissed", {{"fault", models::to_string(fault)},
+                                        {"calibrated", "offset probe: no offset explains the stance"}});
+      continue;
     }
     if (event.type == DetectorEvent::Type::diagnosed) {
       std::string evidence = detector_.evidence_json(event);

@@ -260,6 +260,7 @@ class Supervisor {
   std::unique_ptr<StancePredictor> stance_predictor_;  // built at the first probe
   std::uint64_t probe_falls_seen_ = 0;    // the loop's fall count the last probe decision saw
   int probes_this_condition_ = 0;
+  std::uint64_t offsets_refuted_until_ = 0;  // frame: offset diagnoses up to it are dismissed (the probe)
   std::vector<models::Fault> calibrated_;  // the calibration errors corrected (their fault_events rows open)
   BoundedCache<TiltProfile> tilt_profiles_{256};  // genome hash | body -> its gait's
 
