@@ -82,9 +82,10 @@ void walk_60s(Row& row, const std::shared_ptr<const models::RobotModel>& model, 
     trial.walk_ticks = static_cast<int>(60 * model->world.control_hz);
     trial.stand_up_timeout_s = 10;
     daemon::RobotTrials trials(hw, model, trial, sim);
-    const daemon::DeployedController deployed(genome, evaluation, sim::joint_layout(*model));
-    evolution::VrmController controller(deployed.program, deployed.settings, deployed.mirror);
-    const daemon::TrialReport report = trials.run(controller);
+    daemon::TrialReport report;
+    const daemon::RobotEvaluator walk(trials, trial.walk_ticks, evaluation, sim::joint_layout(*model),
+                                      [&](const std::string&, const daemon::TrialReport& r) { report = r; });
+    walk.evaluate(genome);
     row.walk60_m = report.truth_forward_m;
     row.walk60_estimated_m = report.outcome.distance_m;
     row.walk60_fell = report.outcome.fell;

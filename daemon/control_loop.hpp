@@ -157,4 +157,20 @@ class ControlLoop {
   std::thread thread_;
 };
 
+// The HAL lent for a scope (ControlLoop::lend), given back on every way out of it.
+class HalLoan {
+ public:
+  HalLoan(ControlLoop& loop, std::chrono::milliseconds timeout) : loop_(loop), lent_(loop.lend(timeout)) {}
+  ~HalLoan() {
+    if (lent_) loop_.give_back();
+  }
+  HalLoan(const HalLoan&) = delete;
+  HalLoan& operator=(const HalLoan&) = delete;
+  explicit operator bool() const noexcept { return lent_; }  // lent: false if the loop did not in time
+
+ private:
+  ControlLoop& loop_;
+  bool lent_;
+};
+
 }  // namespace regait::daemon

@@ -49,7 +49,7 @@ void ControlTick::set_controller(evolution::Controller* controller) noexcept {
 bool ControlTick::track_fall(TickReport& report) noexcept {
   if (!frame_.imu.present) return false;
   // tilt of the body's up axis from vertical, from roll and pitch
-  const bool tilted = std::cos(frame_.imu.orientation[0]) * std::cos(frame_.imu.orientation[1]) < cos_fall_tilt_;
+  const bool tilted = cos_tilt(frame_.imu) < cos_fall_tilt_;
   if (tilted) {
     report.fell = !fallen_;
     fallen_ = true;

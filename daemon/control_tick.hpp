@@ -17,6 +17,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <initializer_list>
 #include <memory>
 #include <stdexcept>
@@ -43,6 +44,11 @@ struct DeployedController {
   evolution::VrmSettings settings;
   evolution::JointLayout mirror;
 };
+
+// The cosine of the body's up axis' tilt from vertical, from the IMU's roll and pitch.
+inline double cos_tilt(const hal::ImuFrame& imu) noexcept {
+  return std::cos(imu.orientation[0]) * std::cos(imu.orientation[1]);
+}
 
 enum class FallbackPolicy { hold_stand, torque_off };
 const char* to_string(FallbackPolicy policy) noexcept;

@@ -227,7 +227,7 @@ void Odometry::observe(const hal::Frame& frame, const hal::Command&) noexcept {
 
   const double roll = frame.imu.orientation[0], pitch = frame.imu.orientation[1], yaw = frame.imu.orientation[2];
   yaw_ = yaw;
-  const bool upright = std::cos(roll) * std::cos(pitch) >= cos_fall_tilt_;
+  const bool upright = cos_tilt(frame.imu) >= cos_fall_tilt_;
   const Eigen::Matrix3d rotation = world_rotation(roll, pitch, yaw);
   pose(angles, pose_);
   // the accelerometer's specific force (robot axes) in the world, plus gravity: the

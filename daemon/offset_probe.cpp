@@ -11,9 +11,6 @@
 
 namespace regait::daemon {
 
-namespace {
-constexpr double kUprightTiltRad = 0.5;  // IMU tilt from vertical under this: upright (as RobotTrials::stand_within)
-}  // namespace
 
 double distance(const StandingSignature& a, const StandingSignature& b) noexcept {
   double sum = 0;
@@ -44,8 +41,7 @@ StandingSignature SignatureMeter::signature() const noexcept {
 
 void TipMeter::observe(const hal::Frame& frame, const hal::Command& last_command) noexcept {
   if (done() || !frame.imu.present) return;
-  const auto& o = frame.imu.orientation;
-  const bool upright = std::cos(o[0]) * std::cos(o[1]) > std::cos(kUprightTiltRad);
+  const bool upright = cos_tilt(frame.imu) > std::cos(kUprightTiltRad);
   if (!upright) was_down_ = true;
   if (upright && was_down_) recording_ = true;
   if (recording_) meter_.observe(frame, last_command);
@@ -218,7 +214,7 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
   // the stance of a robot that has just stood for settle_ticks (stand_within)
   const auto stance = [&](bool& fell) {
     meter.reset();
-    fell = !trials.hold(config.measure_ticks, &meter, true);
+    fell = !trials.hold(config.measure_ticks, &meter);
     return meter.signature();
   };
   {

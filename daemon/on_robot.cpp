@@ -123,16 +123,12 @@ void OnRobotEvolution::session() {
     if (all_down) break;
     std::this_thread::sleep_for(std::chrono::microseconds(500));
   }
-  if (!loop_.lend(std::chrono::seconds(2))) {
+  const HalLoan loan(loop_, std::chrono::seconds(2));  // back to the loop on every way out of here
+  if (!loan) {
     log::warn("on_robot.skipped", {{"why", "the control loop did not lend its HAL"}});
     set_state("failed");
     return;
   }
-  // the HAL goes back to the loop on every way out of here
-  struct GiveBack {
-    ControlLoop& loop;
-    ~GiveBack() { loop.give_back(); }
-  } give_back{loop_};
 
   log::info("on_robot.session", {{"session", std::to_string(session)}, {"trials", std::to_string(config_.trials)},
                                  {"running", running->hash.substr(0, 12)},

@@ -31,8 +31,7 @@ OdometryMark truth_mark(const hal::SimHal& sim) {
   return m;
 }
 
-constexpr double kHeatingWhileResting = 3.0;
-constexpr double kUprightTiltRad = 0.5;  // IMU tilt from vertical under this: upright (stand_within)  // °C over the rest's start: the rest does not cool
+constexpr double kHeatingWhileResting = 3.0;  // °C over the rest's start: the rest does not cool
 
 LoopConfig loop_config(const models::RobotModel& model, FallbackPolicy fallback = FallbackPolicy::hold_stand) {
   LoopConfig loop;
@@ -230,10 +229,9 @@ TrialReport RobotTrials::run(evolution::Controller& controller, int walk_ticks) 
   return report;
 }
 
-bool RobotTrials::hold(int ticks, FrameObserver* observer, bool settled) {
+bool RobotTrials::hold(int ticks, FrameObserver* observer) {
   if (stop_ && stop_()) throw TrialsStopped("trials: stopped");
   tick_.set_controller(nullptr);
-  if (!settled) wait_standing(false);
   bool fell = false;
   for (int t = 0; t < ticks && !fell; ++t) {
     fell = tick().fell;
@@ -253,10 +251,8 @@ RobotTrials::Standing RobotTrials::stand_within(int ticks, FrameObserver* observ
     const bool down = tick_.fallen() || !odometry_.status().tracking;
     standing = down ? 0 : standing + 1;
     if (standing >= config_.settle_ticks) return Standing::stands;
-    // upright by the IMU, for however short (the tick's fall state waits a second of it):
-    // a robot stood up that tips over again at once
-    const auto& o = frame().imu.orientation;
-    was_upright = was_upright || (frame().imu.present && std::cos(o[0]) * std::cos(o[1]) > std::cos(kUprightTiltRad));
+    // upright by the IMU, for however short: a robot stood up that tips over again at once
+    was_upright = was_upright || (frame().imu.present && cos_tilt(frame().imu) > std::cos(kUprightTiltRad));
   }
   return was_upright ? Standing::falls_again : Standing::down;
 }

@@ -43,6 +43,10 @@
 
 namespace regait::daemon {
 
+// IMU tilt from vertical under this: upright, for however short (RobotTrials::stand_within,
+// the offset probe's TipMeter), where the tick's fall state waits a second of it.
+inline constexpr double kUprightTiltRad = 0.5;
+
 struct TrialConfig {
   int walk_ticks = 2500;          // control ticks of a walk (20 s at 125 Hz)
   int settle_ticks = 125;         // standing still before a walk
@@ -93,16 +97,15 @@ class RobotTrials {
   // cool the servos in max_rest_s, or a fallen robot is not stood up in time.
   TrialReport run(evolution::Controller& controller, int walk_ticks = 0);
 
-  // The stand pose held for `ticks` ticks once the robot stands (a fallen robot waited for,
-  // as before a walk); `observer` (may be null) sees each held tick's frame. False if the
-  // robot fell meanwhile (at once: it is not waited for). Throws as run().
-  // The offset probe's stances (daemon/offset_probe.hpp).
-  // `settled`: the robot has just stood for settle_ticks (stand_within): no wait first.
-  bool hold(int ticks, FrameObserver* observer, bool settled = false);
+  // The stand pose held for `ticks` ticks by a robot that stands (stand_within first);
+  // `observer` (may be null) sees each held tick's frame. False if the robot fell meanwhile
+  // (at once: it is not waited for). Throws as run(). The offset probe's stances
+  // (daemon/offset_probe.hpp).
+  bool hold(int ticks, FrameObserver* observer);
   // The stand pose held until the robot has stood for settle_ticks, for at most `ticks`
   // ticks; `observer` (may be null) sees every frame. Never throws for a robot that does
   // not stand (the HAL's failures and the stop as run()).
-  enum class Standing { stands, down, falls_again };  // falls_again: was upright, and fell
+  enum class Standing { stands, down, falls_again };  // falls_again: was upright (kUprightTiltRad), and fell
   Standing stand_within(int ticks, FrameObserver* observer = nullptr);
 
   // Asked before every tick: true ends the trial at once (TrialsStopped), Ctrl-C's way to

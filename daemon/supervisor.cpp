@@ -546,14 +546,11 @@ void Supervisor::probe_after_fall() {
   // up and walking again: its stance is the gait's, not the stand pose's
   if (s.mode != LoopMode::fallen || probes_this_condition_ >= config_.max_probes) return;
   ++probes_this_condition_;
-  if (!loop_.lend(std::chrono::seconds(2))) {
+  const HalLoan loan(loop_, std::chrono::seconds(2));
+  if (!loan) {
     log::warn("probe.skipped", {{"why", "the control loop did not lend its HAL"}});
     return;
   }
-  struct GiveBack {
-    ControlLoop& loop;
-    ~GiveBack() { loop.give_back(); }
-  } give_back{loop_};
   {
     std::lock_guard lock(mutex_);
     ++counters_.probes;
@@ -599,11 +596,7 @@ void Supervisor::dismiss_offset_diagnoses() {
   bool dismissed = false;
   for (const models::Fault& f : diagnosed_) {
     if (f.kind != models::FaultKind::offset) continue;
-    if (fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(f))) {
-      std::lock_guard lock(mutex_);
-      ++counters_.clearings;
-    }
-    log::info("fault.cleared", {{"fault", models::to_string(f)}, {"by", "offset probe: no offset explains the stance"}});
+    drop_diagnosis(f, "offset probe: no offset explains the stance");
     dismissed = true;
   }
   if (!dismissed) return;
@@ -639,13 +632,7 @@ void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame
   log::info("calibration", {{"fault", models::to_string(fault)},
                             {"correction", "commands " + std::to_string(-units) + " units, readings " +
                                                (units > 0 ? "+" : "") + std::to_string(units)}});
-  for (const models::Fault& f : diagnosed_) {
-    if (fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(f))) {
-      std::lock_guard lock(mutex_);
-      ++counters_.clearings;
-    }
-    log::info("fault.cleared", {{"fault", models::to_string(f)}, {"by", "calibration"}});
-  }
+  for (const models::Fault& f : diagnosed_) drop_diagnosis(f, "calibration");
   diagnosed_.clear();
   detector_.forget_all();
   // the gait starts again from a stance the error left (the feet where it put them): its
@@ -665,6 +652,15 @@ void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame
     probes_this_condition_ = 0;
     begin_record();
   }
+}
+
+// A diagnosis the probe's finding makes void: its row closed (and counted) if open, logged.
+void Supervisor::drop_diagnosis(const models::Fault& fault, const std::string& by) {
+  if (fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(fault))) {
+    std::lock_guard lock(mutex_);
+    ++counters_.clearings;
+  }
+  log::info("fault.cleared", {{"fault", models::to_string(fault)}, {"by", by}});
 }
 
 void Supervisor::publish_calibration() {

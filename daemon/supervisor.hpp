@@ -193,6 +193,7 @@ class Supervisor {
   void probe_after_fall();  // 5. above
   void take_calibration(const ProbeResult& result, std::uint64_t frame_sequence);
   void dismiss_offset_diagnoses();
+  void drop_diagnosis(const models::Fault& fault, const std::string& by);
   models::FaultSet condition_of_diagnoses() const;
   void publish_calibration();
   RobotRecord running_record() const;
