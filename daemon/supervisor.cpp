@@ -520,6 +520,7 @@ void Supervisor::run() {
       update_record();
       check_trial();
       recalibrate_weak_by_progress();
+      probe_suspected_offsets();
       probe_after_fall();
       log_overheating();
       poll_child();
@@ -534,57 +535,108 @@ void Supervisor::run() {
   requests_.clear();
 }
 
-// 5. The offset probe: a fall is what a calibration error does to the walker (16 of the
-// 20 offsets of matrix M), and the robot down is the moment to measure its stance: the
-// stand-up puts it in the stand pose, before the loop starts the gait again. The loop lends
-// its HAL while the robot is down; the probe waits for it to stand (RobotTrials::hold).
-void Supervisor::probe_after_fall() {
-  if (!hardware_ || !config_.offset_probe) return;
+// 5. The offset probe (daemon/offset_probe.hpp): a calibration error makes the walker fall
+// (16 of the 20 offsets of matrix M), and the detector names an offset from the torso's
+// tilt walking, which other faults show too. Standing, the robot tells: the probe borrows
+// the HAL, stands the robot (a stand-up if it is down) and measures its stance.
+bool Supervisor::can_probe() const noexcept {
+  return hardware_ && config_.offset_probe && probes_this_condition_ < config_.max_probes;
+}
+
+std::optional<ProbeResult> Supervisor::probe(const char* why) {
   const LoopStatus s = loop_.status();
-  if (s.falls <= probe_falls_seen_) return;
-  probe_falls_seen_ = s.falls;
-  // up and walking again: its stance is the gait's, not the stand pose's
-  if (s.mode != LoopMode::fallen || probes_this_condition_ >= config_.max_probes) return;
+  probe_falls_seen_ = s.falls;  // a fall before it is the one probed
   ++probes_this_condition_;
+  const auto gait = s.mode == LoopMode::running ? loop_.deployed() : nullptr;
   const HalLoan loan(loop_, std::chrono::seconds(2));
   if (!loan) {
     log::warn("probe.skipped", {{"why", "the control loop did not lend its HAL"}});
-    return;
+    return std::nullopt;
   }
   {
     std::lock_guard lock(mutex_);
     ++counters_.probes;
   }
-  const OffsetProbeConfig probe;
+  const OffsetProbeConfig config;
   ProbeResult result;
   std::uint64_t sequence = 0;
   try {
     TrialConfig trial;
     trial.time_scale = loop_.config().time_scale;
-    trial.settle_ticks = probe.settle_ticks;
+    trial.settle_ticks = config.settle_ticks;
     trial.stand_up_timeout_s = 15;  // a robot that cannot stand on this body: the loop takes it back
     RobotTrials trials(*hardware_, model_, trial, truth_);
     trials.set_stop([this] { return stop_.load(); });
     trials.also_observe(probe_observer_);
-    if (!stance_predictor_) stance_predictor_ = std::make_unique<StancePredictor>(model_, probe);
-    result = probe_offsets(trials, *hardware_, *stance_predictor_, probe);
+    if (!stance_predictor_) stance_predictor_ = std::make_unique<StancePredictor>(model_, config);
+    result = probe_offsets(trials, *hardware_, *stance_predictor_, config);
     sequence = trials.frame().sequence;
   } catch (const TrialsStopped&) {
-    return;
+    return std::nullopt;
   } catch (const std::exception& e) {
     log::warn("probe.failed", {{"error", e.what()}});
-    return;
+    return std::nullopt;
   }
-  log::info("probe.done", {{"stance_distance", fixed(result.distance_before, 3)},
+  log::info("probe.done", {{"why", why}, {"stance_distance", fixed(result.distance_before, 3)},
                            {"found", result.found ? model_->joints[result.found->joint].name + ":offset@" +
                                                         std::to_string(result.found->units)
                                                   : "-"},
                            {"robot_s", fixed(result.robot_s, 1)}, {"tried", result.summary(*model_)}});
-  if (result.found) return take_calibration(result, sequence);
-  if (result.explains_no_offset) {
+  if (result.found) {
+    take_calibration(result, sequence);
+  } else if (result.explains_no_offset) {
     offsets_refuted_until_ = sequence + kOffsetWindowTicks;
     dismiss_offset_diagnoses();
   }
+  if (gait && loop_.deployed() == gait) {
+    // the gait it stopped starts again from the stand pose, as after a swap: resumed
+    // mid-stride it would jerk the robot over
+    loop_.deploy(gait);
+    restart_judging();
+    begin_record();
+  }
+  return result;
+}
+
+void Supervisor::probe_after_fall() {
+  const LoopStatus s = loop_.status();
+  if (s.falls <= probe_falls_seen_) return;
+  probe_falls_seen_ = s.falls;
+  // up and walking again: its stance is the gait's, not the stand pose's
+  if (s.mode != LoopMode::fallen || !can_probe()) return;
+  probe("a fall");
+}
+
+// The detector's offset diagnoses, believed only if the probe does not refute them: a
+// stance no offset explains dismisses them, a correction that works replaces them, and
+// a probe that could not tell (or not run) leaves them to the recovery as before.
+void Supervisor::probe_suspected_offsets() {
+  if (suspected_offsets_.empty()) return;
+  std::vector<Diagnosis> suspected = std::exchange(suspected_offsets_, {});
+  const std::optional<ProbeResult> result = can_probe() ? probe("an offset diagnosis") : std::nullopt;
+  if (result && (result->found || result->explains_no_offset)) {
+    for (const Diagnosis& d : suspected)
+      log::info("diagnosis.dismissed", {{"fault", models::to_string(d.fault)},
+                                        {"calibrated", result->found ? "offset probe: the calibration found instead"
+                                                                     : "offset probe: no offset explains the stance"}});
+    return;
+  }
+  const std::string why = result ? "it could not tell (" + std::to_string(result->tried.size()) + " tried)" : "not run";
+  for (Diagnosis& d : suspected) {
+    log::info("diagnosis", {{"fault", models::to_string(d.fault)}, {"confidence", fixed(d.confidence, 2)},
+                            {"offset_probe", why}});
+    json evidence = json::parse(d.evidence_json);
+    evidence["offset_probe"] = why;
+    d.evidence_json = evidence.dump();
+  }
+  admit(std::move(suspected), false);
+}
+
+// A new start of the running gait on the robot (after the probe): its first seconds are
+// not its tilt on this body, and not judged.
+void Supervisor::restart_judging() {
+  if (const auto running = loop_.deployed()) detector_.expect_tilt(tilt_profile(*running));
+  detector_.gait_changed();
 }
 
 // The robot stood after its stand-up and no calibration error explains its stance: the
@@ -635,10 +687,8 @@ void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame
   for (const models::Fault& f : diagnosed_) drop_diagnosis(f, "calibration");
   diagnosed_.clear();
   detector_.forget_all();
-  // the gait starts again from a stance the error left (the feet where it put them): its
-  // first seconds are not the gait's tilt on this body, and they are not judged
-  if (const auto running = loop_.deployed()) detector_.expect_tilt(tilt_profile(*running));
-  detector_.gait_changed();
+  // the gait starts again from a stance the error left (the feet where it put them)
+  restart_judging();
   {
     std::lock_guard lock(mutex_);
     ++counters_.calibrations;
@@ -697,25 +747,13 @@ void Supervisor::on_detector_events() {
       log::info("fault.cleared", {{"fault", models::to_string(f)}, {"by", "operator"}});
     }
     diagnosed_.clear();
+    suspected_offsets_.clear();
     changed = true;
   }
-  // Diagnoses are written to fault_events after the repertoire's answer is on the robot.
-  struct Diagnosis {
-    models::Fault fault;
-    double confidence;
-    std::string evidence_json;
-  };
-  std::vector<Diagnosis> to_record;
-  const auto record_diagnoses = [&] {
-    for (Diagnosis& d : to_record) {
-      fault_log_.open(FaultLog::Source::detected, d.fault, d.confidence, std::move(d.evidence_json));
-      std::lock_guard lock(mutex_);
-      ++counters_.diagnoses;
-    }
-    to_record.clear();
-  };
+  std::vector<Diagnosis> believed;
   const auto drop_unrecorded = [&](const FaultLog::Key& key) {  // true if one was waiting
-    return std::erase_if(to_record, [&](const Diagnosis& d) { return FaultLog::key_of(d.fault) == key; }) > 0;
+    const auto same = [&](const Diagnosis& d) { return FaultLog::key_of(d.fault) == key; };
+    return std::erase_if(believed, same) + std::erase_if(suspected_offsets_, same) > 0;
   };
   for (const DetectorEvent& event : detector_.take_events()) {
     models::Fault fault = detector_.fault_of(event);
@@ -735,11 +773,16 @@ void Supervisor::on_detector_events() {
     }
     if (event.type == DetectorEvent::Type::diagnosed) {
       std::string evidence = detector_.evidence_json(event);
-      log::info("diagnosis", {{"fault", models::to_string(fault)}, {"confidence", fixed(event.confidence, 2)},
-                              {"frame", std::to_string(event.frame_sequence)}, {"evidence", evidence}});
       drop_unrecorded(key);
-      to_record.push_back({fault, event.confidence, std::move(evidence)});
-      diagnosed_.push_back(fault);
+      // an offset is the torso's tilt on a flat foot, which a struggling gait shows too
+      // (the bench's hip_pitch_r:weak@0.3: ankle_pitch_l:offset@6 0.8 s after the weak
+      // diagnosis): the robot's stance says first whether it is one (5.)
+      const bool suspected = fault.kind == models::FaultKind::offset && can_probe();
+      log::info(suspected ? "diagnosis.suspected" : "diagnosis",
+                {{"fault", models::to_string(fault)}, {"confidence", fixed(event.confidence, 2)},
+                 {"frame", std::to_string(event.frame_sequence)}, {"evidence", evidence}});
+      (suspected ? suspected_offsets_ : believed).push_back({fault, event.confidence, std::move(evidence)});
+      if (suspected) continue;
     } else {
       const bool unrecorded = drop_unrecorded(key);
       if (!fault_log_.close(FaultLog::Source::detected, key) && !unrecorded) continue;  // a dismissed diagnosis
@@ -752,10 +795,25 @@ void Supervisor::on_detector_events() {
     }
     changed = true;
   }
-  if (!changed) return record_diagnoses();
+  admit(std::move(believed), changed);
+}
+
+// Diagnoses believed: the body condition they make with the others, and their fault_events
+// rows once the repertoire's answer for it is on the robot.
+void Supervisor::admit(std::vector<Diagnosis> diagnoses, bool changed) {
+  for (const Diagnosis& d : diagnoses) diagnosed_.push_back(d.fault);
+  const auto record = [&] {
+    for (Diagnosis& d : diagnoses) {
+      fault_log_.open(FaultLog::Source::detected, d.fault, d.confidence, std::move(d.evidence_json));
+      std::lock_guard lock(mutex_);
+      ++counters_.diagnoses;
+    }
+    diagnoses.clear();
+  };
+  if (!changed && diagnoses.empty()) return;
   const models::FaultSet condition = condition_of_diagnoses();
-  if (condition.to_string() == condition_.to_string()) return record_diagnoses();
-  on_condition_changed(condition, record_diagnoses);
+  if (condition.to_string() == condition_.to_string()) return record();
+  on_condition_changed(condition, record);
 }
 
 // Several faults at once are one body condition. Of two that contradict each other (limp,

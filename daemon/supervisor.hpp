@@ -14,10 +14,11 @@
 //   4. the robot itself: each swap on trial (kept or reverted by what the odometry
 //      measured), what it showed of each genome kept for the rest of the recovery, and a
 //      weak factor its progress contradicts chosen again (a new condition);
-//   5. after a fall, while the robot is down: the offset probe (daemon/offset_probe.hpp)
-//      on the HAL the loop lends, once it stands again; a calibration error it finds is
-//      corrected in the HAL, recorded as a diagnosis, and the body is the intact one
-//      again (every other diagnosis starts afresh).
+//   5. after a fall, while the robot is down, and before the detector's offset diagnosis
+//      is believed: the offset probe (daemon/offset_probe.hpp) on the HAL the loop lends,
+//      once the robot stands; a calibration error it finds is corrected in the HAL,
+//      recorded as a diagnosis, and the body is the intact one again (every other
+//      diagnosis starts afresh); a stance no offset explains dismisses the suspicion.
 // The child, its line protocol and its restarts are daemon/evolution_child.hpp.
 // A child that crashes or hangs is logged and restarted with back-off; a condition that
 // clears returns to the best genome for the intact body. Diagnoses, clearings and
@@ -190,7 +191,14 @@ class Supervisor {
   void update_record();
   void check_trial();
   void log_overheating();  // a servo's thermal shutdown and its end, as the detector saw them
-  void probe_after_fall();  // 5. above
+  // 5. above. probe(): the probe on the lent HAL, its finding taken (take_calibration) or
+  // its refutation (dismiss_offset_diagnoses); none if it could not run. A gait running
+  // when it began starts again from the stand pose after it.
+  std::optional<ProbeResult> probe(const char* why);
+  void probe_after_fall();
+  void probe_suspected_offsets();
+  bool can_probe() const noexcept;
+  void restart_judging();
   void take_calibration(const ProbeResult& result, std::uint64_t frame_sequence);
   void dismiss_offset_diagnoses();
   void drop_diagnosis(const models::Fault& fault, const std::string& by);
@@ -263,6 +271,16 @@ class Supervisor {
   int probes_this_condition_ = 0;
   std::uint64_t offsets_refuted_until_ = 0;  // frame: offset diagnoses up to it are dismissed (the probe)
   std::vector<models::Fault> calibrated_;  // the calibration errors corrected (their fault_events rows open)
+  // A detector diagnosis not yet recorded in fault_events (that waits for the answer on
+  // the robot) or, for an offset, not yet believed (the probe checks it first).
+  struct Diagnosis {
+    models::Fault fault;
+    double confidence;
+    std::string evidence_json;
+  };
+  std::vector<Diagnosis> suspected_offsets_;  // on_detector_events -> probe_suspected_offsets
+  // The diagnoses believed (and `changed`: others cleared) make the body condition.
+  void admit(std::vector<Diagnosis> diagnoses, bool changed);
   BoundedCache<TiltProfile> tilt_profiles_{256};  // genome hash | body -> its gait's
 
   std::mutex requests_mutex_;  // requests_: work other threads hand to the supervisor thread

@@ -343,6 +343,68 @@ TEST(Recovery, AnOffsetServoIsFoundAfterTheFallCorrectedInTheHalAndTheWalkerWalk
   EXPECT_EQ(archive.check(), "ok");
 }
 
+// The detector names an offset from the torso's tilt walking, which other faults show too
+// and which is the same for any joint of a leg chain: ankle_roll_l:offset@20 is first
+// diagnosed ankle_roll_r:offset@-9 (the other side), hip_pitch_l:weak@0.6
+// ankle_pitch_l:offset@5, each while the walker walks on. Believed, each made a body the
+// robot does not have. The probe checks them first, standing: a stance no offset explains
+// dismisses them; the real error is found once the robot has fallen on it.
+struct Suspicion {
+  const char* fault;
+  const char* calibrated;  // the joint the probe corrects ("": none)
+};
+
+void PrintTo(const Suspicion& s, std::ostream* os) { *os << s.fault; }
+
+class SuspectedOffset : public ::testing::TestWithParam<Suspicion> {};
+
+TEST_P(SuspectedOffset, IsCheckedByTheProbeBeforeItIsBelieved) {
+  const Suspicion& p = GetParam();
+  const fs::path dir = scratch(std::string("offset-suspected-") + p.calibrated);
+  Machinery m(dir);
+  auto& [model, archive, sim, hw, detector, loop] = m;
+  daemon::RecoveryConfig rc = m.recovery(dir);
+  rc.budget_minutes = 0.2;
+  rc.population = 32;
+  rc.child_nice = daemon_test::own_nice();
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
+  supervisor.set_hardware(&hw, sim, nullptr);
+  supervisor.deploy_intact(daemon_test::walker().genome);
+  loop.start();
+  supervisor.start();
+  const auto ticks = [&] { return loop.status().ticks; };
+  ASSERT_TRUE(wait_until([&] { return ticks() > 125 * 10; }, 30s));
+
+  supervisor.inject(models::FaultSet::parse(p.fault));
+  const bool calibrates = *p.calibrated != '\0';
+  // 40 robot seconds: the suspicion comes 3-7 s after the fault, the fall after it later
+  const auto done = [&] { return calibrates && supervisor.counters().calibrations > 0; };
+  test_support::wait_until_within(done, ticks, ticks() + 125 * 40, 120s);
+  const auto c = supervisor.counters();
+  EXPECT_GE(c.probes, 1) << p.fault;
+  if (calibrates) {
+    EXPECT_EQ(c.calibration.size(), 1u) << p.fault;
+    EXPECT_TRUE(c.calibration.contains(p.calibrated)) << p.fault;
+  } else {
+    EXPECT_TRUE(c.calibration.empty()) << p.fault;
+  }
+  for (const auto& e : archive.fault_events()) {
+    if (e.source != "detected" || e.kind != "offset") continue;
+    const auto evidence = nlohmann::json::parse(e.evidence_json.value_or("{}"));
+    EXPECT_EQ(e.joint_or_sensor, p.calibrated) << p.fault << ": a diagnosis the probe refuted was recorded";
+    EXPECT_EQ(evidence.value("by", ""), "offset probe") << evidence.dump();
+  }
+  EXPECT_EQ(c.condition.find("offset"), std::string::npos) << p.fault << ": recovered for " << c.condition;
+  supervisor.stop();
+  loop.stop();
+  EXPECT_EQ(archive.check(), "ok");
+}
+
+INSTANTIATE_TEST_SUITE_P(Walker, SuspectedOffset,
+                         ::testing::Values(Suspicion{"ankle_roll_l:offset@20", "ankle_roll_l"},
+                                           Suspicion{"hip_pitch_l:weak@0.6", ""}),
+                         [](const auto& info) { return std::string(*info.param.calibrated ? "Found" : "Dismissed"); });
+
 class WeakCalibration : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {
