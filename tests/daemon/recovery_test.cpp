@@ -284,21 +284,41 @@ TEST(Recovery, TheOtherSidesArchivedWalkerIsTriedInItsMirrorImage) {
 // is down the supervisor measures its stance (daemon/offset_probe.hpp), corrects the servo
 // in the HAL, records what it found as a diagnosis, and the walker walks on. The operator's
 // clearing of the fault (the servo repaired) takes the correction back.
+// The machinery with a supervisor that probes (its HAL set), the walker running for
+// `walk_s` robot seconds before the test goes on; stopped on every way out.
+struct ProbingRig : Machinery {
+  ProbingRig(const fs::path& dir, int walk_s)
+      : Machinery(dir), supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, config(dir)) {
+    supervisor.set_hardware(&hw, sim, nullptr);
+    supervisor.deploy_intact(daemon_test::walker().genome);
+    loop.start();
+    supervisor.start();
+    walked = wait_until([&] { return ticks() > 125u * walk_s; }, 30s);
+  }
+  ~ProbingRig() {
+    supervisor.stop();
+    loop.stop();
+  }
+  daemon::RecoveryConfig config(const fs::path& dir) const {
+    daemon::RecoveryConfig rc = recovery(dir);
+    rc.budget_minutes = 0.2;
+    rc.population = 32;
+    rc.child_nice = daemon_test::own_nice();
+    return rc;
+  }
+  std::uint64_t ticks() const { return loop.status().ticks; }
+
+  daemon::Supervisor supervisor;
+  bool walked = false;
+};
+
 TEST(Recovery, AnOffsetServoIsFoundAfterTheFallCorrectedInTheHalAndTheWalkerWalksOn) {
   const fs::path dir = scratch("offset-probe");
-  Machinery m(dir);
-  auto& [model, archive, sim, hw, detector, loop] = m;
-  daemon::RecoveryConfig rc = m.recovery(dir);
-  rc.budget_minutes = 0.2;
-  rc.population = 32;
-  rc.child_nice = daemon_test::own_nice();
-  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
-  supervisor.set_hardware(&hw, sim, nullptr);
-  supervisor.deploy_intact(daemon_test::walker().genome);
-  loop.start();
-  supervisor.start();
-  const auto ticks = [&] { return loop.status().ticks; };
-  ASSERT_TRUE(wait_until([&] { return ticks() > 125 * 5; }, 30s));
+  ProbingRig rig(dir, 5);
+  ASSERT_TRUE(rig.walked);
+  auto& [model, archive, sim, hw, detector, loop] = static_cast<Machinery&>(rig);
+  daemon::Supervisor& supervisor = rig.supervisor;
+  const auto ticks = [&] { return rig.ticks(); };
 
   const int knee = model->joint_index("knee_l");
   supervisor.inject(models::FaultSet::parse("knee_l:offset@20"));
@@ -361,19 +381,12 @@ class SuspectedOffset : public ::testing::TestWithParam<Suspicion> {};
 TEST_P(SuspectedOffset, IsCheckedByTheProbeBeforeItIsBelieved) {
   const Suspicion& p = GetParam();
   const fs::path dir = scratch(std::string("offset-suspected-") + p.calibrated);
-  Machinery m(dir);
-  auto& [model, archive, sim, hw, detector, loop] = m;
-  daemon::RecoveryConfig rc = m.recovery(dir);
-  rc.budget_minutes = 0.2;
-  rc.population = 32;
-  rc.child_nice = daemon_test::own_nice();
-  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
-  supervisor.set_hardware(&hw, sim, nullptr);
-  supervisor.deploy_intact(daemon_test::walker().genome);
-  loop.start();
-  supervisor.start();
-  const auto ticks = [&] { return loop.status().ticks; };
-  ASSERT_TRUE(wait_until([&] { return ticks() > 125 * 10; }, 30s));
+  ProbingRig rig(dir, 10);
+  ASSERT_TRUE(rig.walked);
+  storage::Archive& archive = rig.archive;
+  daemon::ControlLoop& loop = rig.loop;
+  daemon::Supervisor& supervisor = rig.supervisor;
+  const auto ticks = [&] { return rig.ticks(); };
 
   supervisor.inject(models::FaultSet::parse(p.fault));
   const bool calibrates = *p.calibrated != '\0';
