@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <utility>
 
@@ -60,6 +61,7 @@ void validate(const OffsetProbeConfig& c) {
   if (!(c.intact_distance > 0)) fail("intact_distance must be positive");
   if (c.stand_ticks < c.settle_ticks) fail("stand_ticks must be at least settle_ticks");
   if (c.tip_ticks < 1) fail("tip_ticks must be at least 1");
+  if (c.refine_units < 0) fail("refine_units must be at least 0");
 }
 
 StancePredictor::StancePredictor(std::shared_ptr<const models::RobotModel> model, OffsetProbeConfig config)
@@ -225,31 +227,62 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
     // stands as the model predicts. Standing: the stance after the correction made while
     // standing, within accept_ratio of the change predicted; tipping (it cannot stand): the
     // stance after a stand-up with the correction, within match_distance.
+    // One correction on the robot: applied, the robot's stance with it measured against
+    // the model's prediction of the same path, taken back.
+    const auto attempt = [&](const OffsetHypothesis& h, bool tipping) {
+      ProbeTry t;
+      t.hypothesis = h;
+      t.predicted = distance(tipping ? predictor.predict_tipping(h) : predictor.predict(h), result.measured);
+      const StandingSignature& expected = tipping ? predictor.predict_placed(h) : predictor.predict_corrected(h);
+      t.change = tipping ? 0.0 : distance(predictor.predict(h), expected);
+      hardware.set_correction(h.joint, base[h.joint] + h.units);
+      t.fell = trials.stand_within(config.stand_ticks) != RobotTrials::Standing::stands;
+      if (!t.fell) {
+        const StandingSignature now = stance(t.fell);
+        t.corrected = distance(now, expected);
+        t.from_intact = distance(now, intact);
+      }
+      hardware.set_correction(h.joint, base[h.joint]);
+      result.tried.push_back(t);
+      return t;
+    };
+    // How far a try is off its prediction: a share of the change predicted (standing), the
+    // distance itself (tipping).
+    const auto miss = [](const ProbeTry& t, bool tipping) {
+      if (t.fell || (!tipping && !(t.change > 0))) return std::numeric_limits<double>::infinity();
+      return tipping ? t.corrected : t.corrected / t.change;
+    };
+    // Each hypothesis its prediction places near what the robot shows (and explaining most
+    // of that), nearest first, tried on the robot as a correction: kept if with it the robot
+    // stands as the model predicts. Standing: the stance after the correction made while
+    // standing, within accept_ratio of the change predicted; tipping (it cannot stand): the
+    // stance after a stand-up with the correction, within match_distance. The stance
+    // before a correction tells the units to a few (ankle_roll_r +20 ranked +22 first);
+    // the corrected stance to the unit (+20 0.02 of its change off, +19 and +21 0.3): the
+    // units next to the one kept are tried too, the nearest miss kept.
     const auto try_corrections = [&](bool tipping) {
       const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured, tipping);
+      const double tolerance = tipping ? config.match_distance : config.accept_ratio;
       for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
-        ProbeTry t;
-        t.hypothesis = ranked[static_cast<std::size_t>(i)];
-        const OffsetHypothesis& h = t.hypothesis;
-        t.predicted = distance(tipping ? predictor.predict_tipping(h) : predictor.predict(h), result.measured);
-        if (t.predicted > config.match_distance || t.predicted > 0.5 * result.distance_before) return;  // the rest are farther
+        const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];
+        const double predicted =
+            distance(tipping ? predictor.predict_tipping(h) : predictor.predict(h), result.measured);
+        if (predicted > config.match_distance || predicted > 0.5 * result.distance_before) return;  // the rest are farther
         result.explains_no_offset = false;
-        const StandingSignature& expected = tipping ? predictor.predict_placed(h) : predictor.predict_corrected(h);
-        t.change = tipping ? 0.0 : distance(predictor.predict(h), expected);
-        const double tolerance = tipping ? config.match_distance : config.accept_ratio * t.change;
-        hardware.set_correction(h.joint, base[h.joint] + h.units);
-        t.fell = trials.stand_within(config.stand_ticks) != RobotTrials::Standing::stands;
-        if (!t.fell) {
-          const StandingSignature now = stance(t.fell);
-          t.corrected = distance(now, expected);
-          t.from_intact = distance(now, intact);
+        ProbeTry best = attempt(h, tipping);
+        if (miss(best, tipping) > tolerance) continue;
+        for (const int step : {-1, 1}) {
+          for (int k = 1; k <= config.refine_units; ++k) {
+            const OffsetHypothesis next{h.joint, h.units + step * k};
+            if (next.units == 0 || std::abs(next.units) > config.max_units) break;
+            const ProbeTry t = attempt(next, tipping);
+            if (miss(t, tipping) >= miss(best, tipping)) break;
+            best = t;
+          }
+          if (best.hypothesis.units != h.units) break;  // the better side found
         }
-        hardware.set_correction(h.joint, base[h.joint]);
-        result.tried.push_back(t);
-        if (!t.fell && t.corrected <= tolerance) {
-          result.found = h;
-          return;
-        }
+        result.found = best.hypothesis;
+        return;
       }
     };
     RobotTrials::Standing standing = trials.stand_within(config.stand_ticks);

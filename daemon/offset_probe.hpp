@@ -18,7 +18,9 @@
 //      them, so a corrected stance is not the intact one: it is compared with the model's
 //      prediction of the same path (the hypothesis's stance, then corrected for it while
 //      standing), and the first that is within accept_ratio of the change the correction
-//      was predicted to make is kept. Every other correction is taken back.
+//      was predicted to make is kept; then the units next to it are tried (refine_units
+//      to each side, while they miss their prediction by less), and the nearest miss is
+//      kept. Every other correction is taken back.
 // A body on which the robot cannot stand at all (every stand-up falls again: an ankle
 // pitched 20 units off tips it over) has no stance to measure: its signature is then the
 // robot's first tip_ticks after a stand-up (the way it starts to tip), matched against the
@@ -93,6 +95,7 @@ struct OffsetProbeConfig {
   int trials = 6;              // corrections tried on the robot, nearest first
   double match_distance = 0.3;    // ... of those predicted this near the measured stance
   double accept_ratio = 0.4;      // corrected stance off its prediction by at most this share of the predicted change
+  int refine_units = 3;        // ... then the units next to it tried, this far to each side, while they miss less
   double intact_distance = 0.05;  // a stance this near the intact body's prediction: nothing to correct
   int stand_ticks = 750;       // a robot not standing in this long (after a stand-up, falling again): cannot stand
   int tip_ticks = 25;          // ... and its signature: its first ticks after a stand-up

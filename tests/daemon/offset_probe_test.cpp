@@ -58,7 +58,7 @@ TEST(OffsetProbe, FindsTheJointAndItsUnitsAndCorrectsTheHal) {
     EXPECT_FALSE(r.explains_no_offset);
     EXPECT_EQ(elvina()->joints[r.found->joint].name, joint);
     EXPECT_EQ(r.found->units, units);
-    EXPECT_LE(r.tried.size(), static_cast<std::size_t>(probe_config().trials));
+    EXPECT_LE(r.tried.size(), static_cast<std::size_t>(probe_config().trials + 2 * probe_config().refine_units));
     const int j = elvina()->joint_index(joint);
     for (int k = 0; k < hal::kJointCount; ++k) EXPECT_EQ(robot.hardware.correction(k), k == j ? units : 0) << k;
     // corrected, the walker walks on this body (on all four it falls uncorrected)
@@ -92,6 +92,9 @@ TEST(OffsetProbe, AnIntactRobotIsLeftAloneAndAWeakServoKeepsNoCorrection) {
 TEST(OffsetProbe, ABadConfigurationIsRefusedByName) {
   daemon::OffsetProbeConfig c;
   c.coarse_step = 0;
+  EXPECT_THROW(daemon::validate(c), std::invalid_argument);
+  c = {};
+  c.refine_units = -1;
   EXPECT_THROW(daemon::validate(c), std::invalid_argument);
   c = {};
   c.accept_ratio = 1.5;
