@@ -222,17 +222,16 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
   {
     const Restore restore{hardware, base};
     const StandingSignature& intact = predictor.intact();
-    // Each hypothesis its prediction places near what the robot shows (and explaining most
-    // of that), nearest first, tried on the robot as a correction: kept if with it the robot
-    // stands as the model predicts. Standing: the stance after the correction made while
-    // standing, within accept_ratio of the change predicted; tipping (it cannot stand): the
-    // stance after a stand-up with the correction, within match_distance.
+    // How near a hypothesis's prediction is to the stance measured (or the tipping).
+    const auto predicted = [&](const OffsetHypothesis& h, bool tipping) {
+      return distance(tipping ? predictor.predict_tipping(h) : predictor.predict(h), result.measured);
+    };
     // One correction on the robot: applied, the robot's stance with it measured against
     // the model's prediction of the same path, taken back.
     const auto attempt = [&](const OffsetHypothesis& h, bool tipping) {
       ProbeTry t;
       t.hypothesis = h;
-      t.predicted = distance(tipping ? predictor.predict_tipping(h) : predictor.predict(h), result.measured);
+      t.predicted = predicted(h, tipping);
       const StandingSignature& expected = tipping ? predictor.predict_placed(h) : predictor.predict_corrected(h);
       t.change = tipping ? 0.0 : distance(predictor.predict(h), expected);
       hardware.set_correction(h.joint, base[h.joint] + h.units);
@@ -265,9 +264,8 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
       const double tolerance = tipping ? config.match_distance : config.accept_ratio;
       for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
         const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];
-        const double predicted =
-            distance(tipping ? predictor.predict_tipping(h) : predictor.predict(h), result.measured);
-        if (predicted > config.match_distance || predicted > 0.5 * result.distance_before) return;  // the rest are farther
+        const double near = predicted(h, tipping);
+        if (near > config.match_distance || near > 0.5 * result.distance_before) return;  // the rest are farther
         result.explains_no_offset = false;
         ProbeTry best = attempt(h, tipping);
         if (miss(best, tipping) > tolerance) continue;
