@@ -12,7 +12,6 @@
 
 namespace regait::daemon {
 
-
 double distance(const StandingSignature& a, const StandingSignature& b) noexcept {
   double sum = 0;
   for (int i = 0; i < kSignatureSize; ++i) sum += (a[i] - b[i]) * (a[i] - b[i]);

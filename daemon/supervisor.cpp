@@ -704,7 +704,8 @@ void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame
   }
 }
 
-// A diagnosis the probe's finding makes void: its row closed (and counted) if open, logged.
+// A diagnosis made void (the probe's finding, the operator's clearing): its row closed
+// (and counted) if open, logged.
 void Supervisor::drop_diagnosis(const models::Fault& fault, const std::string& by) {
   if (fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(fault))) {
     std::lock_guard lock(mutex_);
@@ -738,14 +739,7 @@ void Supervisor::log_overheating() {
 void Supervisor::on_detector_events() {
   bool changed = false;
   if (forget_requested_.exchange(false)) {
-    for (const models::Fault& f : diagnosed_) {
-      fault_log_.close(FaultLog::Source::detected, FaultLog::key_of(f));
-      {
-        std::lock_guard lock(mutex_);
-        ++counters_.clearings;
-      }
-      log::info("fault.cleared", {{"fault", models::to_string(f)}, {"by", "operator"}});
-    }
+    for (const models::Fault& f : diagnosed_) drop_diagnosis(f, "operator");
     diagnosed_.clear();
     suspected_offsets_.clear();
     changed = true;

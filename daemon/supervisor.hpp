@@ -164,9 +164,19 @@ class Supervisor {
                               sim::TickObserver* observer = nullptr);
 
  private:
+  // A detector diagnosis not yet recorded in fault_events (that waits for the answer on
+  // the robot) or, for an offset, not yet believed (the probe checks it first).
+  struct Diagnosis {
+    models::Fault fault;
+    double confidence;
+    std::string evidence_json;
+  };
+
   void run();
   void run_requests();
   void on_detector_events();
+  // The diagnoses believed (and `changed`: others cleared) make the body condition.
+  void admit(std::vector<Diagnosis> diagnoses, bool changed);
   // after_reaction: run once the repertoire's answer is on the robot (the archive writes)
   void on_condition_changed(const models::FaultSet& condition, const std::function<void()>& after_reaction = {});
   void start_child();
@@ -271,16 +281,7 @@ class Supervisor {
   int probes_this_condition_ = 0;
   std::uint64_t offsets_refuted_until_ = 0;  // frame: offset diagnoses up to it are dismissed (the probe)
   std::vector<models::Fault> calibrated_;  // the calibration errors corrected (their fault_events rows open)
-  // A detector diagnosis not yet recorded in fault_events (that waits for the answer on
-  // the robot) or, for an offset, not yet believed (the probe checks it first).
-  struct Diagnosis {
-    models::Fault fault;
-    double confidence;
-    std::string evidence_json;
-  };
   std::vector<Diagnosis> suspected_offsets_;  // on_detector_events -> probe_suspected_offsets
-  // The diagnoses believed (and `changed`: others cleared) make the body condition.
-  void admit(std::vector<Diagnosis> diagnoses, bool changed);
   BoundedCache<TiltProfile> tilt_profiles_{256};  // genome hash | body -> its gait's
 
   std::mutex requests_mutex_;  // requests_: work other threads hand to the supervisor thread
