@@ -44,7 +44,10 @@ TEST(OnRobotDaemon, TrialsBetweenWalksDeployWhatTheRobotMeasuredBest) {
   EXPECT_GT(baseline, 0.1) << "the shipped walker walks its 5-s trial (0.2 m)";
   if (m[5] == "yes") {
     EXPECT_GT(best, baseline + 0.02);
-    EXPECT_NE(log.find("reason=\"on the robot: walked farther in its trial\""), std::string::npos) << log;
+    // the deployment follows the session's line: wait for it, do not read it from the same snapshot
+    EXPECT_TRUE(daemon_test::wait_until(
+        [&] { return daemon.log_has("reason=\"on the robot: walked farther in its trial\""); }, 10s))
+        << daemon.log();
   }
   // the loop ticks on: summaries after the session, the loop running again
   const int summaries = daemon.count("event=summary ");
