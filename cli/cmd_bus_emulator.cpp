@@ -200,6 +200,7 @@ int cmd_bus_emulator(int argc, char** argv) {
     log::info(event, {{"uptime_s", fixed(std::chrono::duration<double>(Clock::now() - started).count(), 1)},
                       {"body", t.body_started ? "walking" : "held"},
                       {"ticks", std::to_string(t.physics_ticks)}, {"late_ticks", std::to_string(t.late_ticks)},
+                      {"lost_ticks", std::to_string(t.lost_ticks)},
                       {"walked_m", fixed(t.body.forward_m, 3)}, {"falls", std::to_string(t.body.falls)},
                       {"torque_on", std::to_string(torque)}, {"packets", std::to_string(t.packets)},
                       {"replies", std::to_string(t.replies)}, {"dropped", std::to_string(t.dropped)},

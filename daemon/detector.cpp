@@ -220,6 +220,11 @@ void Detector::judge(std::uint64_t sequence) noexcept {
   const bool settled = upright_ticks_ >= config_.upright_settle_ticks && gait_ticks_ >= config_.gait_settle_ticks;
   std::array<Evidence, hal::kJointCount> evidence;
   int not_following_joints = 0;
+  // A servo that shut its torque off in the window (an overload or other shutdown on the
+  // bus, rebooted by the HAL) strains the others while it is off and its own loads are
+  // not those of a servo under torque: weak is judged on no joint then (seen through the
+  // bus: a locked knee's overload shutdowns read as a weak knee and a weak hip).
+  int shut_down_joints = 0;
   std::uint32_t overheated = 0;
   for (int j = 0; j < hal::kJointCount; ++j) {
     evidence[j] = joints_.evidence(j);
@@ -227,6 +232,7 @@ void Detector::judge(std::uint64_t sequence) noexcept {
     not_following_joints += e.command_range_units >= config_.moving_command_units &&
                             e.tracking_error_units >= config_.tracking_error_units &&
                             (e.mean_abs_load < config_.limp_load || e.reading_range_units < config_.locked_range_units);
+    shut_down_joints += (e.error_flags & hal::kJointTorqueOff) != 0;
   }
   // A leg whose joints are not where their readings say (a tilt residual, the signature
   // of an offset) strains its servos and the others' as a weak one would: weak is not
@@ -285,7 +291,8 @@ void Detector::judge(std::uint64_t sequence) noexcept {
     const bool limp = !hot && (not_following || limp_held) && e.mean_abs_load < config_.limp_load &&
                       !(was_locked && still);
     const bool locked = !hot && not_following && !limp && still;
-    const bool weak = !hot && judged && settled && !limp && !locked && not_following_joints == 0 && !tilted &&
+    const bool weak = !hot && judged && settled && !limp && !locked && not_following_joints == 0 &&
+                      shut_down_joints == 0 && !tilted &&
                       e.reading_range_units >= config_.locked_range_units &&
                       e.saturated_fraction >= config_.weak_saturated_fraction;
     const double conf = weak ? confidence_of(e.saturated_fraction, config_.weak_saturated_fraction)

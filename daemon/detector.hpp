@@ -28,7 +28,8 @@
 // (daemon/verdict.hpp).
 // weak is judged only while the robot is upright (IMU), because a fallen robot's limbs
 // pressed on the floor sit at their torque limits too, and not while a leg shows the
-// offset pattern (a joint not where its reading says strains the servos too). A servo
+// offset pattern (a joint not where its reading says strains the servos too), nor while
+// any servo's torque was off in the window (a shutdown the HAL reboots). A servo
 // that reports its thermal shutdown is not judged for joint faults (overheated_joints()).
 // docs/daemon.md, "Offset and drift", has what this can and cannot tell.
 //

@@ -137,10 +137,11 @@ void SimHal::apply_pending_faults() noexcept {
   faults_changed_ = false;
 }
 
-// On the tick: the same world back at the start pose, faults and heat kept.
+// On the tick: the same world back at the start pose, faults and heat kept (a joint
+// jammed where it stood stays jammed there: SimState::stand_up).
 void SimHal::stand_up() noexcept {
   forward_before_m_ += -(state_->body_position(model_->torso_body).y() - torso_y_start_);
-  state_->restart();
+  state_->stand_up();
   torso_y_start_ = state_->body_position(model_->torso_body).y();
   fallen_ticks_ = 0;
   stand_ups_.fetch_add(1, std::memory_order_relaxed);

@@ -361,6 +361,18 @@ void SimState::restart() noexcept {
   std::swap(condition_, base_condition_);
 }
 
+void SimState::stand_up() noexcept {
+  const auto jammed_where_it_stood = [this](int k) {
+    return condition_.joints[k].locked && std::isnan(condition_.joints[k].locked_units);
+  };
+  std::array<bool, kJointCount> jammed{};
+  for (int k = 0; k < kJointCount; ++k) jammed[k] = jammed_where_it_stood(k);
+  const std::array<double, kJointCount> angles = lock_angle_;
+  restart();
+  for (int k = 0; k < kJointCount; ++k)
+    if (jammed[k] && jammed_where_it_stood(k)) lock_angle_[k] = angles[k];
+}
+
 void SimState::collide() noexcept {
   const models::World& w = model_->world;
   dJointGroupEmpty(contacts_);

@@ -127,6 +127,12 @@ class SimState {
   // SimState, bit for bit (tests/sim/restart_test.cpp). Allocates nothing: the start
   // pose is computed at construction (it depends on the model's own faults only).
   void restart() noexcept;
+  // A robot stood up again (hal::SimHal): restart(), but a joint jammed where it stood
+  // (a lock without an angle) stays jammed at that angle, not at the start pose: the
+  // robot is stood up around it (the lock drives it back there within a few ticks). A
+  // new SimState would lock it at the start pose, which unjammed a knee locked at 112
+  // units to 96 at the first fall (a locked knee on the bus read as weak servos).
+  void stand_up() noexcept;
 
  private:
   void build_bodies();

@@ -775,6 +775,10 @@ void Emulator::physics_thread() noexcept {
     physics_ready_cv_.notify_all();
     return;
   }
+  // A real body does not wait for a late process: ticks that start late are caught up
+  // back to back (the body keeps the wall's time, the goals it sees jump as a real
+  // servo's would), up to kMaxCatchUp periods behind; beyond that they are lost.
+  constexpr std::int64_t kMaxCatchUp = 25;  // 200 ms at 125 Hz
   const auto period = static_cast<std::int64_t>(1e9 / model_->world.control_hz);
   std::int64_t next = now_ns();
   while (!stop_.load(std::memory_order_relaxed)) {
@@ -784,9 +788,12 @@ void Emulator::physics_thread() noexcept {
     if (now > next + period) {
       std::lock_guard lock(mutex_);
       ++counters_.late_ticks;
-      next = now;
+      if (now > next + kMaxCatchUp * period) {
+        counters_.lost_ticks += static_cast<std::uint64_t>((now - next) / period);
+        next = now;
+      }
     }
-    sleep_until(next);
+    sleep_until(next);  // at once while behind
   }
   body_->on_deactivate();
 }

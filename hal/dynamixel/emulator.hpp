@@ -96,7 +96,8 @@ struct EmulatorTruth {
   SimTruth body;                 // walked distance, falls, injected body faults
   bool body_started = false;     // the physics runs (torque has been enabled on every servo)
   std::uint64_t physics_ticks = 0;
-  std::uint64_t late_ticks = 0;  // physics ticks that started a period or more late
+  std::uint64_t late_ticks = 0;  // physics ticks that started a period or more late (caught up)
+  std::uint64_t lost_ticks = 0;  // periods skipped when the body fell more than 200 ms behind
   std::uint64_t packets = 0;     // instruction packets understood
   std::uint64_t bad_packets = 0; // received with a bad CRC, stuffing or length
   std::uint64_t replies = 0;     // status packets written

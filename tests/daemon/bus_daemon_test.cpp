@@ -157,7 +157,12 @@ TEST(BusDaemon, ALockedKneeInTheEmulatorIsDiagnosedThroughTheBus) {
   auto daemon = bus.start_daemon();
   std::this_thread::sleep_for(6s);  // the detector's first windows
   bus.command("fault knee_l:locked");
-  EXPECT_TRUE(eventually([&] { return daemon->log_has("event=diagnosis fault=knee_l:locked"); }, 30s)) << daemon->log();
+  ASSERT_TRUE(eventually([&] { return daemon->log_has("event=diagnosis fault=knee_l:locked"); }, 30s))
+      << daemon->log() << bus.emulator().log();
+  // the first diagnosis: the knee's overload shutdowns are no weak servos, and the stand-up
+  // after a fall keeps the knee jammed where it was
+  const std::string log = daemon->log();
+  EXPECT_EQ(log.find("event=diagnosis "), log.find("event=diagnosis fault=knee_l:locked")) << log;
 }
 
 // Trials on the robot through the Dynamixel backend (regait evolve-gait --on robot with

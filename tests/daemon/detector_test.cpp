@@ -100,6 +100,25 @@ TEST(Detector, WeakIsNotJudgedInTheFirstSecondsOfASwappedInController) {
   EXPECT_TRUE(weak_within(true, settle + 125 * 4)) << "and after";
 }
 
+// A servo whose torque goes off in the window (an overload shutdown, rebooted by the
+// bus HAL: seen through the bus emulator as a locked knee read as a weak knee and a weak
+// hip) explains strain in the others: weak waits for a window without one. The same weak
+// knee as above, hip_pitch_r reporting its torque off for a tick every half second.
+TEST(Detector, WeakIsNotJudgedWhileAServosTorqueIsOff) {
+  const auto weak_diagnosed = [](bool shutdowns) {
+    Walk w;
+    EXPECT_TRUE(w.run(125 * 10).empty());
+    w.sim->inject(models::FaultSet::parse("knee_l:weak@0.2"));
+    for (const auto& e : w.run(125 * 8, [&](int t, hal::Frame& frame) {
+           if (shutdowns && t % 60 == 0) frame.joints[6].errors |= hal::kJointTorqueOff;  // hip_pitch_r
+         }))
+      if (e.type == daemon::DetectorEvent::Type::diagnosed && e.kind == models::FaultKind::weak) return true;
+    return false;
+  };
+  EXPECT_TRUE(weak_diagnosed(false));
+  EXPECT_FALSE(weak_diagnosed(true));
+}
+
 // Doctored frames for the joint-kind tests below: 16 s of the static gait, knee_l stuck
 // at 100 units (a live sensor's noise) from 6 s, its load `first` until 10 s, then `then`.
 // Returns knee_l's limp/locked/weak events ("+limp", "-limp", ...), oldest first.

@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <thread>
 
 #include "storage/archive.hpp"
 #include "tests/daemon/daemon_process.hpp"
@@ -65,7 +66,12 @@ TEST(OnRobotDaemon, TrialsBetweenWalksDeployWhatTheRobotMeasuredBest) {
   ASSERT_TRUE(std::regex_search(log, m, std::regex("event=api\\.listening address=\\S+ port=([0-9]+)"))) << log;
   const auto status = api_test::request(std::stoi(m[1]), api_test::http::verb::get, "/api/status", "", "");
   ASSERT_EQ(status.status, 200) << status.body;
-  const nlohmann::json s = nlohmann::json::parse(status.body);
+  nlohmann::json s = nlohmann::json::parse(status.body);
+  // "done" once the deployment (archive rows, the HAL given back) is over: poll for it
+  for (int i = 0; i < 100 && s["on_robot"]["state"] != "done"; ++i) {
+    std::this_thread::sleep_for(100ms);
+    s = nlohmann::json::parse(api_test::request(std::stoi(m[1]), api_test::http::verb::get, "/api/status", "", "").body);
+  }
   EXPECT_EQ(s["on_robot"]["state"], "done") << s.dump();
   EXPECT_GE(s["on_robot"]["trials"].get<int>(), 6);
   EXPECT_EQ(s["on_robot"]["sessions"], 1);

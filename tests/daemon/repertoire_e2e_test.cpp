@@ -120,7 +120,8 @@ TEST(RepertoireDaemon, TheRepertoiresGenomeRunsFromTheFrameAfterTheDiagnosisAndW
   EXPECT_LE(first, frame + 2) << diagnosis << "\n" << deployment;
   std::cerr << "diagnosed on frame " << frame << ", the repertoire's genome ran from frame " << first << "\n";
   // no simulation came first: the deployment is the first thing after the diagnosis
-  EXPECT_LT(log.find(deployment), log.find("event=recovery.start")) << log;
+  ASSERT_TRUE(d.wait_for_log("event=recovery.start", 10, 30s)) << d.log();
+  EXPECT_LT(d.log().find(deployment), d.log().find("event=recovery.start")) << d.log();
 
   // it walks: the robot's own check of the swap (12 s upright with it: a robot that fell
   // before the diagnosis is stood up first) saw it go forward, and so did the SimHal
@@ -129,10 +130,14 @@ TEST(RepertoireDaemon, TheRepertoiresGenomeRunsFromTheFrameAfterTheDiagnosisAndW
   EXPECT_NE(trial.find("verdict=keep"), std::string::npos) << trial;
   EXPECT_GT(value_of(trial, "measured_m"), 0.15) << trial;
   const std::vector<Summary> s = summaries(d.log());
-  ASSERT_GE(s.size(), 11u);
+  ASSERT_GE(s.size(), 2u);
   const Summary& last = s.back();
-  const Summary& ten_before = s[s.size() - 11];  // one line a wall second, in real time
-  for (std::size_t i = s.size() - 11; i < s.size(); ++i) EXPECT_EQ(s[i].mode, "running") << d.log();
+  // the last 10 s of the robot's time (1250 ticks), not of the wall's: a loaded machine drops ticks
+  std::size_t from = s.size() - 1;
+  while (from > 0 && s[from].ticks > last.ticks - 1250) --from;
+  ASSERT_LE(s[from].ticks, last.ticks - 1250) << d.log();
+  const Summary& ten_before = s[from];
+  for (std::size_t i = from; i < s.size(); ++i) EXPECT_EQ(s[i].mode, "running") << d.log();
   EXPECT_GT(last.walked_m - ten_before.walked_m, 0.12)
       << "the SimHal's torso over the last " << (last.ticks - ten_before.ticks) / 125.0 << " s\n" << d.log();
   d.signal(SIGTERM);

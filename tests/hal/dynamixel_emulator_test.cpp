@@ -35,7 +35,7 @@ TEST(BusEmulator, LinksItsPtyAndAnswersPingsAsXl430s) {
   EXPECT_EQ(r.error, 0);
   ASSERT_EQ(r.params.size(), 3u);
   EXPECT_EQ(get16(r.params, 0), kModelNumber);
-  EXPECT_EQ(c.one(ping(13)).result, ParseResult::incomplete) << "no servo 13: no answer";
+  EXPECT_EQ(c.one(ping(13), 50).result, ParseResult::incomplete) << "no servo 13: no answer";
   emu.stop();
   EXPECT_FALSE(std::filesystem::exists(std::filesystem::symlink_status(link))) << "the link goes with it";
 }
@@ -162,10 +162,10 @@ TEST(BusEmulator, HonoursStatusReturnLevelAndBroadcasts) {
   emu.start();
   Client c(options("srl").link);
   c.transact(write(4, kAddrStatusReturnLevel, {1}), 1, 20);
-  EXPECT_EQ(c.one(write(4, kAddrLed, {1})).result, ParseResult::incomplete) << "level 1: no status for a write";
+  EXPECT_EQ(c.one(write(4, kAddrLed, {1}), 50).result, ParseResult::incomplete) << "level 1: no status for a write";
   EXPECT_EQ(c.one(read(4, kAddrLed, 1)).params, Bytes{1}) << "level 1: reads answered";
   ASSERT_EQ(c.transact(write(4, kAddrStatusReturnLevel, {0}), 1, 20).size(), 0u);
-  EXPECT_EQ(c.one(read(4, kAddrLed, 1)).result, ParseResult::incomplete) << "level 0: no status for a read";
+  EXPECT_EQ(c.one(read(4, kAddrLed, 1), 50).result, ParseResult::incomplete) << "level 0: no status for a read";
   EXPECT_EQ(c.one(ping(4)).result, ParseResult::ok) << "a ping always";
   // broadcast write: executed by all, answered by none
   EXPECT_EQ(c.transact(write(kBroadcastId, kAddrLed, {1}), 1, 20).size(), 0u);
@@ -199,7 +199,7 @@ TEST(BusEmulator, HoldsTheRobotUntilEveryServoHasTorqueThenFollowsGoals) {
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   EXPECT_FALSE(emu.truth().body_started);
   EXPECT_EQ(c.transact(write(kBroadcastId, kAddrTorqueEnable, {1}), 1, 20).size(), 0u);
-  ASSERT_TRUE(wait_until([&] { return emu.truth().body_started; }, 1.0));
+  ASSERT_TRUE(wait_until([&] { return emu.truth().body_started; }, 5.0));
   // swing the left shoulder by 40 units (about 320 ticks) and watch it get there
   const int shoulder = elvina()->joint_index("shoulder_l");
   const std::uint32_t start = get32(c.one(read(shoulder + 1, kAddrPresentPosition, 4)).params, 0);
@@ -207,7 +207,7 @@ TEST(BusEmulator, HoldsTheRobotUntilEveryServoHasTorqueThenFollowsGoals) {
   EXPECT_TRUE(wait_until([&] {
     const Reply r = c.one(read(shoulder + 1, kAddrPresentPosition, 4));
     return r.result == ParseResult::ok && std::abs(static_cast<int>(get32(r.params, 0)) - static_cast<int>(start + 320)) < 30;
-  }, 2.0));
+  }, 10.0));
   EXPECT_GT(emu.truth().physics_ticks, 10u);
 }
 
@@ -217,8 +217,11 @@ TEST(BusEmulator, BusWatchdogHoldsAndRefusesGoalsUntilCleared) {
   Client c(options("watchdog").link);
   c.transact(write(kBroadcastId, kAddrTorqueEnable, {1}), 1, 10);
   ASSERT_EQ(c.one(write(5, kAddrBusWatchdog, {1})).error, 0);  // 20 ms
-  std::this_thread::sleep_for(std::chrono::milliseconds(80));
-  EXPECT_EQ(c.one(read(5, kAddrBusWatchdog, 1)).params, Bytes{0xFF}) << "tripped: reads -1";
+  // tripped 20 ms after the last packet, when the emulator's bus thread next looks: reads -1
+  EXPECT_TRUE(wait_until([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(40));
+    return c.one(read(5, kAddrBusWatchdog, 1)).params == Bytes{0xFF};
+  }, 5.0)) << "tripped: reads -1";
   EXPECT_EQ(c.one(write32(5, kAddrGoalPosition, 2048)).error & 0x7F, static_cast<int>(StatusError::data_range_error));
   EXPECT_EQ(c.one(write(5, kAddrBusWatchdog, {0})).error, 0);
   EXPECT_EQ(c.one(write32(5, kAddrGoalPosition, 2048)).error, 0) << "cleared";
@@ -226,14 +229,14 @@ TEST(BusEmulator, BusWatchdogHoldsAndRefusesGoalsUntilCleared) {
 
 TEST(BusEmulator, AnOverloadShutsTheServoDownUntilARebootRestoresIt) {
   EmulatorOptions o = options("overload");
-  o.boot_s = 0.05;
+  o.boot_s = 1.0;  // long enough that a late bus thread still finds it booting
   Emulator emu(elvina(), o);
   emu.start();
   Client c(o.link);
   c.transact(write(kBroadcastId, kAddrTorqueEnable, {1}), 1, 10);
   EXPECT_EQ(emu.command("overload knee_l"), "knee_l overload (shutdown until reboot)");
   const int id = elvina()->joint_index("knee_l") + 1;
-  ASSERT_TRUE(wait_until([&] { return c.one(read(id, kAddrTorqueEnable, 1)).params == Bytes{0}; }, 1.0));
+  ASSERT_TRUE(wait_until([&] { return c.one(read(id, kAddrTorqueEnable, 1)).params == Bytes{0}; }, 5.0));
   const Reply status = c.one(read(id, kAddrHardwareErrorStatus, 1));
   EXPECT_TRUE(status.error & kAlertBit) << "the Alert bit in every status";
   EXPECT_EQ(status.params, Bytes{kErrorOverload});
@@ -242,7 +245,7 @@ TEST(BusEmulator, AnOverloadShutsTheServoDownUntilARebootRestoresIt) {
   const Reply reboot = c.one(built([&](auto out) { return build_reboot(out, static_cast<std::uint8_t>(id)); }));
   EXPECT_EQ(reboot.result, ParseResult::ok) << "the status comes before the reboot";
   EXPECT_EQ(c.one(ping(id), 20).result, ParseResult::incomplete) << "booting: off the bus";
-  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
   const Reply after = c.one(read(id, kAddrHardwareErrorStatus, 1));
   ASSERT_EQ(after.result, ParseResult::ok);
   EXPECT_EQ(after.error, 0);
@@ -283,7 +286,8 @@ TEST(BusEmulator, ALineAtAnotherBaudRateCarriesNothingTheServosUnderstand) {
   emu.start();
   Client slow(options("baud").link, 57600);
   EXPECT_EQ(slow.one(ping(1), 30).result, ParseResult::incomplete);
-  EXPECT_GT(emu.truth().baud_mismatch_bytes, 0u);
+  // the emulator's bus thread counts them when it reads them: wait for it
+  EXPECT_TRUE(wait_until([&] { return emu.truth().baud_mismatch_bytes > 0; }, 2.0));
   Client fast(options("baud").link, 1000000);
   EXPECT_EQ(fast.one(ping(1)).result, ParseResult::ok);
 }

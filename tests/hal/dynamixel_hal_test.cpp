@@ -203,6 +203,12 @@ TEST(DynamixelHal, ASilentServoIsAnErrorAndRecoversWhenItAnswersAgain) {
   Rig rig("silent");
   ASSERT_TRUE(rig.component->configure() && rig.component->activate()) << rig.component->last_error();
   ASSERT_EQ(rig.ticks(20, stand()), Status::ok);
+  // the count starts from a tick the knee answered (a reply late in an earlier tick would
+  // otherwise be counted among the ten)
+  const int knee = elvina()->joint_index("knee_l");
+  for (int t = 0; t < 100 && (rig.frame.joints[knee].errors & hal::kJointNoReply); ++t)
+    ASSERT_EQ(rig.tick(stand()), Status::ok);
+  ASSERT_FALSE(rig.frame.joints[knee].errors & hal::kJointNoReply);
   rig.emulator->command("silence knee_l");
   rig.log_on_error = false;
   int ticks_to_error = 0;
@@ -217,12 +223,11 @@ TEST(DynamixelHal, ASilentServoIsAnErrorAndRecoversWhenItAnswersAgain) {
   EXPECT_NE(rig.component->last_error().find("knee_l (id 3) does not answer"), std::string::npos)
       << rig.component->last_error();
   // meanwhile the others' bus watchdog has stopped them
-  std::this_thread::sleep_for(std::chrono::milliseconds(150));
-  EXPECT_EQ(rig.emulator->truth().servos[0].watchdog, 0xFF);
+  EXPECT_TRUE(wait_until([&] { return rig.emulator->truth().servos[0].watchdog == 0xFF; }, 5.0));
   rig.emulator->command("answer knee_l");
   ASSERT_TRUE(rig.component->recover()) << rig.component->last_error();
   ASSERT_TRUE(rig.component->activate()) << rig.component->last_error();
-  EXPECT_TRUE(wait_until([&] { return rig.emulator->truth().servos[0].watchdog == 5; }, 0.5)) << "cleared and armed again";
+  EXPECT_TRUE(wait_until([&] { return rig.emulator->truth().servos[0].watchdog == 5; }, 5.0)) << "cleared and armed again";
   EXPECT_EQ(rig.ticks(50, stand()), Status::ok);
 }
 

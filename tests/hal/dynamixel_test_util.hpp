@@ -37,8 +37,9 @@ class Client {
  public:
   explicit Client(const std::string& path, long baud = 1000000) { port.open(path, baud); }
 
-  // Sends `packet`, collects status packets for `wait_ms` or until `expect` arrived.
-  std::vector<Reply> transact(const Bytes& packet, std::size_t expect = 1, int wait_ms = 50) {
+  // Sends `packet`, collects status packets for `wait_ms` or until `expect` arrived. The
+  // default wait is long for a loaded machine; a test that expects no answer says how long.
+  std::vector<Reply> transact(const Bytes& packet, std::size_t expect = 1, int wait_ms = 500) {
     port.flush_input();
     EXPECT_TRUE(port.write_all(packet, monotonic_ns() + 100'000'000));
     std::vector<Reply> out;
@@ -66,7 +67,7 @@ class Client {
     }
     return out;
   }
-  Reply one(const Bytes& packet, int wait_ms = 50) {
+  Reply one(const Bytes& packet, int wait_ms = 500) {
     auto r = transact(packet, 1, wait_ms);
     return r.empty() ? Reply{} : r.front();
   }

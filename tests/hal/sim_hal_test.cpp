@@ -75,6 +75,31 @@ TEST(SimHal, AFallenRobotIsStoodUpAgain) {
   EXPECT_EQ(f.sequence, 500u) << "the frames go on through a stand-up";
 }
 
+// A joint jammed where it stood stays jammed there when the robot is stood up again (a
+// lock without an angle; a new SimState would lock it at the start pose, 96 for a knee).
+TEST(SimHal, AJointJammedWhereItStoodStaysThereThroughAStandUp) {
+  auto hal = std::make_unique<SimHal>(elvina(), SimHalOptions{.reset_after_fall_s = 1.0});
+  SimHal* sim = hal.get();
+  HardwareComponent c(std::move(hal));
+  ASSERT_TRUE(c.configure() && c.activate());
+  const int knee = elvina()->joint_index("knee_l");
+  Frame f;
+  Command cmd = stand(*elvina());
+  cmd.targets[knee] = static_cast<std::uint8_t>(cmd.targets[knee] + 20);
+  for (int t = 0; t < 125; ++t) c.read(f), c.write(cmd);
+  const double jammed = f.joints[knee].position_units;
+  ASSERT_NEAR(jammed, elvina()->joints[knee].start_units + 20, 3);
+  sim->inject(models::FaultSet::parse("knee_l:locked"));
+  cmd.targets[knee] = static_cast<std::uint8_t>(elvina()->joints[knee].start_units);  // it does not follow
+  sim->inject(models::FaultSet::parse("knee_r:limp;hip_pitch_r:limp"));
+  for (int t = 0; t < 125 * 4; ++t) {
+    ASSERT_EQ(c.read(f), Status::ok);
+    ASSERT_EQ(c.write(cmd), Status::ok);
+  }
+  ASSERT_GE(sim->truth().stand_ups, 1);
+  EXPECT_NEAR(f.joints[knee].position_units, jammed, 3) << "stood up, the knee still jammed where it was";
+}
+
 // A robot stood up again keeps its servos' heat (it cools with the servos' time constant,
 // not at once): a drift that follows the temperature goes on after a fall. The heat: a
 // locked hip pushed against for 10 s.

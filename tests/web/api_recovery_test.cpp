@@ -58,8 +58,12 @@ TEST(ApiRecovery, LockedKneeInjectedDiagnosedRecoveredAndClearedThroughTheApi) {
   // a recover run for the diagnosed condition
   std::string condition;
   ASSERT_TRUE(wait_for([&] {
+    // newest first: the latest recover run is the status's condition
     for (const json& r : get(port, "/api/runs").field("runs"))
-      if (r["kind"] == "recover" && r["body_condition"].is_object()) condition = r["body_condition"]["faults"];
+      if (r["kind"] == "recover" && r["body_condition"].is_object()) {
+        condition = r["body_condition"]["faults"];
+        break;
+      }
     return !condition.empty();
   }, 60s)) << daemon.log();
   EXPECT_NE(condition.find("knee_l:locked"), std::string::npos) << condition;

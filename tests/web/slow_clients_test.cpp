@@ -211,7 +211,9 @@ TEST(SlowClients, FiveHundredDoNotKeepStatusFromAnsweringAndAreClosedAtTheirHead
     std::this_thread::sleep_for(100ms);
   }
   EXPECT_EQ(closed_count, kSlow) << "slow connections the server had not closed 20 s after they opened";
-  EXPECT_GE(metric(port, "regait_api_timeouts_total"), kSlow);
+  // the server closes the socket before it counts the timeout: wait for the count
+  EXPECT_TRUE(wait_for([&] { return metric(port, "regait_api_timeouts_total") >= kSlow; }, 10s))
+      << metric(port, "regait_api_timeouts_total");
   EXPECT_EQ(metric(port, "regait_api_connections_evicted_total"), 0) << "below max_connections nothing is dropped";
   EXPECT_EQ(timed_get(port, "/api/status").status, 200);
   slow.clear();
