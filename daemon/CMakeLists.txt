@@ -10,6 +10,7 @@ add_library(regait_daemon
   twin_walk.cpp
   robot_trials.cpp
   offset_probe.cpp
+  fall_trials.cpp
   on_robot.cpp
   tilt_profile.cpp
   child_process.cpp

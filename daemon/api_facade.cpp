@@ -205,6 +205,7 @@ json ApiFacade::status() {
                           {"reverts", c.reverts}}},
           {"calibration", c.calibration},
           {"offset_probe", {{"probes", c.probes}, {"calibrations", c.calibrations}}},
+          {"fall_trials", {{"sessions", c.fall_trial_sessions}, {"deployments", c.fall_trial_deployments}}},
           {"last_deployment", last_deployment},
           {"odometry", odometry_ ? odometry_json(*odometry_) : json(nullptr)}};
   if (bus_) out["bus"] = bus_json(bus_->bus_stats(), *model_);

@@ -251,7 +251,7 @@ DaemonConfig daemon_config_from_json(const json& d) {
     only_keys(r, "recovery", {"budget_minutes", "margin", "threads", "population", "seed", "max_restarts",
                               "restart_backoff_s", "hang_timeout_s", "work_dir", "nice", "repertoire",
                               "repertoire_max_param_distance", "seed_variants", "repertoire_file", "on_robot",
-                              "offset_probe", "max_probes"});
+                              "offset_probe", "max_probes", "fall_trials"});
     RecoveryConfig& rc = c.recovery;
     rc.budget_minutes = number(r, "budget_minutes", "recovery.budget_minutes", rc.budget_minutes, 0.001, 1e6);
     rc.margin = number(r, "margin", "recovery.margin", rc.margin, 0, 1e6);
@@ -272,6 +272,23 @@ DaemonConfig daemon_config_from_json(const json& d) {
     rc.repertoire_file = text(r, "repertoire_file", "recovery.repertoire_file", rc.repertoire_file);
     rc.offset_probe = boolean(r, "offset_probe", "recovery.offset_probe", rc.offset_probe);
     rc.max_probes = integer(r, "max_probes", "recovery.max_probes", rc.max_probes, 0, 1000);
+    if (r.contains("fall_trials")) {
+      const json& f = r["fall_trials"];
+      if (!f.is_object()) fail("recovery.fall_trials", "expected an object");
+      only_keys(f, "recovery.fall_trials",
+                {"enabled", "after_falls", "stall_s", "stall_fraction", "max_sessions", "walk_s", "max_candidates",
+                 "good_fraction", "margin_m"});
+      FallTrialsConfig& fc = rc.fall_trials;
+      fc.enabled = boolean(f, "enabled", "recovery.fall_trials.enabled", fc.enabled);
+      fc.after_falls = integer(f, "after_falls", "recovery.fall_trials.after_falls", fc.after_falls, 1, 1000);
+      fc.stall_s = number(f, "stall_s", "recovery.fall_trials.stall_s", fc.stall_s, 5, 3600);
+      fc.stall_fraction = number(f, "stall_fraction", "recovery.fall_trials.stall_fraction", fc.stall_fraction, 0, 1);
+      fc.max_sessions = integer(f, "max_sessions", "recovery.fall_trials.max_sessions", fc.max_sessions, 0, 1000);
+      fc.walk_s = number(f, "walk_s", "recovery.fall_trials.walk_s", fc.walk_s, 1, 60);
+      fc.max_candidates = integer(f, "max_candidates", "recovery.fall_trials.max_candidates", fc.max_candidates, 1, 1000);
+      fc.good_fraction = number(f, "good_fraction", "recovery.fall_trials.good_fraction", fc.good_fraction, 0.01, 2);
+      fc.margin_m = number(f, "margin_m", "recovery.fall_trials.margin_m", fc.margin_m, 0, 100);
+    }
     if (r.contains("on_robot")) {
       const json& o = r["on_robot"];
       if (!o.is_object()) fail("recovery.on_robot", "expected an object");
@@ -365,6 +382,13 @@ json to_json(const DaemonConfig& c) {
             {"repertoire_max_param_distance", c.recovery.repertoire_max_param_distance},
             {"seed_variants", c.recovery.seed_variants}, {"repertoire_file", c.recovery.repertoire_file},
             {"offset_probe", c.recovery.offset_probe}, {"max_probes", c.recovery.max_probes},
+            {"fall_trials",
+             {{"enabled", c.recovery.fall_trials.enabled}, {"after_falls", c.recovery.fall_trials.after_falls},
+              {"stall_s", c.recovery.fall_trials.stall_s}, {"stall_fraction", c.recovery.fall_trials.stall_fraction},
+              {"max_sessions", c.recovery.fall_trials.max_sessions}, {"walk_s", c.recovery.fall_trials.walk_s},
+              {"max_candidates", c.recovery.fall_trials.max_candidates},
+              {"good_fraction", c.recovery.fall_trials.good_fraction},
+              {"margin_m", c.recovery.fall_trials.margin_m}}},
             {"on_robot",
              {{"trials", c.on_robot.trials}, {"after_s", c.on_robot.after_s}, {"every_s", c.on_robot.every_s},
               {"walk_s", c.on_robot.walk_s}, {"population", c.on_robot.population},

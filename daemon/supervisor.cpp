@@ -260,6 +260,7 @@ void Supervisor::deploy(std::shared_ptr<const DeployedController> controller, co
     if (walked.robot_s >= policy().trial_s) robot_records_[evolution::content_hash(*running_)] = walked;
   }
   begin_record();
+  deployed_falls_ = loop_.status().falls;
   running_ = controller->genome;
   running_outcome_ = outcome;
   log::info("deployment", {{"genome", short_hash(hash)}, {"condition", condition_.to_string()},
@@ -522,6 +523,7 @@ void Supervisor::run() {
       recalibrate_weak_by_progress();
       probe_suspected_offsets();
       probe_after_fall();
+      trials_after_falls();
       log_overheating();
       poll_child();
     } catch (const std::exception& e) {
@@ -607,6 +609,94 @@ void Supervisor::probe_after_fall() {
   probe("a fall");
 }
 
+// 6. Falls and stalls no diagnosis explains (daemon/fall_trials.hpp): with nothing
+// diagnosed, the walker has fallen `after_falls` times since it was deployed (the probe
+// after each fall found no calibration error), or has walked less than `stall_fraction`
+// of its predicted pace over the last `stall_s` (the odometry). The robot tries the
+// repertoire's walkers on the HAL the loop lends and the best it measured, if better than
+// the running one's own trial, is deployed; otherwise the running one walks on from the
+// stand pose.
+void Supervisor::trials_after_falls() {
+  const FallTrialsConfig& c = config_.fall_trials;
+  if (!hardware_ || !c.enabled || !condition_.empty() || !suspected_offsets_.empty() || trial_) return;
+  if (fall_sessions_this_condition_ >= c.max_sessions || repertoire_.size() == 0) return;
+  const LoopStatus s = loop_.status();
+  const bool fell = s.falls >= deployed_falls_ + static_cast<std::uint64_t>(c.after_falls);
+  std::string why = "falls";
+  if (!fell) {
+    if (!odometry_ || s.mode != LoopMode::running || running_outcome_.distance_m <= 0) return;
+    if (running_record().robot_s < c.stall_s) return;
+    const std::optional<double> walked = odometry_->distance_over(c.stall_s);
+    const double pace = running_outcome_.distance_m * c.stall_s * loop_.config().rate_hz / evaluation_.ticks;
+    if (!walked || *walked >= c.stall_fraction * pace) return;
+    why = "walked " + fixed(*walked, 2) + " m in " + fixed(c.stall_s, 0) + " s, predicted " + fixed(pace, 2);
+  }
+  const auto running = loop_.deployed();
+  if (!running) return;
+  const std::vector<FallTrialCandidate> candidates = fall_trial_candidates(repertoire_, running->hash, c.max_candidates);
+  if (candidates.empty()) return;
+  ++fall_sessions_this_condition_;
+  deployed_falls_ = s.falls;  // these falls are answered, whatever comes of it
+  log::info("fall_trials.start", {{"why", why}, {"falls", std::to_string(s.falls)}, {"running", short_hash(running->hash)},
+                                  {"candidates", std::to_string(candidates.size())}, {"walk_s", fixed(c.walk_s, 1)}});
+  FallTrialsResult result;
+  {
+    const HalLoan loan(loop_, std::chrono::seconds(2));
+    if (!loan) {
+      log::warn("fall_trials.skipped", {{"why", "the control loop did not lend its HAL"}});
+      return;
+    }
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.fall_trial_sessions;
+    }
+    try {
+      TrialConfig trial;
+      trial.time_scale = loop_.config().time_scale;
+      trial.walk_ticks = static_cast<int>(std::lround(c.walk_s * loop_.config().rate_hz));
+      trial.stand_up_timeout_s = 15;  // a robot that cannot stand: the loop takes it back
+      RobotTrials trials(*hardware_, model_, trial, truth_);
+      trials.set_stop([this] { return stop_.load(); });
+      trials.also_observe(probe_observer_);
+      // its pace on the body it was deployed for (the evaluation window), over a trial
+      const double reference_m = running_outcome_.distance_m * c.walk_s * loop_.config().rate_hz / evaluation_.ticks;
+      result = run_fall_trials(trials, *running, candidates, c, reference_m);
+    } catch (const TrialsStopped&) {
+      return;
+    } catch (const std::exception& e) {
+      log::warn("fall_trials.failed", {{"error", e.what()}});
+      loop_.deploy(running);
+      restart_judging();
+      begin_record();
+      return;
+    }
+  }
+  json tried = json::array();
+  for (const FallTrial& t : result.tried)
+    tried.push_back(short_hash(t.hash) + ":" + fixed(t.measured.distance_m, 3) + (t.measured.fell ? "F" : ""));
+  log::info("fall_trials.done",
+            {{"baseline_m", fixed(result.baseline.measured.distance_m, 3)},
+             {"baseline_fell", result.baseline.measured.fell ? "yes" : "no"},
+             {"best", result.best ? short_hash(result.tried[*result.best].hash) : "-"},
+             {"best_m", result.best ? fixed(result.tried[*result.best].measured.distance_m, 3) : "-"},
+             {"robot_s", fixed(result.robot_s, 1)}, {"tried", tried.dump()}});
+  if (!result.best) {
+    loop_.deploy(running);  // from the stand pose again
+    restart_judging();
+    begin_record();
+    return;
+  }
+  const FallTrial& best = result.tried[*result.best];
+  for (const FallTrialCandidate& candidate : candidates) {
+    if (candidate.controller->hash != best.hash) continue;
+    deploy(candidate.controller, evaluate(candidate.controller->genome, condition_),
+           "no diagnosis explains its falls or stall: walked farthest of the repertoire's trials on the robot");
+    break;
+  }
+  std::lock_guard lock(mutex_);
+  ++counters_.fall_trial_deployments;
+}
+
 // The detector's offset diagnoses, believed only if the probe does not refute them: a
 // stance no offset explains dismisses them, a correction that works replaces them, and
 // a probe that could not tell (or not run) leaves them to the recovery as before.
@@ -689,17 +779,18 @@ void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame
   detector_.forget_all();
   // the gait starts again from a stance the error left (the feet where it put them)
   restart_judging();
+  publish_calibration();  // first: whoever sees the count sees the correction
   {
     std::lock_guard lock(mutex_);
     ++counters_.calibrations;
     ++counters_.diagnoses;
   }
-  publish_calibration();
   robot_records_.clear();  // measured on the body before the correction
   if (!condition_.empty()) {
     on_condition_changed(models::FaultSet());
   } else {
     probes_this_condition_ = 0;
+    fall_sessions_this_condition_ = 0;
     begin_record();
   }
 }
@@ -969,8 +1060,6 @@ void Supervisor::end_recovery(storage::RunStatus status) {
   {
     std::lock_guard lock(mutex_);
     run = counters_.recover_run;
-    counters_.recover_run.reset();
-    counters_.child_pid.reset();
   }
   if (!run) return;
   try {
@@ -979,6 +1068,12 @@ void Supervisor::end_recovery(storage::RunStatus status) {
     archive_.end_run(*run, status, best);
   } catch (const std::exception& e) {
     log::warn("archive.error", {{"what", e.what()}});
+  }
+  {
+    // after the archive's row: whoever sees no recovery in the status sees the run ended
+    std::lock_guard lock(mutex_);
+    counters_.recover_run.reset();
+    counters_.child_pid.reset();
   }
   log::info("recovery.end", {{"run", std::to_string(*run)}, {"status", storage::to_string(status)}});
 }
@@ -993,6 +1088,7 @@ void Supervisor::on_condition_changed(const models::FaultSet& condition, const s
   }
   progress_from_s_ = progress_from_m_ = 0;
   probes_this_condition_ = 0;
+  fall_sessions_this_condition_ = 0;
   condition_ = condition;
   trial_.reset();
   rejected_.clear();

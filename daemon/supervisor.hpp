@@ -18,7 +18,9 @@
 //      is believed: the offset probe (daemon/offset_probe.hpp) on the HAL the loop lends,
 //      once the robot stands; a calibration error it finds is corrected in the HAL,
 //      recorded as a diagnosis, and the body is the intact one again (every other
-//      diagnosis starts afresh); a stance no offset explains dismisses the suspicion.
+//      diagnosis starts afresh); a stance no offset explains dismisses the suspicion;
+//   6. a walker that keeps falling with nothing diagnosed: the repertoire's walkers tried
+//      on the robot, the best it measured deployed (daemon/fall_trials.hpp).
 // The child, its line protocol and its restarts are daemon/evolution_child.hpp.
 // A child that crashes or hangs is logged and restarted with back-off; a condition that
 // clears returns to the best genome for the intact body. Diagnoses, clearings and
@@ -45,6 +47,7 @@
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
 #include "daemon/evolution_child.hpp"
+#include "daemon/fall_trials.hpp"
 #include "daemon/fault_log.hpp"
 #include "daemon/offset_probe.hpp"
 #include "daemon/odometry.hpp"
@@ -82,6 +85,9 @@ struct RecoveryConfig {
   // max_probes per body condition.
   bool offset_probe = true;
   int max_probes = 2;
+  // Falls no diagnosis explains: the repertoire's walkers tried on the robot
+  // (daemon/fall_trials.hpp; needs the HAL too).
+  FallTrialsConfig fall_trials;
   std::string regait_binary;      // the program to run as `regait evolve`
   std::string work_dir;           // child output directories, seed genomes, config
 };
@@ -102,6 +108,8 @@ struct SupervisorCounters {
   int repertoire_entries = 0;      // body conditions the repertoire holds a genome for
   int probes = 0;                  // offset probes run
   int calibrations = 0;            // calibration errors they found and corrected
+  int fall_trial_sessions = 0;     // sessions of repertoire trials after falls no diagnosis explains
+  int fall_trial_deployments = 0;  // ... whose best walker was deployed
   std::map<std::string, int> calibration;  // the HAL's corrections: joint -> units it reaches command + (none: {})
   std::string condition;    // the body condition being recovered ("" intact)
   std::string running_genome;
@@ -208,6 +216,7 @@ class Supervisor {
   void probe_after_fall();
   void probe_suspected_offsets();
   bool can_probe() const noexcept;
+  void trials_after_falls();  // 6. above
   void restart_judging();
   void take_calibration(const ProbeResult& result, std::uint64_t frame_sequence);
   void dismiss_offset_diagnoses();
@@ -279,6 +288,8 @@ class Supervisor {
   std::unique_ptr<StancePredictor> stance_predictor_;  // built at the first probe
   std::uint64_t probe_falls_seen_ = 0;    // the loop's fall count the last probe decision saw
   int probes_this_condition_ = 0;
+  std::uint64_t deployed_falls_ = 0;    // the loop's fall count when the running genome was deployed
+  int fall_sessions_this_condition_ = 0;
   std::uint64_t offsets_refuted_until_ = 0;  // frame: offset diagnoses up to it are dismissed (the probe)
   std::vector<models::Fault> calibrated_;  // the calibration errors corrected (their fault_events rows open)
   std::vector<Diagnosis> suspected_offsets_;  // on_detector_events -> probe_suspected_offsets

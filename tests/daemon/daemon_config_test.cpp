@@ -50,6 +50,9 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
     "recovery": {"budget_minutes": 2.0, "margin": 0.1, "threads": 2, "population": 64, "seed": 9,
                  "max_restarts": 3, "restart_backoff_s": 0.5, "hang_timeout_s": 30.0, "work_dir": "w", "repertoire": false, "repertoire_max_param_distance": 0.3, "seed_variants": 0.25, "repertoire_file": "r.json", "nice": 10,
                  "offset_probe": false, "max_probes": 5,
+                 "fall_trials": {"enabled": false, "after_falls": 3, "stall_s": 30.0, "stall_fraction": 0.4,
+                                 "max_sessions": 1, "walk_s": 5.0, "max_candidates": 6, "good_fraction": 0.9,
+                                 "margin_m": 0.05},
                  "on_robot": {"trials": 12, "after_s": 30.0, "every_s": 600.0, "walk_s": 10.0, "population": 16,
                               "margin_m": 0.05, "seed": 3, "rest_above_c": 45.0, "rest_until_c": 38.0}},
     "detector": {"window_ticks": 100, "confirm_evaluations": 4, "clear_evaluations": 30,
@@ -76,6 +79,9 @@ TEST(DaemonConfig, BadValuesAreRefusedNamingTheField) {
   EXPECT_EQ(refusal(R"({"recovery": {"on_robot": {"rest_above_c": 40, "rest_until_c": 41}}})"),
             "daemon config: recovery.on_robot.rest_until_c: expected below rest_above_c");
   EXPECT_EQ(refusal(R"({"recovery": {"on_robot": {"trial": 3}}})"), "daemon config: recovery.on_robot.trial: unknown key");
+  EXPECT_EQ(refusal(R"({"recovery": {"fall_trials": {"walk_s": 0.5}}})"),
+            "daemon config: recovery.fall_trials.walk_s: expected a number in 1..60, got 0.5");
+  EXPECT_EQ(refusal(R"({"recovery": {"fall_trials": 3}})"), "daemon config: recovery.fall_trials: expected an object");
   EXPECT_EQ(refusal(R"({"detector": {"offset_tilt_rad": 2}})"),
             "daemon config: detector.offset_tilt_rad: expected a number in 0.001..1, got 2");
   EXPECT_EQ(refusal(R"({"detector": {"detect_offset": 1}})"),

@@ -19,6 +19,7 @@
 #include "daemon/api_facade.hpp"
 #include "daemon/odometry.hpp"
 #include "daemon/repertoire.hpp"
+#include "daemon/repertoire_file.hpp"
 #include "daemon/supervisor.hpp"
 #include "evolution/mirror_image.hpp"
 #include "hal/sim_hal.hpp"
@@ -132,12 +133,14 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
 
   // the child dies mid-run: noticed, logged, restarted; the loop goes on
   std::this_thread::sleep_for(1500ms);
-  const pid_t first_child = *supervisor.counters().child_pid;
+  const std::optional<pid_t> running_child = supervisor.counters().child_pid;
+  ASSERT_TRUE(running_child.has_value()) << "no evolution child 1.5 s into the recovery";
+  const pid_t first_child = *running_child;
   const auto ticks_at_kill = loop.status().ticks;
   ASSERT_EQ(::kill(first_child, SIGKILL), 0);
   ASSERT_TRUE(wait_until([&] { return supervisor.counters().child_restarts >= 1; }, 20s)) << "child not restarted";
   EXPECT_EQ(supervisor.counters().child_failures, 1);
-  EXPECT_NE(*supervisor.counters().child_pid, first_child);
+  EXPECT_NE(supervisor.counters().child_pid, std::optional<pid_t>(first_child));
 
   // the recovery runs out its budget (0.4 min for all attempts). A later diagnosis may
   // start another recovery right after: wait until none has run for a second.
@@ -417,6 +420,65 @@ INSTANTIATE_TEST_SUITE_P(Walker, SuspectedOffset,
                          ::testing::Values(Suspicion{"ankle_roll_l:offset@20", "ankle_roll_l"},
                                            Suspicion{"hip_pitch_l:weak@0.6", ""}),
                          [](const auto& info) { return std::string(*info.param.calibrated ? "Found" : "Dismissed"); });
+
+// Falls no diagnosis explains (daemon/fall_trials.hpp): hip_pitch_l at 0.6 of its torque,
+// which the bench's daemon did not diagnose (its load says little; here weak is not judged
+// at all), and the walker falls; the probe after each fall finds no offset. The robot tries
+// the shipped repertoire's walkers, measured by its odometry, and deploys the best, which
+// walks on the true body (the 20-s evaluation there).
+TEST(Recovery, FallsNoDiagnosisExplainsAreAnsweredByTheRepertoiresWalkersOnTheRobot) {
+  const fs::path dir = scratch("fall-trials");
+  const auto model = daemon_test::elvina();
+  storage::Archive archive((dir / "archive.db").string());
+  daemon::import_repertoire_file(archive, *model, REGAIT_SOURCE_DIR "/models/repertoire/elvina.json");
+  hal::SimHal* sim = nullptr;
+  hal::HardwareComponent hw(Machinery::make_sim(sim));
+  daemon::DetectorConfig detect;
+  detect.weak_saturated_fraction = 2.0;  // never
+  daemon::Detector detector(model, detect);
+  daemon::Odometry odometry(model);
+  daemon::ObserverChain observers{&detector, &odometry};
+  daemon::ControlLoop loop(hw, &observers, Machinery::fast(), sim::start_pose(*model));
+  daemon::RecoveryConfig rc;
+  rc.regait_binary = REGAIT_BINARY;
+  rc.work_dir = (dir / "recovery").string();
+  rc.budget_minutes = 0.2;
+  rc.population = 32;
+  rc.child_nice = daemon_test::own_nice();
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
+  supervisor.set_odometry(&odometry);
+  supervisor.set_hardware(&hw, sim, &odometry);
+  supervisor.deploy_intact(daemon_test::walker().genome);
+  loop.start();
+  supervisor.start();
+  const auto ticks = [&] { return loop.status().ticks; };
+  const auto stop = [&] {
+    supervisor.stop();
+    loop.stop();
+  };
+  ASSERT_TRUE(wait_until([&] { return ticks() > 125u * 5; }, 30s));
+  const models::FaultSet body = models::FaultSet::parse("hip_pitch_l:weak@0.6");
+  const std::string walker = supervisor.counters().running_genome;
+  ASSERT_TRUE(supervisor.evaluate(daemon_test::walker().genome, body).fell) << "the walker falls on this body";
+  supervisor.inject(body);
+  const bool answered = test_support::wait_until_within(
+      [&] { return supervisor.counters().fall_trial_deployments > 0; }, ticks, ticks() + 125 * 150, 120s);
+  const auto c = supervisor.counters();
+  stop();
+  ASSERT_TRUE(answered) << "falls: " << loop.status().falls << ", sessions: " << c.fall_trial_sessions
+                        << ", diagnoses: " << c.diagnoses << ", walked in the last 20 s: "
+                        << odometry.distance_over(20).value_or(-1) << " m (the SimHal: " << sim->truth().forward_m
+                        << " m in all)";
+  EXPECT_EQ(c.condition, "") << "nothing was diagnosed";
+  EXPECT_NE(c.running_genome, walker);
+  EXPECT_EQ(c.fall_trial_sessions, 1);
+  daemon::ApiFacade api(model, supervisor, loop, sim, archive);
+  EXPECT_EQ(api.status()["fall_trials"], nlohmann::json({{"sessions", 1}, {"deployments", 1}}));
+  const evolution::Genome deployed = evolution::parse_genome(archive.genome(c.running_genome).text);
+  const evolution::Outcome on_body = supervisor.evaluate(deployed, body);
+  EXPECT_FALSE(on_body.fell);
+  EXPECT_GT(on_body.distance_m, 0.5) << "the walker the robot chose walks on the true body";
+}
 
 class WeakCalibration : public ::testing::TestWithParam<const char*> {};
 

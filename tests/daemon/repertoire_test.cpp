@@ -3,6 +3,8 @@
 // keeps, what is known of other genomes; and its loading from a real archive file.
 #include "daemon/repertoire.hpp"
 
+#include "daemon/fall_trials.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -89,6 +91,28 @@ TEST(Repertoire, KeepsForEachConditionTheGenomeThatServesThatBodyBest) {
   // the entry's own genome evaluated again: its outcome is updated, it stays
   EXPECT_FALSE(r.add("knee_l:locked@100", genome(5), walks(0.25)));
   EXPECT_DOUBLE_EQ(r.entries()[0].outcome.distance_m, 0.25);
+}
+
+// The walkers tried on the robot after falls no diagnosis explains (daemon/fall_trials.hpp):
+// each of the repertoire's genomes once, those that serve the most conditions first, not
+// the one running, at most `max`.
+TEST(Repertoire, FallTrialCandidatesAreItsWalkersMostConditionsFirst) {
+  Repertoire r = make();
+  r.add("knee_l:locked@90", genome(1), walks(0.5));
+  r.add("knee_l:limp", genome(2), walks(0.5));
+  r.add("knee_r:limp", genome(2), walks(0.5));
+  r.add("hip_roll_l:limp", genome(3), walks(0.5));
+  r.add("hip_roll_r:limp", genome(3), walks(0.5));
+  r.add("ankle_roll_l:limp", genome(3), walks(0.5));
+  r.add("ankle_roll_r:limp", genome(4), walks(0.5));
+  const auto hash = [](int k) { return evolution::content_hash(genome(k)); };
+  const auto candidates = daemon::fall_trial_candidates(r, hash(4), 10);
+  ASSERT_EQ(candidates.size(), 3u) << "the running genome is not tried";
+  EXPECT_EQ(candidates[0].controller->hash, hash(3));
+  EXPECT_EQ(candidates[0].conditions, 3);
+  EXPECT_EQ(candidates[1].controller->hash, hash(2));
+  EXPECT_EQ(candidates[2].controller->hash, hash(1));
+  EXPECT_EQ(daemon::fall_trial_candidates(r, hash(4), 2).size(), 2u);
 }
 
 TEST(Repertoire, LoadsTheArchivesConditionsAndWhatTheWalkerDoesOnThem) {
