@@ -1,7 +1,6 @@
 #include "daemon/fall_trials.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <map>
 
 #include "evolution/controller.hpp"
@@ -28,9 +27,9 @@ std::vector<FallTrialCandidate> fall_trial_candidates(const Repertoire& repertoi
 
 namespace {
 
-FallTrial walk(RobotTrials& trials, const DeployedController& deployed, int ticks) {
+FallTrial walk(RobotTrials& trials, const DeployedController& deployed) {
   evolution::VrmController controller(deployed.program, deployed.settings, deployed.mirror);
-  return {deployed.hash, trials.run(controller, ticks).outcome};
+  return {deployed.hash, trials.run(controller).outcome};
 }
 
 }  // namespace
@@ -39,16 +38,15 @@ FallTrialsResult run_fall_trials(RobotTrials& trials, const DeployedController& 
                                  const std::vector<FallTrialCandidate>& candidates, const FallTrialsConfig& config,
                                  double reference_m) {
   const double start_s = trials.robot_seconds();
-  const int ticks = std::max(1, static_cast<int>(std::lround(config.walk_s * trials.rate_hz())));
   FallTrialsResult result;
-  result.baseline = walk(trials, running, ticks);
+  result.baseline = walk(trials, running);
   const auto beats_baseline = [&](const FallTrial& t) {
     if (t.measured.fell) return false;
     return result.baseline.measured.fell ? t.measured.distance_m > config.margin_m
                                          : t.measured.distance_m > result.baseline.measured.distance_m + config.margin_m;
   };
   for (const FallTrialCandidate& c : candidates) {
-    result.tried.push_back(walk(trials, *c.controller, ticks));
+    result.tried.push_back(walk(trials, *c.controller));
     const FallTrial& t = result.tried.back();
     if (beats_baseline(t) && (!result.best || t.measured.distance_m > result.tried[*result.best].measured.distance_m))
       result.best = result.tried.size() - 1;

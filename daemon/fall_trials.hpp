@@ -56,14 +56,15 @@ struct FallTrial {
 
 struct FallTrialsResult {
   FallTrial baseline;               // the running walker's trial
-  std::vector<FallTrial> tried;     // the candidates', in order
-  std::optional<std::size_t> best;  // index into tried: the answer, if any
+  std::vector<FallTrial> tried;     // the candidates', in order: tried[i] is candidates[i]'s
+  std::optional<std::size_t> best;  // index into tried (and the candidates): the answer, if any
   double robot_s = 0;               // robot time the session took
 };
 
-// One session on `trials` (the HAL the loop lent): `running` first, then `candidates` in
-// order. `reference_m`: the pace a walker should keep, in m per walk_s (the running
-// walker's on the intact body); none ends the session early if it is not positive.
+// One session on `trials` (the HAL the loop lent; each walk its configured walk_ticks, set
+// from walk_s by the caller): `running` first, then `candidates` in order. `reference_m`:
+// the pace a walker should keep, in m per walk (the running walker's on the body it was
+// deployed for); none ends the session early if it is not positive.
 // Throws what RobotTrials::run throws (TrialsStopped, a HAL failure, a robot that does not
 // stand up).
 FallTrialsResult run_fall_trials(RobotTrials& trials, const DeployedController& running,

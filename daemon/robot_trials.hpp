@@ -119,7 +119,6 @@ class RobotTrials {
   double rest_above_c() const noexcept { return rest_above_c_; }
   double rest_until_c() const noexcept { return rest_until_c_; }
   std::uint64_t trials() const noexcept { return trials_; }
-  double rate_hz() const noexcept { return rate_hz_; }  // control ticks per robot second
   double robot_seconds() const noexcept { return static_cast<double>(ticks_) / rate_hz_; }  // ticked so far
   double rest_seconds() const noexcept { return rest_s_; }  // rested so far
   const Odometry& odometry() const noexcept { return odometry_; }

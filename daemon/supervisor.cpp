@@ -590,13 +590,7 @@ std::optional<ProbeResult> Supervisor::probe(const char* why) {
     offsets_refuted_until_ = sequence + kOffsetWindowTicks;
     dismiss_offset_diagnoses();
   }
-  if (gait && loop_.deployed() == gait) {
-    // the gait it stopped starts again from the stand pose, as after a swap: resumed
-    // mid-stride it would jerk the robot over
-    loop_.deploy(gait);
-    restart_judging();
-    begin_record();
-  }
+  if (gait && loop_.deployed() == gait) restart_gait(gait);
   return result;
 }
 
@@ -621,15 +615,18 @@ void Supervisor::trials_after_falls() {
   if (!hardware_ || !c.enabled || !condition_.empty() || !suspected_offsets_.empty() || trial_) return;
   if (fall_sessions_this_condition_ >= c.max_sessions || repertoire_.size() == 0) return;
   const LoopStatus s = loop_.status();
+  // the running walker's predicted progress over `seconds` (its evaluation window's pace)
+  const auto pace = [&](double seconds) {
+    return running_outcome_.distance_m * seconds * loop_.config().rate_hz / evaluation_.ticks;
+  };
   const bool fell = s.falls >= deployed_falls_ + static_cast<std::uint64_t>(c.after_falls);
   std::string why = "falls";
   if (!fell) {
     if (!odometry_ || s.mode != LoopMode::running || running_outcome_.distance_m <= 0) return;
     if (running_record().robot_s < c.stall_s) return;
     const std::optional<double> walked = odometry_->distance_over(c.stall_s);
-    const double pace = running_outcome_.distance_m * c.stall_s * loop_.config().rate_hz / evaluation_.ticks;
-    if (!walked || *walked >= c.stall_fraction * pace) return;
-    why = "walked " + fixed(*walked, 2) + " m in " + fixed(c.stall_s, 0) + " s, predicted " + fixed(pace, 2);
+    if (!walked || *walked >= c.stall_fraction * pace(c.stall_s)) return;
+    why = "walked " + fixed(*walked, 2) + " m in " + fixed(c.stall_s, 0) + " s, predicted " + fixed(pace(c.stall_s), 2);
   }
   const auto running = loop_.deployed();
   if (!running) return;
@@ -658,16 +655,12 @@ void Supervisor::trials_after_falls() {
       RobotTrials trials(*hardware_, model_, trial, truth_);
       trials.set_stop([this] { return stop_.load(); });
       trials.also_observe(probe_observer_);
-      // its pace on the body it was deployed for (the evaluation window), over a trial
-      const double reference_m = running_outcome_.distance_m * c.walk_s * loop_.config().rate_hz / evaluation_.ticks;
-      result = run_fall_trials(trials, *running, candidates, c, reference_m);
+      result = run_fall_trials(trials, *running, candidates, c, pace(c.walk_s));
     } catch (const TrialsStopped&) {
       return;
     } catch (const std::exception& e) {
       log::warn("fall_trials.failed", {{"error", e.what()}});
-      loop_.deploy(running);
-      restart_judging();
-      begin_record();
+      restart_gait(running);
       return;
     }
   }
@@ -681,18 +674,12 @@ void Supervisor::trials_after_falls() {
              {"best_m", result.best ? fixed(result.tried[*result.best].measured.distance_m, 3) : "-"},
              {"robot_s", fixed(result.robot_s, 1)}, {"tried", tried.dump()}});
   if (!result.best) {
-    loop_.deploy(running);  // from the stand pose again
-    restart_judging();
-    begin_record();
+    restart_gait(running);
     return;
   }
-  const FallTrial& best = result.tried[*result.best];
-  for (const FallTrialCandidate& candidate : candidates) {
-    if (candidate.controller->hash != best.hash) continue;
-    deploy(candidate.controller, evaluate(candidate.controller->genome, condition_),
-           "no diagnosis explains its falls or stall: walked farthest of the repertoire's trials on the robot");
-    break;
-  }
+  const auto& best = candidates[*result.best].controller;
+  deploy(best, evaluate(best->genome, condition_),
+         "no diagnosis explains its falls or stall: walked farthest of the repertoire's trials on the robot");
   std::lock_guard lock(mutex_);
   ++counters_.fall_trial_deployments;
 }
@@ -720,6 +707,14 @@ void Supervisor::probe_suspected_offsets() {
     d.evidence_json = evidence.dump();
   }
   admit(std::move(suspected), false);
+}
+
+// The gait the loop lent its HAL from starts again from the stand pose, as after a swap
+// (resumed mid-stride it would jerk the robot over): a new record, its tilt judged afresh.
+void Supervisor::restart_gait(std::shared_ptr<const DeployedController> gait) {
+  loop_.deploy(std::move(gait));
+  restart_judging();
+  begin_record();
 }
 
 // A new start of the running gait on the robot (after the probe): its first seconds are

@@ -19,8 +19,8 @@
 //      once the robot stands; a calibration error it finds is corrected in the HAL,
 //      recorded as a diagnosis, and the body is the intact one again (every other
 //      diagnosis starts afresh); a stance no offset explains dismisses the suspicion;
-//   6. a walker that keeps falling with nothing diagnosed: the repertoire's walkers tried
-//      on the robot, the best it measured deployed (daemon/fall_trials.hpp).
+//   6. a walker that keeps falling or stalls with nothing diagnosed: the repertoire's
+//      walkers tried on the robot, the best it measured deployed (daemon/fall_trials.hpp).
 // The child, its line protocol and its restarts are daemon/evolution_child.hpp.
 // A child that crashes or hangs is logged and restarted with back-off; a condition that
 // clears returns to the best genome for the intact body. Diagnoses, clearings and
@@ -85,7 +85,7 @@ struct RecoveryConfig {
   // max_probes per body condition.
   bool offset_probe = true;
   int max_probes = 2;
-  // Falls no diagnosis explains: the repertoire's walkers tried on the robot
+  // Falls and stalls no diagnosis explains: the repertoire's walkers tried on the robot
   // (daemon/fall_trials.hpp; needs the HAL too).
   FallTrialsConfig fall_trials;
   std::string regait_binary;      // the program to run as `regait evolve`
@@ -108,7 +108,7 @@ struct SupervisorCounters {
   int repertoire_entries = 0;      // body conditions the repertoire holds a genome for
   int probes = 0;                  // offset probes run
   int calibrations = 0;            // calibration errors they found and corrected
-  int fall_trial_sessions = 0;     // sessions of repertoire trials after falls no diagnosis explains
+  int fall_trial_sessions = 0;     // sessions of repertoire trials after falls or stalls no diagnosis explains
   int fall_trial_deployments = 0;  // ... whose best walker was deployed
   std::map<std::string, int> calibration;  // the HAL's corrections: joint -> units it reaches command + (none: {})
   std::string condition;    // the body condition being recovered ("" intact)
@@ -218,6 +218,7 @@ class Supervisor {
   bool can_probe() const noexcept;
   void trials_after_falls();  // 6. above
   void restart_judging();
+  void restart_gait(std::shared_ptr<const DeployedController> gait);
   void take_calibration(const ProbeResult& result, std::uint64_t frame_sequence);
   void dismiss_offset_diagnoses();
   void drop_diagnosis(const models::Fault& fault, const std::string& by);
