@@ -170,29 +170,28 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   for (const auto& r : archive.runs()) recover_run |= r.kind == storage::RunKind::recover;
   EXPECT_TRUE(recover_run);
 
-  // Deployments after the fault, in order. The machinery guarantees: only a genome that
-  // serves the damaged model better than the one it replaced (RecoveryPolicy: no fall
-  // before distance, then farther by the margin) is deployed. Whether a 0.4-minute,
-  // 32-member evolution finds one is up to evolution; the distances are printed.
+  // Deployments after the fault, in order. Each genome deployed on the diagnosed body is
+  // archived, and its outcome there is the one the supervisor deployed it on: the same
+  // evaluation, bit for bit. Which candidate wins is not asserted from predictions: the
+  // supervisor weighs a candidate against the running genome as the robot walked it
+  // (as_observed; RecoveryPolicy tests), and how the robot walked depends on the machine's
+  // load. Whether a 0.4-minute, 32-member evolution finds a better genome is up to
+  // evolution; the distances are printed.
   const models::FaultSet condition = models::FaultSet::parse(after.condition);
   evolution::Outcome replaced = supervisor.evaluate(knee_swinger(), condition);
   std::vector<storage::Deployment> deployments = archive.deployments();
   std::sort(deployments.begin(), deployments.end(), [](const auto& a, const auto& b) { return a.id < b.id; });
-  daemon::RecoveryPolicyConfig policy;
-  policy.margin_m = rc.margin;
   int recovery_deployments = 0;
   for (const auto& d : deployments) {
-    if (d.reason.find("fault") == std::string::npos) continue;
+    if (d.reason.find("fault " + after.condition + ":") == std::string::npos) continue;
     ++recovery_deployments;
     const auto g = evolution::parse_genome(archive.genome(d.genome_hash).text);
     const auto o = supervisor.evaluate(g, condition);
-    // a revert goes back to the genome a swap replaced, after the robot walked the swap worse
-    const bool revert = d.reason.find("reverted") != std::string::npos;
-    EXPECT_TRUE(revert || daemon::should_deploy(o, replaced, d.reason.find("archived") != std::string::npos, policy))
-        << d.reason << ": distance " << replaced.distance_m << " m (fell " << replaced.fell << ") -> " << o.distance_m
-        << " m (fell " << o.fell << ")";
+    ASSERT_TRUE(d.fitness_after.has_value()) << d.reason;
+    EXPECT_EQ(o.fitness, *d.fitness_after) << d.reason << ": deployed on another outcome than its evaluation";
     std::cerr << "deployment " << d.genome_hash.substr(0, 12) << " (" << d.reason << "): distance on "
-              << after.condition << " " << replaced.distance_m << " m -> " << o.distance_m << " m\n";
+              << after.condition << " " << replaced.distance_m << " m (fell " << replaced.fell << ") -> "
+              << o.distance_m << " m (fell " << o.fell << ")\n";
     replaced = o;
   }
   std::cerr << "recovery deployments: " << recovery_deployments << ", verified improvements " << after.verified
