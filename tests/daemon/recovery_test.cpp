@@ -51,13 +51,17 @@ evolution::Genome knee_swinger() { return evolution::parse_genome("10, 10, 4, 22
 using test_support::wait_until;
 
 // The daemon's machinery in process, as `regait daemon` builds it: a real archive in
-// `dir`, the SimHal, the detector, the control loop at 8x robot time (not real-time).
+// `dir`, the SimHal, the detector and the robot's own odometry observing the control loop
+// (the daemon's observer chain), the loop at 8x robot time (not real-time). A supervisor
+// measures the robot's progress only once it is given the odometry (set_odometry).
 struct Machinery {
   explicit Machinery(const fs::path& dir, daemon::DetectorConfig detect = {})
       : archive((dir / "archive.db").string()),
         hw(make_sim(sim)),
         detector(model, detect),
-        loop(hw, &detector, fast(), sim::start_pose(*model)) {}
+        odometry(model),
+        observers{&detector, &odometry},
+        loop(hw, &observers, fast(), sim::start_pose(*model)) {}
 
   static std::unique_ptr<hal::Backend> make_sim(hal::SimHal*& sim) {
     auto backend = std::make_unique<hal::SimHal>(daemon_test::elvina());
@@ -82,6 +86,8 @@ struct Machinery {
   hal::SimHal* sim = nullptr;
   hal::HardwareComponent hw;
   daemon::Detector detector;
+  daemon::Odometry odometry;
+  daemon::ObserverChain observers;
   daemon::ControlLoop loop;
 };
 
@@ -95,7 +101,7 @@ TEST(Recovery, LockedKneeIsDiagnosedRecoveredAndAKilledChildRestarted) {
   detect.weak_saturated_fraction = 2.0;  // never
   detect.detect_offset = false;
   Machinery m(dir, detect);
-  auto& [model, archive, sim, hw, detector, loop] = m;
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = m;
   const evolution::JointUnits stand = sim::start_pose(*model);
   daemon::RecoveryConfig rc = m.recovery(dir);
   rc.budget_minutes = 0.4;
@@ -226,7 +232,7 @@ evolution::Outcome archive_outcome(storage::Archive& archive, const std::shared_
 TEST(Recovery, TheIntactBodyRunsWhatIsArchivedForItNotANearbyConditionsSpecialist) {
   const fs::path dir = scratch("intact-choice");
   Machinery m(dir);
-  auto& [model, archive, sim, hw, detector, loop] = m;
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = m;
   const sim::EvaluationConfig evaluation = sim::run_preset("default").evaluation;
   const evolution::Genome& walker = daemon_test::walker().genome;      // 0.96 m intact
   const evolution::Genome& edge = daemon_test::edge_walker().genome;  // 0.52 m intact
@@ -246,7 +252,7 @@ TEST(Recovery, TheOtherSidesArchivedWalkerIsTriedInItsMirrorImage) {
   detect.weak_saturated_fraction = 2.0;  // a lock is the point here, not the strain it causes
   detect.detect_offset = false;
   Machinery m(dir, detect);
-  auto& [model, archive, sim, hw, detector, loop] = m;
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = m;
   const sim::EvaluationConfig evaluation = sim::run_preset("default").evaluation;
   const evolution::Genome walker =
       evolution::load_genome_file(REGAIT_SOURCE_DIR "/tests/daemon/data/knee_l_locked_walker.genome");
@@ -318,7 +324,7 @@ TEST(Recovery, AnOffsetServoIsFoundAfterTheFallCorrectedInTheHalAndTheWalkerWalk
   const fs::path dir = scratch("offset-probe");
   ProbingRig rig(dir, 5);
   ASSERT_TRUE(rig.walked);
-  auto& [model, archive, sim, hw, detector, loop] = static_cast<Machinery&>(rig);
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = static_cast<Machinery&>(rig);
   daemon::Supervisor& supervisor = rig.supervisor;
   const auto ticks = [&] { return rig.ticks(); };
 
@@ -427,20 +433,12 @@ INSTANTIATE_TEST_SUITE_P(Walker, SuspectedOffset,
 // walks on the true body (the 20-s evaluation there).
 TEST(Recovery, FallsNoDiagnosisExplainsAreAnsweredByTheRepertoiresWalkersOnTheRobot) {
   const fs::path dir = scratch("fall-trials");
-  const auto model = daemon_test::elvina();
-  storage::Archive archive((dir / "archive.db").string());
-  daemon::import_repertoire_file(archive, *model, REGAIT_SOURCE_DIR "/models/repertoire/elvina.json");
-  hal::SimHal* sim = nullptr;
-  hal::HardwareComponent hw(Machinery::make_sim(sim));
   daemon::DetectorConfig detect;
   detect.weak_saturated_fraction = 2.0;  // never
-  daemon::Detector detector(model, detect);
-  daemon::Odometry odometry(model);
-  daemon::ObserverChain observers{&detector, &odometry};
-  daemon::ControlLoop loop(hw, &observers, Machinery::fast(), sim::start_pose(*model));
-  daemon::RecoveryConfig rc;
-  rc.regait_binary = REGAIT_BINARY;
-  rc.work_dir = (dir / "recovery").string();
+  Machinery m(dir, detect);
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = m;
+  daemon::import_repertoire_file(archive, *model, REGAIT_SOURCE_DIR "/models/repertoire/elvina.json");
+  daemon::RecoveryConfig rc = m.recovery(dir);
   rc.budget_minutes = 0.2;
   rc.population = 32;
   rc.child_nice = daemon_test::own_nice();
@@ -485,7 +483,7 @@ TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {
   const std::string fault = GetParam();
   const fs::path dir = scratch("weak-" + fault.substr(0, fault.find(':')));
   Machinery m(dir);
-  auto& [model, archive, sim, hw, detector, loop] = m;
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = m;
   daemon::RecoveryConfig rc = m.recovery(dir);
   rc.budget_minutes = 0.1;
   rc.population = 16;
@@ -525,17 +523,9 @@ INSTANTIATE_TEST_SUITE_P(Walker, WeakCalibration, ::testing::Values("hip_pitch_r
 // that for trial_s, the factor is chosen again by the progress measured (the odometry).
 TEST(Recovery, AWeakFactorTheRobotsProgressContradictsIsRecalibrated) {
   const fs::path dir = scratch("recalibrate");
-  const auto model = daemon_test::elvina();
-  storage::Archive archive((dir / "archive.db").string());
-  hal::SimHal* sim = nullptr;
-  hal::HardwareComponent hw(Machinery::make_sim(sim));
-  daemon::Detector detector(model);
-  daemon::Odometry odometry(model);  // the daemon's observers, as `regait daemon` chains them
-  daemon::ObserverChain observers{&detector, &odometry};
-  daemon::ControlLoop walked(hw, &observers, Machinery::fast(), sim::start_pose(*model));
-  daemon::RecoveryConfig rc;
-  rc.regait_binary = REGAIT_BINARY;
-  rc.work_dir = (dir / "recovery").string();
+  Machinery m(dir);
+  auto& [model, archive, sim, hw, detector, odometry, observers, walked] = m;
+  daemon::RecoveryConfig rc = m.recovery(dir);
   rc.budget_minutes = 0.1;
   rc.population = 16;
   rc.repertoire = false;
