@@ -11,6 +11,7 @@ add_library(regait_daemon
   robot_trials.cpp
   offset_probe.cpp
   fall_trials.cpp
+  fall_ledger.cpp
   on_robot.cpp
   tilt_profile.cpp
   child_process.cpp

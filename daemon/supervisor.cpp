@@ -27,6 +27,9 @@ namespace {
 constexpr double kTiltGaitMinDistanceM = 0.2;
 // s of robot time after a record begins in which a fall is the previous gait's.
 constexpr double kRecordSettleS = 3.0;
+// A fall the detector's report of a thermal shutdown follows within this long is the heat's
+// (the report comes through its window; a robot on the limp leg falls after it).
+constexpr double kHeatFallGraceS = 0.5;
 // Frames an offset diagnosis is judged over, at most (the detector's tilt window and its
 // confirmations): one made this soon after a stance with no offset in it is not believed.
 constexpr std::uint64_t kOffsetWindowTicks = 625;
@@ -64,6 +67,7 @@ Supervisor::Supervisor(std::shared_ptr<const models::RobotModel> model, storage:
       evaluation_(evaluation),
       config_(std::move(config)),
       fault_log_(archive_),
+      falls_(static_cast<std::uint64_t>(std::lround(kHeatFallGraceS * loop_.config().rate_hz))),
       repertoire_(evaluation_, sim::joint_layout(*model_), RepertoireConfig{config_.repertoire_max_param_distance}) {
   std::filesystem::create_directories(config_.work_dir);
 }
@@ -207,6 +211,12 @@ void Supervisor::start_record() {
 // not the new gait's: the record starts again once the robot is up.
 void Supervisor::update_record() {
   const LoopStatus s = loop_.status();
+  falls_.observe(s.falls, s.ticks, detector_.overheated_joints() != 0);
+  if (falls_.heat_falls() > heat_falls_logged_) {
+    heat_falls_logged_ = falls_.heat_falls();
+    log::info("fall.thermal", {{"falls", std::to_string(s.falls)},
+                               {"note", "a servo in thermal shutdown: not counted against the gait"}});
+  }
   if (record_waits_for_running_) {
     if (s.mode == LoopMode::running) start_record();
     return;
@@ -223,7 +233,7 @@ RobotRecord Supervisor::running_record() const {
   if (record_waits_for_running_) return r;  // nothing yet: the prediction stands
   const LoopStatus s = loop_.status();
   r.robot_s = static_cast<double>(s.ticks - std::min(s.ticks, record_ticks_)) / loop_.config().rate_hz;
-  r.falls = static_cast<int>(s.falls - std::min(s.falls, record_falls_));
+  r.falls = falls_.gait_falls_since(record_ticks_);  // not the heat's (fall_ledger.hpp)
   // along the heading the robot had when the record started, as the prediction walks along
   // its start pose's; along the first heading if the odometry was reset since
   if (odometry_) {
@@ -260,7 +270,7 @@ void Supervisor::deploy(std::shared_ptr<const DeployedController> controller, co
     if (walked.robot_s >= policy().trial_s) robot_records_[evolution::content_hash(*running_)] = walked;
   }
   begin_record();
-  deployed_falls_ = loop_.status().falls;
+  deployed_falls_ = falls_.gait_falls();
   running_ = controller->genome;
   running_outcome_ = outcome;
   log::info("deployment", {{"genome", short_hash(hash)}, {"condition", condition_.to_string()},
@@ -542,12 +552,14 @@ void Supervisor::run() {
 // tilt walking, which other faults show too. Standing, the robot tells: the probe borrows
 // the HAL, stands the robot (a stand-up if it is down) and measures its stance.
 bool Supervisor::can_probe() const noexcept {
-  return hardware_ && config_.offset_probe && probes_this_condition_ < config_.max_probes;
+  // (a servo in thermal shutdown is limp: the robot cannot stand on it, and its stance says nothing)
+  return hardware_ && config_.offset_probe && probes_this_condition_ < config_.max_probes &&
+         detector_.overheated_joints() == 0;
 }
 
 std::optional<ProbeResult> Supervisor::probe(const char* why) {
   const LoopStatus s = loop_.status();
-  probe_falls_seen_ = s.falls;  // a fall before it is the one probed
+  probe_falls_seen_ = falls_.seen();  // a fall before it is the one probed
   ++probes_this_condition_;
   const auto gait = s.mode == LoopMode::running ? loop_.deployed() : nullptr;
   const HalLoan loan(loop_, std::chrono::seconds(2));
@@ -596,8 +608,8 @@ std::optional<ProbeResult> Supervisor::probe(const char* why) {
 
 void Supervisor::probe_after_fall() {
   const LoopStatus s = loop_.status();
-  if (s.falls <= probe_falls_seen_) return;
-  probe_falls_seen_ = s.falls;
+  if (falls_.seen() <= probe_falls_seen_) return;
+  probe_falls_seen_ = falls_.seen();
   // up and walking again: its stance is the gait's, not the stand pose's
   if (s.mode != LoopMode::fallen || !can_probe()) return;
   probe("a fall");
@@ -619,7 +631,7 @@ void Supervisor::trials_after_falls() {
   const auto pace = [&](double seconds) {
     return running_outcome_.distance_m * seconds * loop_.config().rate_hz / evaluation_.ticks;
   };
-  const bool fell = s.falls >= deployed_falls_ + static_cast<std::uint64_t>(c.after_falls);
+  const bool fell = falls_.gait_falls() >= deployed_falls_ + static_cast<std::uint64_t>(c.after_falls);
   std::string why = "falls";
   if (!fell) {
     if (!odometry_ || s.mode != LoopMode::running || running_outcome_.distance_m <= 0) return;
@@ -633,7 +645,7 @@ void Supervisor::trials_after_falls() {
   const std::vector<FallTrialCandidate> candidates = fall_trial_candidates(repertoire_, running->hash, c.max_candidates);
   if (candidates.empty()) return;
   ++fall_sessions_this_condition_;
-  deployed_falls_ = s.falls;  // these falls are answered, whatever comes of it
+  deployed_falls_ = falls_.gait_falls();  // these falls are answered, whatever comes of it
   log::info("fall_trials.start", {{"why", why}, {"falls", std::to_string(s.falls)}, {"running", short_hash(running->hash)},
                                   {"candidates", std::to_string(candidates.size())}, {"walk_s", fixed(c.walk_s, 1)}});
   FallTrialsResult result;
@@ -1036,6 +1048,20 @@ void Supervisor::recalibrate_weak_by_progress() {
                                          });
     if (!tenth || *tenth / 10.0 == weak.params[0]) continue;
     const models::Fault recalibrated = with_factor(weak, *tenth);
+    // A factor is chosen only if it explains what the robot did: the robot not short of the
+    // running genome's prediction there either. Nearest is not enough (knee_l:weak@0.3, the
+    // repertoire's walker measured at 0.2 m per 20 s: every factor predicts 0.6 m or more;
+    // read as @0.1, the recovery put standers in its place).
+    const models::FaultSet body =
+        condition_.without(models::FaultSet({weak})).with(models::FaultSet({recalibrated}));
+    const double there = evaluate(*running_, body).distance_m;  // cached by the sweep
+    if (there > 0 && measured < policy.trial_shortfall * there) {
+      log::info("diagnosis.recalibration_skipped",
+                {{"fault", models::to_string(weak)}, {"nearest", models::to_string(recalibrated)},
+                 {"measured_m", fixed(measured)}, {"predicted_there_m", fixed(there)}, {"over_s", fixed(span_s, 1)},
+                 {"note", "no factor explains the progress measured"}});
+      continue;
+    }
     log::info("diagnosis.recalibrated",
               {{"fault", models::to_string(weak)}, {"recalibrated", models::to_string(recalibrated)},
                {"measured_m", fixed(measured)}, {"predicted_m", fixed(running_outcome_.distance_m)},

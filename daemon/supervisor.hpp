@@ -47,6 +47,7 @@
 #include "daemon/control_loop.hpp"
 #include "daemon/detector.hpp"
 #include "daemon/evolution_child.hpp"
+#include "daemon/fall_ledger.hpp"
 #include "daemon/fall_trials.hpp"
 #include "daemon/fault_log.hpp"
 #include "daemon/offset_probe.hpp"
@@ -257,6 +258,8 @@ class Supervisor {
   evolution::Outcome running_outcome_;
   // the loop's tick and fall counts when the running genome began on this body: its record
   std::uint64_t record_ticks_ = 0, record_falls_ = 0;
+  FallLedger falls_;  // each fall put down to the heat or to the gait (update_record)
+  std::uint64_t heat_falls_logged_ = 0;
   double record_forward_m_ = 0;
   OdometryMark record_mark_;
   bool record_waits_for_running_ = false;  // started while fallen: begins when the robot runs again
@@ -287,9 +290,9 @@ class Supervisor {
   const hal::SimHal* truth_ = nullptr;
   FrameObserver* probe_observer_ = nullptr;
   std::unique_ptr<StancePredictor> stance_predictor_;  // built at the first probe
-  std::uint64_t probe_falls_seen_ = 0;    // the loop's fall count the last probe decision saw
+  std::uint64_t probe_falls_seen_ = 0;    // the gait falls the last probe decision saw (falls_)
   int probes_this_condition_ = 0;
-  std::uint64_t deployed_falls_ = 0;    // the loop's fall count when the running genome was deployed
+  std::uint64_t deployed_falls_ = 0;    // the gait falls (falls_) when the running genome was deployed
   int fall_sessions_this_condition_ = 0;
   std::uint64_t offsets_refuted_until_ = 0;  // frame: offset diagnoses up to it are dismissed (the probe)
   std::vector<models::Fault> calibrated_;  // the calibration errors corrected (their fault_events rows open)

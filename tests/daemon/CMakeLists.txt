@@ -8,6 +8,7 @@ regait_add_test(daemon/tick_allocation LIBS regait_daemon regait_test_allocation
 regait_add_test(daemon/daemon_config LIBS regait_daemon)
 regait_add_test(daemon/bounded_cache LIBS regait_daemon)
 regait_add_test(daemon/recovery_policy LIBS regait_daemon)
+regait_add_test(daemon/fall_ledger LIBS regait_daemon)
 regait_add_test(daemon/repertoire LIBS regait_daemon)
 regait_add_test(daemon/repertoire_e2e LIBS regait_daemon TIMEOUT 120)
 target_compile_definitions(test_daemon_repertoire_e2e PRIVATE REGAIT_BINARY="$<TARGET_FILE:regait>")
