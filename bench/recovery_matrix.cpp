@@ -244,8 +244,9 @@ int main(int argc, char** argv) try {
         }
         if (!diagnosed && robot_s() - inject_robot_s > detect_timeout) break;
         // the recovery ends when its budget is spent; a new diagnosis ends one and starts
-        // the next a moment later: done when none has run for 2 s
-        const bool idle = diagnosed && !c.recover_run && !c.child_pid;
+        // the next a moment later: done when none has run for 2 s, and no probe or trial
+        // session has the HAL (a calibration found by walks is refined by a probe after it)
+        const bool idle = diagnosed && !c.recover_run && !c.child_pid && loop.status().mode != daemon::LoopMode::trials;
         if (!idle) idle_since = Clock::now();
         if (idle && std::chrono::duration<double>(Clock::now() - diagnosed_at).count() > 5 &&
             std::chrono::duration<double>(Clock::now() - idle_since).count() > 2)

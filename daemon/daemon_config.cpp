@@ -277,7 +277,7 @@ DaemonConfig daemon_config_from_json(const json& d) {
       if (!f.is_object()) fail("recovery.fall_trials", "expected an object");
       only_keys(f, "recovery.fall_trials",
                 {"enabled", "after_falls", "stall_s", "stall_fraction", "max_sessions", "walk_s", "max_candidates",
-                 "good_fraction", "margin_m"});
+                 "good_fraction", "margin_m", "correction_pairs"});
       FallTrialsConfig& fc = rc.fall_trials;
       fc.enabled = boolean(f, "enabled", "recovery.fall_trials.enabled", fc.enabled);
       fc.after_falls = integer(f, "after_falls", "recovery.fall_trials.after_falls", fc.after_falls, 1, 1000);
@@ -288,6 +288,8 @@ DaemonConfig daemon_config_from_json(const json& d) {
       fc.max_candidates = integer(f, "max_candidates", "recovery.fall_trials.max_candidates", fc.max_candidates, 1, 1000);
       fc.good_fraction = number(f, "good_fraction", "recovery.fall_trials.good_fraction", fc.good_fraction, 0.01, 2);
       fc.margin_m = number(f, "margin_m", "recovery.fall_trials.margin_m", fc.margin_m, 0, 100);
+      fc.correction_pairs =
+          integer(f, "correction_pairs", "recovery.fall_trials.correction_pairs", fc.correction_pairs, 0, 24);
     }
     if (r.contains("on_robot")) {
       const json& o = r["on_robot"];
@@ -388,7 +390,8 @@ json to_json(const DaemonConfig& c) {
               {"max_sessions", c.recovery.fall_trials.max_sessions}, {"walk_s", c.recovery.fall_trials.walk_s},
               {"max_candidates", c.recovery.fall_trials.max_candidates},
               {"good_fraction", c.recovery.fall_trials.good_fraction},
-              {"margin_m", c.recovery.fall_trials.margin_m}}},
+              {"margin_m", c.recovery.fall_trials.margin_m},
+              {"correction_pairs", c.recovery.fall_trials.correction_pairs}}},
             {"on_robot",
              {{"trials", c.on_robot.trials}, {"after_s", c.on_robot.after_s}, {"every_s", c.on_robot.every_s},
               {"walk_s", c.on_robot.walk_s}, {"population", c.on_robot.population},

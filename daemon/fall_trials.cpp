@@ -1,7 +1,9 @@
 #include "daemon/fall_trials.hpp"
 
 #include <algorithm>
+#include <cstdlib>
 #include <map>
+#include <utility>
 
 #include "evolution/controller.hpp"
 
@@ -25,28 +27,69 @@ std::vector<FallTrialCandidate> fall_trial_candidates(const Repertoire& repertoi
   return out;
 }
 
+std::vector<OffsetHypothesis> correction_candidates(const std::vector<OffsetHypothesis>& nearest, int pairs,
+                                                    int max_units) {
+  std::vector<OffsetHypothesis> out;
+  std::vector<std::pair<int, bool>> seen;  // (joint, positive)
+  for (const OffsetHypothesis& h : nearest) {
+    if (static_cast<int>(seen.size()) >= pairs) break;
+    if (h.units == 0) continue;
+    const std::pair<int, bool> pair{h.joint, h.units > 0};
+    if (std::find(seen.begin(), seen.end(), pair) != seen.end()) continue;
+    seen.push_back(pair);
+    for (int k = 3; k >= 1; --k)  // the stance reads a fraction of the error: the larger sizes first
+      if (std::abs(k * h.units) <= max_units) out.push_back({h.joint, k * h.units});
+  }
+  return out;
+}
+
 namespace {
 
-FallTrial walk(RobotTrials& trials, const DeployedController& deployed) {
+FallTrial walk(RobotTrials& trials, hal::HardwareComponent& hardware, const DeployedController& deployed,
+               const std::optional<OffsetHypothesis>& correction) {
+  struct Corrected {  // on the HAL for this walk only
+    hal::HardwareComponent& hardware;
+    std::optional<OffsetHypothesis> h;
+    int base = 0;
+    Corrected(hal::HardwareComponent& hw, const std::optional<OffsetHypothesis>& c) : hardware(hw), h(c) {
+      if (!h) return;
+      base = hardware.correction(h->joint);
+      hardware.set_correction(h->joint, base + h->units);
+    }
+    ~Corrected() {
+      if (h) hardware.set_correction(h->joint, base);
+    }
+    Corrected(const Corrected&) = delete;
+    Corrected& operator=(const Corrected&) = delete;
+  };
   evolution::VrmController controller(deployed.program, deployed.settings, deployed.mirror);
-  return {deployed.hash, trials.run(controller).outcome};
+  if (!correction) return {deployed.hash, correction, trials.run(controller).outcome};
+  try {
+    const Corrected corrected(hardware, correction);
+    return {deployed.hash, correction, trials.run(controller).outcome};
+  } catch (const NotStoodUp&) {
+    // a correction the robot cannot stand with: a fall; without it, it stands again
+    FallTrial t{deployed.hash, correction, {}};
+    t.measured.fell = true;
+    return t;
+  }
 }
 
 }  // namespace
 
-FallTrialsResult run_fall_trials(RobotTrials& trials, const DeployedController& running,
+FallTrialsResult run_fall_trials(RobotTrials& trials, hal::HardwareComponent& hardware, const DeployedController& running,
                                  const std::vector<FallTrialCandidate>& candidates, const FallTrialsConfig& config,
                                  double reference_m) {
   const double start_s = trials.robot_seconds();
   FallTrialsResult result;
-  result.baseline = walk(trials, running);
+  result.baseline = walk(trials, hardware, running, std::nullopt);
   const auto beats_baseline = [&](const FallTrial& t) {
     if (t.measured.fell) return false;
     return result.baseline.measured.fell ? t.measured.distance_m > config.margin_m
                                          : t.measured.distance_m > result.baseline.measured.distance_m + config.margin_m;
   };
   for (const FallTrialCandidate& c : candidates) {
-    result.tried.push_back(walk(trials, *c.controller));
+    result.tried.push_back(walk(trials, hardware, *c.controller, c.correction));
     const FallTrial& t = result.tried.back();
     if (beats_baseline(t) && (!result.best || t.measured.distance_m > result.tried[*result.best].measured.distance_m))
       result.best = result.tried.size() - 1;

@@ -260,6 +260,8 @@ ProbeResult probe_offsets(RobotTrials& trials, hal::HardwareComponent& hardware,
     // units next to the one kept are tried too, the nearest miss kept.
     const auto try_corrections = [&](bool tipping) {
       const std::vector<OffsetHypothesis> ranked = predictor.rank(result.measured, tipping);
+      result.nearest.assign(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(std::min(
+                                                                   ranked.size(), ProbeResult::kNearestKept)));
       const double tolerance = tipping ? config.match_distance : config.accept_ratio;
       for (int i = 0; i < config.trials && i < static_cast<int>(ranked.size()); ++i) {
         const OffsetHypothesis& h = ranked[static_cast<std::size_t>(i)];

@@ -158,6 +158,10 @@ struct ProbeResult {
   bool explains_no_offset = false;
   std::vector<ProbeTry> tried;
   std::optional<OffsetHypothesis> found;  // the correction kept (added to the HAL's)
+  // The ranking's first hypotheses for `measured`, however far (kNearestKept): what a
+  // walk might test where the stance could not tell (daemon/fall_trials.hpp)
+  static constexpr std::size_t kNearestKept = 24;
+  std::vector<OffsetHypothesis> nearest;
   double robot_s = 0;            // robot time the probe took
   std::string summary(const models::RobotModel& model) const;  // the tries, for the log
 };

@@ -182,7 +182,7 @@ bool RobotTrials::wait_standing(bool fallen_before) {
     const bool down = tick_.fallen() || !odometry_.status().tracking;
     standing = down ? 0 : standing + 1;
     if (down && ++waited > limit) {
-      throw std::runtime_error("trials: the robot has not stood up within " + log::fixed(config_.stand_up_timeout_s, 1) +
+      throw NotStoodUp("trials: the robot has not stood up within " + log::fixed(config_.stand_up_timeout_s, 1) +
                                " s of the last trial (stand it up, and start again)");
     }
   }

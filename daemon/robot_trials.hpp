@@ -83,6 +83,12 @@ class TrialsStopped : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Thrown when a fallen robot has not stood up within stand_up_timeout_s.
+class NotStoodUp : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 class RobotTrials {
  public:
   // `hardware` (configured and activated here if it is not active yet) must outlive the
@@ -93,8 +99,8 @@ class RobotTrials {
               const hal::SimHal* truth = nullptr);
 
   // One trial of `controller` (reset to the stand pose first), walking `walk_ticks` ticks
-  // (0: the configuration's). Throws std::runtime_error if the HAL fails, a rest does not
-  // cool the servos in max_rest_s, or a fallen robot is not stood up in time.
+  // (0: the configuration's). Throws std::runtime_error if the HAL fails or a rest does not
+  // cool the servos in max_rest_s, NotStoodUp if a fallen robot is not stood up in time.
   TrialReport run(evolution::Controller& controller, int walk_ticks = 0);
 
   // The stand pose held for `ticks` ticks by a robot that stands (stand_within first);

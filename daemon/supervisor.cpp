@@ -596,6 +596,7 @@ std::optional<ProbeResult> Supervisor::probe(const char* why) {
                                                         std::to_string(result.found->units)
                                                   : "-"},
                            {"robot_s", fixed(result.robot_s, 1)}, {"tried", result.summary(*model_)}});
+  probe_nearest_ = result.found ? std::vector<OffsetHypothesis>{} : result.nearest;
   if (result.found) {
     take_calibration(result, sequence);
   } else if (result.explains_no_offset) {
@@ -618,14 +619,15 @@ void Supervisor::probe_after_fall() {
 // 6. Falls and stalls no diagnosis explains (daemon/fall_trials.hpp): with nothing
 // diagnosed, the walker has fallen `after_falls` times since it was deployed (the probe
 // after each fall found no calibration error), or has walked less than `stall_fraction`
-// of its predicted pace over the last `stall_s` (the odometry). The robot tries the
-// repertoire's walkers on the HAL the loop lends and the best it measured, if better than
-// the running one's own trial, is deployed; otherwise the running one walks on from the
-// stand pose.
+// of its predicted pace over the last `stall_s` (the odometry). The robot tries the running
+// walker with the corrections the last probe ranked nearest, then the repertoire's walkers,
+// on the HAL the loop lends, and the best it measured, if better than the running one's own
+// trial, is taken: a correction as a calibration (as the probe's), a walker deployed;
+// otherwise the running one walks on from the stand pose.
 void Supervisor::trials_after_falls() {
   const FallTrialsConfig& c = config_.fall_trials;
   if (!hardware_ || !c.enabled || !condition_.empty() || !suspected_offsets_.empty() || trial_) return;
-  if (fall_sessions_this_condition_ >= c.max_sessions || repertoire_.size() == 0) return;
+  if (fall_sessions_this_condition_ >= c.max_sessions) return;
   const LoopStatus s = loop_.status();
   // the running walker's predicted progress over `seconds` (its evaluation window's pace)
   const auto pace = [&](double seconds) {
@@ -642,13 +644,22 @@ void Supervisor::trials_after_falls() {
   }
   const auto running = loop_.deployed();
   if (!running) return;
-  const std::vector<FallTrialCandidate> candidates = fall_trial_candidates(repertoire_, running->hash, c.max_candidates);
+  std::vector<FallTrialCandidate> candidates;
+  for (const OffsetHypothesis& h : correction_candidates(probe_nearest_, c.correction_pairs, OffsetProbeConfig{}.max_units))
+    candidates.push_back({running, 0, h});
+  for (FallTrialCandidate& r : fall_trial_candidates(repertoire_, running->hash, c.max_candidates))
+    candidates.push_back(std::move(r));
   if (candidates.empty()) return;
+  // a correction's name in the log: "ankle_roll_r-21"
+  const auto correction_name = [&](const OffsetHypothesis& h) {
+    return model_->joints[h.joint].name + (h.units > 0 ? "+" : "") + std::to_string(h.units);
+  };
   ++fall_sessions_this_condition_;
   deployed_falls_ = falls_.gait_falls();  // these falls are answered, whatever comes of it
   log::info("fall_trials.start", {{"why", why}, {"falls", std::to_string(s.falls)}, {"running", short_hash(running->hash)},
                                   {"candidates", std::to_string(candidates.size())}, {"walk_s", fixed(c.walk_s, 1)}});
   FallTrialsResult result;
+  std::uint64_t sequence = 0;
   {
     const HalLoan loan(loop_, std::chrono::seconds(2));
     if (!loan) {
@@ -667,7 +678,8 @@ void Supervisor::trials_after_falls() {
       RobotTrials trials(*hardware_, model_, trial, truth_);
       trials.set_stop([this] { return stop_.load(); });
       trials.also_observe(probe_observer_);
-      result = run_fall_trials(trials, *running, candidates, c, pace(c.walk_s));
+      result = run_fall_trials(trials, *hardware_, *running, candidates, c, pace(c.walk_s));
+      sequence = trials.frame().sequence;
     } catch (const TrialsStopped&) {
       return;
     } catch (const std::exception& e) {
@@ -678,18 +690,39 @@ void Supervisor::trials_after_falls() {
   }
   json tried = json::array();
   for (const FallTrial& t : result.tried)
-    tried.push_back(short_hash(t.hash) + ":" + fixed(t.measured.distance_m, 3) + (t.measured.fell ? "F" : ""));
+    tried.push_back((t.correction ? correction_name(*t.correction) : short_hash(t.hash)) + ":" +
+                    fixed(t.measured.distance_m, 3) + (t.measured.fell ? "F" : ""));
   log::info("fall_trials.done",
             {{"baseline_m", fixed(result.baseline.measured.distance_m, 3)},
              {"baseline_fell", result.baseline.measured.fell ? "yes" : "no"},
-             {"best", result.best ? short_hash(result.tried[*result.best].hash) : "-"},
+             {"best", !result.best                            ? "-"
+                      : result.tried[*result.best].correction ? correction_name(*result.tried[*result.best].correction)
+                                                              : short_hash(result.tried[*result.best].hash)},
              {"best_m", result.best ? fixed(result.tried[*result.best].measured.distance_m, 3) : "-"},
              {"robot_s", fixed(result.robot_s, 1)}, {"tried", tried.dump()}});
   if (!result.best) {
     restart_gait(running);
     return;
   }
-  const auto& best = candidates[*result.best].controller;
+  const FallTrialCandidate& winner = candidates[*result.best];
+  if (winner.correction) {
+    // the walker walks on with the correction, a calibration as the probe's would be
+    const OffsetHypothesis& h = *winner.correction;
+    hardware_->set_correction(h.joint, hardware_->correction(h.joint) + h.units);
+    ProbeResult found;
+    found.found = h;
+    restart_gait(running);
+    take_calibration(found, sequence, "walking trials");
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.fall_trial_deployments;
+    }
+    // A walk tells the size to a few units; the stance, once that near, to the unit
+    // (ankle_roll_r 20 off, corrected by 18: the probe found the last 2).
+    if (can_probe()) probe("a walking trials' correction");
+    return;
+  }
+  const auto& best = winner.controller;
   deploy(best, evaluate(best->genome, condition_),
          "no diagnosis explains its falls or stall: walked farthest of the repertoire's trials on the robot");
   std::lock_guard lock(mutex_);
@@ -760,7 +793,7 @@ void Supervisor::dismiss_offset_diagnoses() {
 // correction stands), and the body the diagnoses described is not the robot's any more:
 // every other diagnosis is dropped (the detector starts afresh, and finds what is still
 // there), and the robot is back on the intact body's genome.
-void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame_sequence) {
+void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame_sequence, const char* by) {
   const OffsetHypothesis& h = *result.found;
   models::Fault fault;
   fault.target = model_->joints[h.joint].name;
@@ -773,7 +806,8 @@ void Supervisor::take_calibration(const ProbeResult& result, std::uint64_t frame
   for (const ProbeTry& t : result.tried)
     tried.push_back({{"joint", model_->joints[t.hypothesis.joint].name}, {"units", t.hypothesis.units},
                      {"predicted", t.predicted}, {"corrected", t.corrected}, {"fell", t.fell}});
-  const json evidence = {{"frame_sequence", frame_sequence}, {"by", "offset probe"},
+  probe_nearest_.clear();
+  const json evidence = {{"frame_sequence", frame_sequence}, {"by", by},
                          {"stance_distance", result.distance_before}, {"tried", tried}};
   fault_log_.open(FaultLog::Source::detected, fault, 1.0, evidence.dump());
   calibrated_.push_back(fault);

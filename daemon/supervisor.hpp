@@ -110,7 +110,7 @@ struct SupervisorCounters {
   int probes = 0;                  // offset probes run
   int calibrations = 0;            // calibration errors they found and corrected
   int fall_trial_sessions = 0;     // sessions of repertoire trials after falls or stalls no diagnosis explains
-  int fall_trial_deployments = 0;  // ... whose best walker was deployed
+  int fall_trial_deployments = 0;  // ... whose best was taken (a walker deployed, a correction kept)
   std::map<std::string, int> calibration;  // the HAL's corrections: joint -> units it reaches command + (none: {})
   std::string condition;    // the body condition being recovered ("" intact)
   std::string running_genome;
@@ -220,7 +220,8 @@ class Supervisor {
   void trials_after_falls();  // 6. above
   void restart_judging();
   void restart_gait(std::shared_ptr<const DeployedController> gait);
-  void take_calibration(const ProbeResult& result, std::uint64_t frame_sequence);
+  // `by`: what found it (the evidence's "by")
+  void take_calibration(const ProbeResult& result, std::uint64_t frame_sequence, const char* by = "offset probe");
   void dismiss_offset_diagnoses();
   void drop_diagnosis(const models::Fault& fault, const std::string& by);
   models::FaultSet condition_of_diagnoses() const;
@@ -290,6 +291,7 @@ class Supervisor {
   const hal::SimHal* truth_ = nullptr;
   FrameObserver* probe_observer_ = nullptr;
   std::unique_ptr<StancePredictor> stance_predictor_;  // built at the first probe
+  std::vector<OffsetHypothesis> probe_nearest_;  // the last probe's nearest hypotheses, if it found none
   std::uint64_t probe_falls_seen_ = 0;    // the gait falls the last probe decision saw (falls_)
   int probes_this_condition_ = 0;
   std::uint64_t deployed_falls_ = 0;    // the gait falls (falls_) when the running genome was deployed

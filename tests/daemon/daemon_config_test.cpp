@@ -52,7 +52,7 @@ TEST(DaemonConfig, ToJsonCarriesEveryKeyThatCanBeSet) {
                  "offset_probe": false, "max_probes": 5,
                  "fall_trials": {"enabled": false, "after_falls": 3, "stall_s": 30.0, "stall_fraction": 0.4,
                                  "max_sessions": 1, "walk_s": 5.0, "max_candidates": 6, "good_fraction": 0.9,
-                                 "margin_m": 0.05},
+                                 "margin_m": 0.05, "correction_pairs": 2},
                  "on_robot": {"trials": 12, "after_s": 30.0, "every_s": 600.0, "walk_s": 10.0, "population": 16,
                               "margin_m": 0.05, "seed": 3, "rest_above_c": 45.0, "rest_until_c": 38.0}},
     "detector": {"window_ticks": 100, "confirm_evaluations": 4, "clear_evaluations": 30,

@@ -477,6 +477,60 @@ TEST(Recovery, FallsNoDiagnosisExplainsAreAnsweredByTheRepertoiresWalkersOnTheRo
   EXPECT_GT(on_body.distance_m, 0.5) << "the walker the robot chose walks on the true body";
 }
 
+// An offset the stance names but cannot size (daemon/fall_trials.hpp): ankle_roll_r 20
+// units off, whose stance the probe ranks 6-9 units off on that joint, and whose standing
+// test accepts none. The walker keeps falling; the trials walk it with the ranking's
+// corrections at three sizes, and the one that keeps its pace is kept as a calibration (and
+// refined by a probe): on the body it leaves, the walker walks (the 20-s evaluation there).
+TEST(Recovery, AnOffsetTheStanceCannotSizeIsFoundByWalkingTheWalkerWithCorrections) {
+  const fs::path dir = scratch("walked-correction");
+  daemon::DetectorConfig detect;
+  detect.weak_saturated_fraction = 2.0;  // never: the falls stay unexplained
+  Machinery m(dir, detect);
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = m;
+  daemon::RecoveryConfig rc = m.recovery(dir);
+  rc.budget_minutes = 0.2;
+  rc.population = 32;
+  rc.child_nice = daemon_test::own_nice();
+  rc.repertoire = false;  // the corrections alone
+  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
+  supervisor.set_odometry(&odometry);
+  supervisor.set_hardware(&hw, sim, &odometry);
+  supervisor.deploy_intact(daemon_test::walker().genome);
+  loop.start();
+  supervisor.start();
+  const auto ticks = [&] { return loop.status().ticks; };
+  const auto stop = [&] {
+    supervisor.stop();
+    loop.stop();
+  };
+  ASSERT_TRUE(wait_until([&] { return ticks() > 125u * 5; }, 30s));
+  const models::FaultSet body = models::FaultSet::parse("ankle_roll_r:offset@-20");
+  supervisor.inject(body);
+  const bool corrected = test_support::wait_until_within(
+      [&] { return supervisor.counters().fall_trial_deployments > 0; }, ticks, ticks() + 125 * 240, 180s);
+  // the refining probe comes right after the correction (about 6 robot seconds)
+  const auto refined_by = ticks() + 125 * 15;
+  test_support::wait_until_within([&] { return ticks() >= refined_by; }, ticks, refined_by, 60s);
+  const auto c = supervisor.counters();
+  stop();
+  ASSERT_TRUE(corrected) << "falls: " << loop.status().falls << ", sessions: " << c.fall_trial_sessions
+                         << ", probes: " << c.probes << ", calibrations: " << c.calibrations;
+  ASSERT_EQ(c.calibration.size(), 1u);
+  EXPECT_EQ(c.calibration.begin()->first, "ankle_roll_r");
+  EXPECT_NEAR(c.calibration.begin()->second, -20, 2) << "sized by the walks, refined by the stance";
+  bool by_walks = false;
+  for (const auto& e : archive.fault_events())
+    by_walks |= e.source == "detected" && e.kind == "offset" && e.evidence_json &&
+                e.evidence_json->find("walking trials") != std::string::npos;
+  EXPECT_TRUE(by_walks) << "the correction is a diagnosis in fault_events, found by the walking trials";
+  const models::FaultSet left = daemon::corrected_body(body, c.calibration);
+  const evolution::Outcome there = supervisor.evaluate(daemon_test::walker().genome, left);
+  EXPECT_FALSE(there.fell) << "left: " << left.to_string();
+  EXPECT_GT(there.distance_m, 0.5) << "left: " << left.to_string();
+  EXPECT_EQ(archive.check(), "ok");
+}
+
 class WeakCalibration : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(WeakCalibration, TheDiagnosedFactorIsNearTheInjectedOne) {

@@ -115,6 +115,25 @@ TEST(Repertoire, FallTrialCandidatesAreItsWalkersMostConditionsFirst) {
   EXPECT_EQ(daemon::fall_trial_candidates(r, hash(4), 2).size(), 2u);
 }
 
+// The corrections walked in the same trials: for each of the probe ranking's first joints
+// and directions, 3u, 2u and u of its nearest size u, within max_units (the stance of an
+// ankle roll 20 units off ranks 6-9 units on the right joint and direction first).
+TEST(Repertoire, FallTrialCorrectionsAreTheRankingsJointsAndDirectionsAtThreeSizes) {
+  using daemon::OffsetHypothesis;
+  const std::vector<OffsetHypothesis> nearest = {{5, -6}, {5, -4}, {9, -7}, {9, -8}, {9, 12}, {2, 20}};
+  const auto pairs = [](const std::vector<OffsetHypothesis>& hs) {
+    std::vector<std::pair<int, int>> out;
+    for (const auto& h : hs) out.emplace_back(h.joint, h.units);
+    return out;
+  };
+  EXPECT_EQ(pairs(daemon::correction_candidates(nearest, 2, 32)),
+            (std::vector<std::pair<int, int>>{{5, -18}, {5, -12}, {5, -6}, {9, -21}, {9, -14}, {9, -7}}));
+  EXPECT_EQ(pairs(daemon::correction_candidates(nearest, 4, 32)).size(), 6u + 2u + 1u)
+      << "joint 9 upwards: 24 and 12 (36 is beyond max_units); joint 2: 20";
+  EXPECT_TRUE(daemon::correction_candidates(nearest, 0, 32).empty());
+  EXPECT_TRUE(daemon::correction_candidates({}, 3, 32).empty());
+}
+
 TEST(Repertoire, LoadsTheArchivesConditionsAndWhatTheWalkerDoesOnThem) {
   const auto dir = std::filesystem::temp_directory_path() / ("regait-repertoire-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
