@@ -3,11 +3,11 @@
 // names nothing (a hip roll or an ankle roll locked near where the walker holds it, a hip
 // pitch at 0.6 of its torque) nor does the offset probe find a calibration error after a
 // fall. The robot itself then chooses, as Intelligent Trial and Error does:
-// the running walker walks a short trial (the baseline), then the repertoire's walkers one
-// after another, each measured by the robot's own odometry (daemon/robot_trials.hpp),
-// until one walks `good_fraction` of the reference pace or all have walked. The best that
-// did not fall and walked farther than the baseline (which fell, or by `margin_m`) is the
-// answer; the supervisor deploys it.
+// the running walker walks a short trial (the baseline), then the candidates one after
+// another, each measured by the robot's own odometry (daemon/robot_trials.hpp), until one
+// walks `good_fraction` of the reference pace or all have walked. The best that did not
+// fall and walked farther than the baseline (which fell, or by `margin_m`) is the answer;
+// the supervisor takes it (a walker deployed, a correction kept as a calibration).
 //
 // The candidates: first the running walker itself with a calibration correction, for the
 // offset probe's nearest hypotheses where its standing test accepted none (a walk tells
@@ -18,9 +18,10 @@
 // The corrections: the probe's ranking names the joint and the direction of an ankle
 // roll's error of -20 units but not its size (its nearest hypotheses are -6 .. -9: the
 // robot rocks on the foot's edge, and the mean stance reads a fraction of the error),
-// and on the SimHal the walker with a correction walks at its pace in a 4-s walk only
-// within a unit or two of the error (-14 fell or walked half as far, -20 and -21 walked
-// 0.17-0.19 m). So for each of the first `pairs` joints-and-directions of the ranking:
+// and on the SimHal the walker with a correction keeps its pace in a 4-s walk only within
+// a few units of the error (with ankle_roll_r 20 off: -20 and -21 walked 0.17-0.19 m, -14
+// 0.17 m or a fall, -7 and the wrong direction a fall). So for each of the first `pairs`
+// joints-and-directions of the ranking:
 // 3u, 2u, then its nearest size u (within max_units), the larger first: a walk that keeps
 // the pace ends the session, and 4 s of walking do not tell -14 from -20 (both kept the
 // pace; -6 off, the walker falls within its 20-s evaluation).

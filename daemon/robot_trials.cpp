@@ -183,7 +183,7 @@ bool RobotTrials::wait_standing(bool fallen_before) {
     standing = down ? 0 : standing + 1;
     if (down && ++waited > limit) {
       throw NotStoodUp("trials: the robot has not stood up within " + log::fixed(config_.stand_up_timeout_s, 1) +
-                               " s of the last trial (stand it up, and start again)");
+                       " s of the last trial (stand it up, and start again)");
     }
   }
   return fell;
