@@ -294,24 +294,37 @@ TEST(Recovery, TheOtherSidesArchivedWalkerIsTriedInItsMirrorImage) {
 // clearing of the fault (the servo repaired) takes the correction back.
 // The machinery with a supervisor that probes (its HAL set), the walker running for
 // `walk_s` robot seconds before the test goes on; stopped on every way out.
+struct RigOptions {
+  int walk_s = 5;
+  daemon::DetectorConfig detect;
+  bool odometry = false;            // the supervisor measures the robot's progress (the falls-and-stalls trials)
+  const char* repertoire_file = nullptr;  // imported into the archive before the start
+  bool repertoire = true;           // RecoveryConfig::repertoire
+};
+
 struct ProbingRig : Machinery {
-  ProbingRig(const fs::path& dir, int walk_s)
-      : Machinery(dir), supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, config(dir)) {
-    supervisor.set_hardware(&hw, sim, nullptr);
+  ProbingRig(const fs::path& dir, const RigOptions& options)
+      : Machinery(dir, options.detect),
+        supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, config(dir, options)) {
+    if (options.repertoire_file) daemon::import_repertoire_file(archive, *model, options.repertoire_file);
+    if (options.odometry) supervisor.set_odometry(&odometry);
+    supervisor.set_hardware(&hw, sim, options.odometry ? &odometry : nullptr);
     supervisor.deploy_intact(daemon_test::walker().genome);
     loop.start();
     supervisor.start();
-    walked = wait_until([&] { return ticks() > 125u * walk_s; }, 30s);
+    walked = wait_until([&] { return ticks() > 125u * options.walk_s; }, 30s);
   }
-  ~ProbingRig() {
+  ~ProbingRig() { stop(); }
+  void stop() {
     supervisor.stop();
     loop.stop();
   }
-  daemon::RecoveryConfig config(const fs::path& dir) const {
+  daemon::RecoveryConfig config(const fs::path& dir, const RigOptions& options) const {
     daemon::RecoveryConfig rc = recovery(dir);
     rc.budget_minutes = 0.2;
     rc.population = 32;
     rc.child_nice = daemon_test::own_nice();
+    rc.repertoire = options.repertoire;
     return rc;
   }
   std::uint64_t ticks() const { return loop.status().ticks; }
@@ -322,7 +335,7 @@ struct ProbingRig : Machinery {
 
 TEST(Recovery, AnOffsetServoIsFoundAfterTheFallCorrectedInTheHalAndTheWalkerWalksOn) {
   const fs::path dir = scratch("offset-probe");
-  ProbingRig rig(dir, 5);
+  ProbingRig rig(dir, {});
   ASSERT_TRUE(rig.walked);
   auto& [model, archive, sim, hw, detector, odometry, observers, loop] = static_cast<Machinery&>(rig);
   daemon::Supervisor& supervisor = rig.supervisor;
@@ -389,7 +402,9 @@ class SuspectedOffset : public ::testing::TestWithParam<Suspicion> {};
 TEST_P(SuspectedOffset, IsCheckedByTheProbeBeforeItIsBelieved) {
   const Suspicion& p = GetParam();
   const fs::path dir = scratch(std::string("offset-suspected-") + p.calibrated);
-  ProbingRig rig(dir, 10);
+  RigOptions options;
+  options.walk_s = 10;
+  ProbingRig rig(dir, options);
   ASSERT_TRUE(rig.walked);
   storage::Archive& archive = rig.archive;
   daemon::ControlLoop& loop = rig.loop;
@@ -433,27 +448,16 @@ INSTANTIATE_TEST_SUITE_P(Walker, SuspectedOffset,
 // walks on the true body (the 20-s evaluation there).
 TEST(Recovery, FallsNoDiagnosisExplainsAreAnsweredByTheRepertoiresWalkersOnTheRobot) {
   const fs::path dir = scratch("fall-trials");
-  daemon::DetectorConfig detect;
-  detect.weak_saturated_fraction = 2.0;  // never
-  Machinery m(dir, detect);
-  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = m;
-  daemon::import_repertoire_file(archive, *model, REGAIT_SOURCE_DIR "/models/repertoire/elvina.json");
-  daemon::RecoveryConfig rc = m.recovery(dir);
-  rc.budget_minutes = 0.2;
-  rc.population = 32;
-  rc.child_nice = daemon_test::own_nice();
-  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
-  supervisor.set_odometry(&odometry);
-  supervisor.set_hardware(&hw, sim, &odometry);
-  supervisor.deploy_intact(daemon_test::walker().genome);
-  loop.start();
-  supervisor.start();
-  const auto ticks = [&] { return loop.status().ticks; };
-  const auto stop = [&] {
-    supervisor.stop();
-    loop.stop();
-  };
-  ASSERT_TRUE(wait_until([&] { return ticks() > 125u * 5; }, 30s));
+  RigOptions options;
+  options.detect.weak_saturated_fraction = 2.0;  // never
+  options.odometry = true;
+  options.repertoire_file = REGAIT_SOURCE_DIR "/models/repertoire/elvina.json";
+  ProbingRig rig(dir, options);
+  ASSERT_TRUE(rig.walked);
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = static_cast<Machinery&>(rig);
+  daemon::Supervisor& supervisor = rig.supervisor;
+  const auto ticks = [&] { return rig.ticks(); };
+  const auto stop = [&] { rig.stop(); };
   const models::FaultSet body = models::FaultSet::parse("hip_pitch_l:weak@0.6");
   const std::string walker = supervisor.counters().running_genome;
   ASSERT_TRUE(supervisor.evaluate(daemon_test::walker().genome, body).fell) << "the walker falls on this body";
@@ -484,27 +488,16 @@ TEST(Recovery, FallsNoDiagnosisExplainsAreAnsweredByTheRepertoiresWalkersOnTheRo
 // refined by a probe): on the body it leaves, the walker walks (the 20-s evaluation there).
 TEST(Recovery, AnOffsetTheStanceCannotSizeIsFoundByWalkingTheWalkerWithCorrections) {
   const fs::path dir = scratch("walked-correction");
-  daemon::DetectorConfig detect;
-  detect.weak_saturated_fraction = 2.0;  // never: the falls stay unexplained
-  Machinery m(dir, detect);
-  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = m;
-  daemon::RecoveryConfig rc = m.recovery(dir);
-  rc.budget_minutes = 0.2;
-  rc.population = 32;
-  rc.child_nice = daemon_test::own_nice();
-  rc.repertoire = false;  // the corrections alone
-  daemon::Supervisor supervisor(model, archive, loop, detector, sim, sim::run_preset("default").evaluation, rc);
-  supervisor.set_odometry(&odometry);
-  supervisor.set_hardware(&hw, sim, &odometry);
-  supervisor.deploy_intact(daemon_test::walker().genome);
-  loop.start();
-  supervisor.start();
-  const auto ticks = [&] { return loop.status().ticks; };
-  const auto stop = [&] {
-    supervisor.stop();
-    loop.stop();
-  };
-  ASSERT_TRUE(wait_until([&] { return ticks() > 125u * 5; }, 30s));
+  RigOptions options;
+  options.detect.weak_saturated_fraction = 2.0;  // never: the falls stay unexplained
+  options.odometry = true;
+  options.repertoire = false;  // the corrections alone
+  ProbingRig rig(dir, options);
+  ASSERT_TRUE(rig.walked);
+  auto& [model, archive, sim, hw, detector, odometry, observers, loop] = static_cast<Machinery&>(rig);
+  daemon::Supervisor& supervisor = rig.supervisor;
+  const auto ticks = [&] { return rig.ticks(); };
+  const auto stop = [&] { rig.stop(); };
   const models::FaultSet body = models::FaultSet::parse("ankle_roll_r:offset@-20");
   supervisor.inject(body);
   const bool corrected = test_support::wait_until_within(
