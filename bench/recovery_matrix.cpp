@@ -229,6 +229,8 @@ int main(int argc, char** argv) try {
       bool diagnosed = false;
       auto diagnosed_at = Clock::now();
       auto idle_since = Clock::now();
+      std::uint64_t falls_seen = loop.status().falls;
+      auto fell_at = Clock::now();
       while (true) {
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
         const auto c = supervisor.counters();
@@ -244,9 +246,16 @@ int main(int argc, char** argv) try {
         }
         if (!diagnosed && robot_s() - inject_robot_s > detect_timeout) break;
         // the recovery ends when its budget is spent; a new diagnosis ends one and starts
-        // the next a moment later: done when none has run for 2 s, and no probe or trial
-        // session has the HAL (a calibration found by walks is refined by a probe after it)
-        const bool idle = diagnosed && !c.recover_run && !c.child_pid && loop.status().mode != daemon::LoopMode::trials;
+        // the next a moment later: done when none has run for 2 s and the robot walks, not
+        // fallen in the last 10 s (a fall is probed, a calibration found by walks refined:
+        // more may come) and no probe or trial session holding the HAL
+        const daemon::LoopStatus st = loop.status();
+        if (st.falls != falls_seen) {
+          falls_seen = st.falls;
+          fell_at = Clock::now();
+        }
+        const bool idle = diagnosed && !c.recover_run && !c.child_pid && st.mode == daemon::LoopMode::running &&
+                          std::chrono::duration<double>(Clock::now() - fell_at).count() > 10;
         if (!idle) idle_since = Clock::now();
         if (idle && std::chrono::duration<double>(Clock::now() - diagnosed_at).count() > 5 &&
             std::chrono::duration<double>(Clock::now() - idle_since).count() > 2)
