@@ -718,7 +718,7 @@ void Supervisor::trials_after_falls() {
       ++counters_.fall_trial_deployments;
     }
     // A walk tells the size to a few units; the stance, once that near, to the unit
-    // (ankle_roll_r 20 off, corrected by 18: the probe found the last 2).
+    // (ankle_roll_r 20 off, walked to 16: the probe found the last 4).
     if (can_probe()) probe("a walking trials' correction");
     return;
   }
