@@ -49,23 +49,19 @@ FallTrial walk(RobotTrials& trials, hal::HardwareComponent& hardware, const Depl
                const std::optional<OffsetHypothesis>& correction) {
   struct Corrected {  // on the HAL for this walk only
     hal::HardwareComponent& hardware;
-    std::optional<OffsetHypothesis> h;
-    int base = 0;
-    Corrected(hal::HardwareComponent& hw, const std::optional<OffsetHypothesis>& c) : hardware(hw), h(c) {
-      if (!h) return;
-      base = hardware.correction(h->joint);
-      hardware.set_correction(h->joint, base + h->units);
+    int joint, base;
+    Corrected(hal::HardwareComponent& hw, const OffsetHypothesis& h)
+        : hardware(hw), joint(h.joint), base(hw.correction(h.joint)) {
+      hardware.set_correction(joint, base + h.units);
     }
-    ~Corrected() {
-      if (h) hardware.set_correction(h->joint, base);
-    }
+    ~Corrected() { hardware.set_correction(joint, base); }
     Corrected(const Corrected&) = delete;
     Corrected& operator=(const Corrected&) = delete;
   };
   evolution::VrmController controller(deployed.program, deployed.settings, deployed.mirror);
   if (!correction) return {deployed.hash, correction, trials.run(controller).outcome};
   try {
-    const Corrected corrected(hardware, correction);
+    const Corrected corrected(hardware, *correction);
     return {deployed.hash, correction, trials.run(controller).outcome};
   } catch (const NotStoodUp&) {
     // a correction the robot cannot stand with: a fall; without it, it stands again
